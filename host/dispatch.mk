@@ -5,7 +5,7 @@
 TSC_DSP_OPT_SRCS := $(sort $(wildcard host/opt/tsc_opt*.c)) host/plan/tsc_csv.c
 TSC_DSP_SRCS := host/dispatch/tsc_dsp.c host/dispatch/tsc_dsp_fleet.c host/dispatch/tsc_dsp_plan.c host/dispatch/tsc_dsp_link.c host/dispatch/tsc_dsp_job.c \
                 host/dispatch/tsc_dsp_clients.c host/dispatch/tsc_dsp_log.c host/dispatch/tsc_dsp_term.c \
-                $(TSC_DSP_OPT_SRCS) $(PROTO_SRCS)
+                host/traffic/tsc_traffic.c $(TSC_DSP_OPT_SRCS) $(PROTO_SRCS)
 TSC_DISPATCH := $(BUILD)/host/tsc-dispatch
 
 TSC_DISPATCH_SRCS := $(TSC_DSP_SRCS) firmware/port/linux/tsc_can_linux.c host/dispatch/tsc_dispatch_cli.c \

@@ -124,6 +124,8 @@ def generate(db, dbc_name):
     h += [banner, "#ifndef TSC_PROTO_H", "#define TSC_PROTO_H", "", '#include "tsc_codec.h"', ""]
     h.append(f'#define TSC_PROTO_DBC_VERSION "{db.version}"')
     h.append(f"#define TSC_PROTO_MESSAGE_COUNT {len(msgs)}u")
+    h.append("/* Signals of the message with the most: the size of a physical-value array. */")
+    h.append(f"#define TSC_PROTO_SIGNALS_MAX {max(len(m.signals) for m in msgs)}u")
     h.append("")
     h.append("/* Value tables (DBC VAL_), merged by signal name. */")
     for table in sorted(tables):

@@ -17,6 +17,14 @@ typedef char tsc_node_queue_fits_depth[(TSC_WPQ_CAPACITY <= 255u) ? 1 : -1];
 #define TSC_NODE_BRAKE_V_MIN_M_S 0.05f     /* braking never crawls slower than this */
 /* Turn-rate slew the node plans with: below the Kobuki's 3.5 rad/s^2, so the base keeps up. */
 #define TSC_NODE_KOBUKI_TURN_ACCEL_RAD_S2 3.0f
+/* Safety filter: the barrier rate gamma makes a robot at speed v brake at gamma v while it
+ * closes in (dh/dt >= -gamma h), so gamma <= 0.25 / v keeps a Kobuki within the braking
+ * ramp above; the ideal unicycle stops at once and uses the cap. */
+#define TSC_NODE_SAFETY_GAMMA_MAX_1_S 2.0f
+/* Blocked: no 5 cm of progress for 2 s while the filter acted. */
+#define TSC_NODE_PROGRESS_M 0.05f
+#define TSC_NODE_BLOCKED_US 2000000u
+#define TSC_NODE_RADIUS_STEP_M 0.01f /* TSC_STATUS.Radius_m resolution: announced rounded up */
 
 void tsc_node_config_default(tsc_node_config_t *cfg, uint8_t node_id)
 {
@@ -40,6 +48,11 @@ void tsc_node_config_default(tsc_node_config_t *cfg, uint8_t node_id)
     cfg->heartbeat_period_ms = TSC_ROBOT_HEARTBEAT_PERIOD_MS;
     cfg->diag_period_ms = TSC_DIAG_PERIOD_MS;
     cfg->base_timeout_ms = 200u;
+    cfg->radius_m = TSC_SAFETY_DEFAULT_RADIUS_M;
+    cfg->avoid = true;
+    cfg->margin_m = TSC_SAFETY_DEFAULT_MARGIN_M;
+    cfg->min_separation_m = 0.0f;
+    cfg->peer_forget_ms = 60000u;
 }
 
 static uint8_t reg_reason(tsc_reg_result_t r)
@@ -55,6 +68,21 @@ static uint8_t reg_reason(tsc_reg_result_t r)
     case TSC_REG_ERR_NO_TURNING: return TSC_WIRE_RESULT_NO_TURN_AUTHORITY;
     default: return TSC_WIRE_RESULT_OUT_OF_RANGE;
     }
+}
+
+static tsc_safety_params_t safety_params(const tsc_node_config_t *cfg)
+{
+    float v = cfg->reg.speed_m_s;
+    float gamma = TSC_NODE_SAFETY_GAMMA_MAX_1_S;
+    if (cfg->reg.profile == TSC_PROFILE_KOBUKI && v > 0.0f && TSC_NODE_KOBUKI_BRAKE_M_S2 / v < gamma) {
+        gamma = TSC_NODE_KOBUKI_BRAKE_M_S2 / v;
+    }
+    float omega_max = tsc_reg_omega_max_rad_s(cfg->reg.profile, v, cfg->reg.omega_max_rad_s);
+    tsc_safety_params_t p = {
+        .enabled = cfg->avoid, .node_id = cfg->node_id, .radius_m = cfg->radius_m, .margin_m = cfg->margin_m,
+        .min_separation_m = cfg->min_separation_m, .lookahead_m = TSC_SAFETY_DEFAULT_LOOKAHEAD_M,
+        .gamma_1_s = gamma, .omega_max_rad_s = omega_max > 0.0f ? omega_max : 1.0f};
+    return p;
 }
 
 static bool period_ok(uint16_t period_ms)
@@ -88,6 +116,10 @@ uint8_t tsc_node_config_check(const tsc_node_config_t *cfg)
         !isfinite(cfg->start_pose.theta_rad)) {
         return TSC_WIRE_RESULT_OUT_OF_RANGE;
     }
+    tsc_safety_params_t sp = safety_params(cfg);
+    if (tsc_safety_validate(&sp) != TSC_SAFETY_OK || cfg->peer_forget_ms < cfg->heartbeat_timeout_ms) {
+        return TSC_WIRE_RESULT_OUT_OF_RANGE;
+    }
     return TSC_WIRE_RESULT_OK;
 }
 
@@ -105,6 +137,7 @@ uint8_t tsc_node_init(tsc_node_t *n, const tsc_node_config_t *cfg)
     }
     memset(n, 0, sizeof *n); /* every flag, counter and timer starts at zero or false */
     n->cfg = *cfg;
+    tsc_peers_init(&n->peers);
     n->odom = odom;
     n->state = TSC_NODE_BOOT;
     tsc_wpq_init(&n->queue);
@@ -227,6 +260,9 @@ static void on_host_heartbeat(tsc_node_t *n, const tsc_can_frame_t *f)
         n->frames_refused++;
         return;
     }
+    if (m.gone_node != 0u) {
+        tsc_peers_forget(&n->peers, m.gone_node);
+    }
     n->watchdog_armed = true;
     n->last_host_heartbeat_us = n->now_us;
     if (n->state == TSC_NODE_SAFE_STOP) {
@@ -307,10 +343,15 @@ static uint8_t config_apply(tsc_node_t *n, const tsc_config_msg_t *m, uint8_t *b
         c.reg.arrival_radius_m = m->arrival_radius_m;
         c.heartbeat_timeout_ms = m->heartbeat_timeout_ms;
         break;
-    default: /* TSC_WIRE_PAGE_TELEMETRY; the codec refuses any other page */
+    case TSC_WIRE_PAGE_TELEMETRY:
         c.pose_period_ms = m->pose_period_ms;
         c.status_period_ms = m->status_period_ms;
         c.heartbeat_period_ms = m->heartbeat_period_ms;
+        break;
+    default: /* TSC_WIRE_PAGE_SAFETY; the codec refuses any other page */
+        c.avoid = m->avoid;
+        c.margin_m = m->margin_m;
+        c.min_separation_m = m->min_separation_m;
         break;
     }
     uint8_t result = tsc_node_config_check(&c);
@@ -366,6 +407,31 @@ static void on_pose_fix(tsc_node_t *n, const tsc_can_frame_t *f, tsc_node_out_t 
     (void)tsc_odom_fix(&n->odom, m.x_m, m.y_m, m.theta_valid, m.theta_rad, m.weight);
 }
 
+/* Another robot's telemetry: into the neighbour table. A refused frame is not ours to
+ * answer (robot-to-host traffic) and fills nothing. */
+static void on_peer_frame(tsc_node_t *n, const tsc_codec_msg_t *msg, const tsc_can_frame_t *f, uint8_t node)
+{
+    uint8_t from = 0u;
+    if (msg == &tsc_pose_desc) {
+        tsc_pose_msg_t m;
+        if (tsc_pose_unpack(f, &m, &from, NULL) == TSC_CODEC_OK) {
+            tsc_pose_t self = tsc_odom_pose(&n->odom);
+            tsc_peers_pose_t p = {m.x_m, m.y_m, m.theta_rad, m.counter};
+            tsc_peers_on_pose(&n->peers, node, n->now_us, &p, n->cfg.pose_period_ms, self.x_m, self.y_m);
+        }
+    } else if (msg == &tsc_status_desc) {
+        tsc_status_msg_t m;
+        if (tsc_status_unpack(f, &m, &from, NULL) == TSC_CODEC_OK) {
+            tsc_peers_on_status(&n->peers, node, m.state, m.radius_m);
+        }
+    } else if (msg == &tsc_robot_heartbeat_desc) {
+        tsc_robot_heartbeat_msg_t m;
+        if (tsc_robot_heartbeat_unpack(f, &m, &from, NULL) == TSC_CODEC_OK) {
+            tsc_peers_on_heartbeat(&n->peers, node, m.state, m.profile, m.speed_m_s);
+        }
+    }
+}
+
 static void on_frame(tsc_node_t *n, const tsc_can_frame_t *f, tsc_node_out_t *out)
 {
     const tsc_codec_msg_t *msg = tsc_proto_find(f->id, f->flags);
@@ -384,8 +450,10 @@ static void on_frame(tsc_node_t *n, const tsc_can_frame_t *f, tsc_node_out_t *ou
         on_config(n, f, out);
     } else if (msg == &tsc_pose_fix_desc && for_me) {
         on_pose_fix(n, f, out);
+    } else if (!for_me && node != TSC_NODE_BROADCAST) {
+        on_peer_frame(n, msg, f, node);
     }
-    /* Everything else is robot-to-host traffic or addressed to another robot. */
+    /* Everything else is addressed to another robot (or our own id used by another). */
 }
 
 /* ---- control -------------------------------------------------------------------------- */
@@ -410,6 +478,22 @@ static void start_front(tsc_node_t *n, const tsc_pose_t *pose)
     n->braking = false;
     n->seq = front->seq;
     n->seq_final = front->final;
+    n->progress_rho_m = INFINITY;
+    n->progress_us = n->now_us;
+    n->avoided_since_progress = false;
+}
+
+/* Blocked: tracking, and for TSC_NODE_BLOCKED_US the filter has acted while the target
+ * came no TSC_NODE_PROGRESS_M nearer. */
+static void watch_progress(tsc_node_t *n)
+{
+    float rho = n->reg_out.rho_m;
+    if (rho < n->progress_rho_m - TSC_NODE_PROGRESS_M) {
+        n->progress_rho_m = rho;
+        n->progress_us = n->now_us;
+        n->avoided_since_progress = false;
+    }
+    n->blocked = n->avoided_since_progress && n->now_us - n->progress_us >= TSC_NODE_BLOCKED_US;
 }
 
 static float distance_to_target(const tsc_node_t *n, const tsc_pose_t *pose)
@@ -488,6 +572,7 @@ static void track(tsc_node_t *n, float dt_s, tsc_node_out_t *out)
         }
         (void)tsc_reg_step(&n->reg, &n->cfg.reg, &pose, dt_s, &n->reg_out);
         if (!tsc_reg_arrived(&n->cfg.reg, &n->reg_out, dt_s)) {
+            watch_progress(n);
             n->saturated_since_status = n->saturated_since_status || n->reg_out.saturated;
             out->v_m_s = approach_speed(n, &pose);
             out->omega_rad_s = turn_rate(n, dt_s);
@@ -503,6 +588,36 @@ static void track(tsc_node_t *n, float dt_s, tsc_node_out_t *out)
     }
 }
 
+/* The safety filter between the command and the base, against every peer in the table. */
+static void avoid(tsc_node_t *n, tsc_node_out_t *out)
+{
+    const tsc_peers_timing_t timing = {n->cfg.pose_period_ms, n->cfg.heartbeat_timeout_ms, n->cfg.peer_forget_ms};
+    tsc_peers_expire(&n->peers, n->now_us, &timing);
+    bool was_active = n->safety.active;
+    n->safety.active = false;
+    if (!n->cfg.avoid || (out->v_m_s == 0.0f && out->omega_rad_s == 0.0f)) {
+        return; /* standing still keeps every constraint */
+    }
+    tsc_safety_peer_t peers[TSC_PEERS_MAX];
+    size_t k = tsc_peers_predict(&n->peers, n->now_us, &timing, peers);
+    if (k == 0u) {
+        return;
+    }
+    tsc_pose_t pose = tsc_odom_pose(&n->odom);
+    tsc_safety_params_t prm = safety_params(&n->cfg);
+    tsc_safety_in_t in = {pose, cosf(pose.theta_rad), sinf(pose.theta_rad), n->last_v_m_s, n->last_omega_rad_s,
+                          out->v_m_s, out->omega_rad_s};
+    (void)tsc_safety_filter(&prm, &in, peers, k, &n->safety);
+    out->v_m_s = n->safety.v_m_s;
+    out->omega_rad_s = n->safety.omega_rad_s;
+    if (n->safety.active) {
+        n->avoid_ticks++;
+        n->avoid_episodes += was_active ? 0u : 1u;
+        n->avoiding_since_status = true;
+        n->avoided_since_progress = true;
+    }
+}
+
 static void control(tsc_node_t *n, uint32_t period_us, tsc_node_out_t *out)
 {
     out->v_m_s = 0.0f;
@@ -513,7 +628,9 @@ static void control(tsc_node_t *n, uint32_t period_us, tsc_node_out_t *out)
     if (n->state != TSC_NODE_TRACKING || base_fault(n, period_us)) {
         out->v_m_s = 0.0f;
         out->omega_rad_s = 0.0f;
+        n->blocked = false;
     }
+    avoid(n, out);
 }
 
 /* ---- telemetry ------------------------------------------------------------------------ */
@@ -562,8 +679,11 @@ static void telemetry(tsc_node_t *n, tsc_node_out_t *out)
             .base_fault = v.base_fault,
             .can_error_passive = n->health.can_state >= TSC_WIRE_CAN_STATE_ERROR_PASSIVE,
             .seq = v.seq, .final = n->seq_final, .queue_depth = v.queue_depth,
-            .alpha_rad = v.alpha_rad, .rho_m = clampf(v.rho_m, 0.0f, TSC_NODE_RHO_LIMIT_M)};
+            .avoiding = n->avoiding_since_status, .blocked = n->blocked,
+            .alpha_rad = v.alpha_rad, .rho_m = clampf(v.rho_m, 0.0f, TSC_NODE_RHO_LIMIT_M),
+            .radius_m = ceilf(n->cfg.radius_m / TSC_NODE_RADIUS_STEP_M - 1e-3f) * TSC_NODE_RADIUS_STEP_M};
         n->saturated_since_status = false;
+        n->avoiding_since_status = false;
         emit(n, out, tsc_status_pack(&s, n->cfg.node_id, &f, NULL), &f);
     }
     if (due(&n->diag_due_us, n->now_us, n->cfg.diag_period_ms)) {
@@ -610,6 +730,7 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
         enter(n, TSC_NODE_SAFE_STOP);
     }
     control(n, period_us, out);
+    n->last_v_m_s = out->v_m_s;
     n->last_omega_rad_s = out->omega_rad_s;
     telemetry(n, out);
 }
@@ -633,5 +754,12 @@ tsc_node_view_t tsc_node_view(const tsc_node_t *n)
     v.queue_depth = n->queue.count;
     v.frames_refused = n->frames_refused;
     v.encode_errors = n->encode_errors;
+    v.peers = tsc_peers_count(&n->peers);
+    v.avoiding = n->safety.active;
+    v.blocked = n->blocked;
+    v.avoid_ticks = n->avoid_ticks;
+    v.avoid_episodes = n->avoid_episodes;
+    v.nearest_peer = n->safety.nearest_node;
+    v.nearest_h_m = n->safety.nearest_h_m;
     return v;
 }

@@ -23,6 +23,12 @@
  * ESTOP outranks SAFE_STOP. A base fault (no base sample within base_timeout_ms, or a
  * bumper/cliff/wheel-drop event) stops the base in any state and is reported in TSC_STATUS.
  *
+ * Peers: the other robots' TSC_POSE, TSC_STATUS and TSC_ROBOT_HEARTBEAT fill a neighbour
+ * table (tsc_peers.h), and in every state the command passes the safety filter
+ * (tsc_safety.h) against it before it goes to the base, with or without a host. Blocked
+ * (TSC_STATUS) is raised when, tracking, the filter has kept the robot from getting 5 cm
+ * nearer its target for 2 s.
+ *
  * Every command frame addressed to this node gets an answer: TSC_WAYPOINT -> TSC_WAYPOINT_ACK,
  * TSC_CONFIG and TSC_ESTOP -> TSC_ACK, a refused TSC_POSE_FIX -> TSC_ACK. Refusals name the
  * reason (TSC_WIRE_RESULT_*) and, for a bad value, the signal (BadSignal). A refused frame
@@ -36,7 +42,9 @@
 #include <stdint.h>
 
 #include "core/tsc_odom.h"
+#include "core/tsc_peers.h"
 #include "core/tsc_reg.h"
+#include "core/tsc_safety.h"
 #include "core/tsc_types.h"
 #include "core/tsc_wpq.h"
 #include "tsc_proto.h"
@@ -70,6 +78,11 @@ typedef struct {
     uint16_t heartbeat_period_ms;
     uint16_t diag_period_ms;
     uint16_t base_timeout_ms;       /* no base sample for this long: base fault */
+    float radius_m;                 /* own footprint, TSC_SAFETY_RADIUS_MIN_M..MAX_M */
+    bool avoid;                     /* peer avoidance (the safety filter) on */
+    float margin_m;                 /* separation r_i + r_j + margin ... */
+    float min_separation_m;         /* ... or this between centres when > 0 */
+    uint32_t peer_forget_ms;        /* a silent peer is avoided this long */
 } tsc_node_config_t;
 
 /* Health figures the port and the base driver report each step (copied into TSC_DIAG). */
@@ -117,6 +130,13 @@ typedef struct {
     uint8_t queue_depth;
     uint32_t frames_refused;
     uint32_t encode_errors;     /* telemetry that failed to encode: a bug if ever non-zero */
+    size_t peers;               /* in the neighbour table */
+    bool avoiding;              /* the safety filter changed the last command */
+    bool blocked;               /* tracking, held from progress by the filter (TSC_STATUS.Blocked) */
+    uint32_t avoid_ticks;       /* steps whose command the filter changed */
+    uint32_t avoid_episodes;    /* runs of such steps */
+    uint8_t nearest_peer;       /* of the last filtered step, 0: none within reach */
+    float nearest_h_m;
 } tsc_node_view_t;
 
 /* Private state; the caller owns the storage. */
@@ -131,6 +151,7 @@ typedef struct {
     bool have_target;           /* some waypoint was ever started */
     bool braking;               /* final leg: the braking ramp has begun */
     float braking_v_m_s;        /* its current speed (never rises again) */
+    float last_v_m_s;           /* the last command sent to the base */
     float last_omega_rad_s;
     uint8_t seq;                /* current or last target seq */
     bool seq_final;
@@ -151,12 +172,23 @@ typedef struct {
     uint32_t frames_refused;
     uint32_t encode_errors;
     tsc_node_health_t health;
+    /* peers and the safety filter */
+    tsc_peers_t peers;
+    tsc_safety_out_t safety;
+    bool avoiding_since_status;
+    uint32_t avoid_ticks;
+    uint32_t avoid_episodes;
+    float progress_rho_m;       /* distance to the target at the last progress */
+    uint64_t progress_us;
+    bool avoided_since_progress;
+    bool blocked;
 } tsc_node_t;
 
 /* Defaults: Kobuki profile at 0.2 m/s, the regulator's defaults (TSC_REG_DEFAULT_*: p 0.75,
  * q 2, k 2, eta 0.5, arrival 0.02 m),
  * the paper's law as corrected, 100 Hz, heartbeat timeout 1000 ms, telemetry at the DBC
- * cycle times, base timeout 200 ms, start at the origin. */
+ * cycle times, base timeout 200 ms, start at the origin; a Kobuki's footprint (0.177 m),
+ * avoidance on with a 0.05 m margin, silent peers avoided for 60 s. */
 void tsc_node_config_default(tsc_node_config_t *cfg, uint8_t node_id);
 
 /* Checks a configuration: TSC_WIRE_RESULT_OK or the refusal reason (a TSC_WIRE_RESULT_*). */

@@ -157,6 +157,7 @@ static void emit_feedback(tsc_plant_t *p)
     fb.core.right_encoder =
         encoder_count(p->phi_right_rad, p->cfg.tick_rad, p->cfg.right_encoder_start);
     fb.core.battery_dv = BATTERY_DV;
+    fb.core.bumper = p->bumper;
     fb.inertia.angle_cdeg = gyro_cdeg(p);
     fb.inertia.angle_rate_cdeg_s = sat_i16(p->omega_rad_s * 18000.0 / PI);
     uint8_t pkt[TSC_KOBUKI_FEEDBACK_PACKET_MAX];
@@ -336,6 +337,19 @@ tsc_plant_pose_t tsc_plant_pose(const tsc_plant_t *p)
     }
     pose.theta_rad = th - PI;
     return pose;
+}
+
+void tsc_plant_set_bumper(tsc_plant_t *p, uint8_t bumper)
+{
+    p->bumper = bumper & (TSC_PLANT_BUMPER_RIGHT | TSC_PLANT_BUMPER_CENTRE | TSC_PLANT_BUMPER_LEFT);
+}
+
+void tsc_plant_push(tsc_plant_t *p, double dx_m, double dy_m)
+{
+    if (isfinite(dx_m) && isfinite(dy_m)) {
+        p->x_m += dx_m;
+        p->y_m += dy_m;
+    }
 }
 
 void tsc_plant_status(const tsc_plant_t *p, tsc_plant_status_t *st)

@@ -94,6 +94,7 @@ typedef struct {
     uint64_t rng;
     bool cmd_timed_out;
     uint32_t commands, timeouts, feedback_packets, tx_overflows;
+    uint8_t bumper;              /* bumper bits reported in CoreSensors */
     uint8_t tx[TSC_PLANT_TX_CAP];
     size_t tx_head, tx_len;
 } tsc_plant_t;
@@ -122,6 +123,18 @@ void tsc_plant_step(tsc_plant_t *p, double dt_s);
 
 /* Moves up to cap queued feedback bytes into buf; returns the count. */
 size_t tsc_plant_tx(tsc_plant_t *p, uint8_t *buf, size_t cap);
+
+/* Contact with another body (the simulator's world, host/sim): the Kobuki's bumper bits
+ * (TSC_PLANT_BUMPER_*) reported in every CoreSensors packet from the next one on, until set
+ * again (0: released). */
+#define TSC_PLANT_BUMPER_RIGHT 0x01u
+#define TSC_PLANT_BUMPER_CENTRE 0x02u
+#define TSC_PLANT_BUMPER_LEFT 0x04u
+void tsc_plant_set_bumper(tsc_plant_t *p, uint8_t bumper);
+
+/* Moves the true pose by (dx_m, dy_m) without turning the wheels: another body pushes the
+ * base, whose wheels slip, so the encoders and the gyro do not see it. */
+void tsc_plant_push(tsc_plant_t *p, double dx_m, double dy_m);
 
 /* Ground truth, for tests and trajectory logs. */
 tsc_plant_pose_t tsc_plant_pose(const tsc_plant_t *p);

@@ -517,7 +517,7 @@ int main(int argc, char **argv)
         uint64_t now = sim_now_us(&a);
         char name[256];
         tsc_dsp_log_meta_t meta = {o.scenario != NULL ? o.scenario : base_name(o.clients, name, sizeof name), o.can,
-                                   o.speedup, now};
+                                   o.speedup, now, NULL, -1};
         if (tsc_dispatch_logs_close(&a.logs, a.d, &meta) != 0 && a.exit_code == 0) {
             a.exit_code = TSC_DSP_EXIT_FAIL;
         }

@@ -37,6 +37,8 @@ void tsc_dsp_config_default(tsc_dsp_config_t *cfg)
     cfg->pose_period_ms = TSC_POSE_PERIOD_MS;
     cfg->status_period_ms = TSC_STATUS_PERIOD_MS;
     cfg->heartbeat_period_ms = TSC_ROBOT_HEARTBEAT_PERIOD_MS;
+    cfg->separation_m = -1.0;
+    cfg->margin_m = TSC_DSP_DEFAULT_MARGIN_M;
 }
 
 const char *tsc_dsp_config_check(const tsc_dsp_config_t *c)
@@ -79,6 +81,9 @@ const char *tsc_dsp_config_check(const tsc_dsp_config_t *c)
         c->pose_period_ms > 10000u || c->status_period_ms < 10u || c->status_period_ms > 10000u ||
         c->heartbeat_period_ms < 50u || c->heartbeat_period_ms > 10000u) {
         return "watchdog must be 50..60000 ms and the telemetry periods 10..10000 ms (heartbeat 50..)";
+    }
+    if (!(c->separation_m < 0.0 || tsc_dsp_in_range(c->separation_m, 0.0, 10.0)) || !tsc_dsp_in_range(c->margin_m, 0.0, 1.0)) {
+        return "separation must be 0 (off) or in (0, 10] m, and the margin in [0, 1] m";
     }
     return NULL;
 }
@@ -215,6 +220,12 @@ static uint64_t next_due(const tsc_dsp_t *d)
     if (d->stopping && d->estop_due_us < due) {
         due = d->estop_due_us;
     }
+    for (unsigned i = TSC_NODE_ID_MIN; i < TSC_DSP_NODES; i++) {
+        const tsc_dsp_robot_t *r = &d->robots[i];
+        if (r->held && r->release_us < due) {
+            due = r->release_us;
+        }
+    }
     return due;
 }
 
@@ -230,7 +241,15 @@ void tsc_dsp_out_end(const tsc_dsp_t *d, tsc_dsp_out_t *out)
 static const char *const EVENT_NAMES[TSC_DSP_EV_COUNT] = {
     "discovered", "discovery", "configured", "nack", "excluded", "estop", "released", "lost", "back",
     "rebooted", "joined", "plan_dropped", "replan", "plan", "iteration", "deployed", "clients",
-    "bad_frame", "other_host", "stop", "stopped", "error"};
+    "bad_frame", "other_host", "stop", "stopped", "error", "traffic", "blocked", "gone"};
+
+void tsc_dsp_closest_update(tsc_dsp_closest_t *c, double distance_m, uint64_t t_us, uint8_t a, uint8_t b,
+                            double contact_m)
+{
+    if (!c->have || distance_m < c->distance_m) {
+        *c = (tsc_dsp_closest_t){true, distance_m, t_us, a, b, contact_m};
+    }
+}
 
 const char *tsc_dsp_event_name(tsc_dsp_event_type_t type)
 {
@@ -383,13 +402,47 @@ void tsc_dsp_poll_link(tsc_dsp_t *d, tsc_dsp_robot_t *r, uint64_t now_us, tsc_ds
 
 /* ---- time ----------------------------------------------------------------------------- */
 
+/* The gone robots, named one per heartbeat in turn; 0 when there is none. */
+static uint8_t next_gone(tsc_dsp_t *d)
+{
+    for (unsigned k = 0u; k < TSC_NODE_ID_MAX; k++) {
+        unsigned node = TSC_NODE_ID_MIN + (d->gone_cursor + k) % TSC_NODE_ID_MAX;
+        if (d->robots[node].gone) {
+            d->gone_cursor = node % TSC_NODE_ID_MAX;
+            return (uint8_t)node;
+        }
+    }
+    return 0u;
+}
+
+int tsc_dsp_forget(tsc_dsp_t *d, uint64_t now_us, uint8_t node, tsc_dsp_out_t *out)
+{
+    tsc_dsp_out_begin(out);
+    if (node < TSC_NODE_ID_MIN || node > TSC_NODE_ID_MAX) {
+        tsc_dsp_out_end(d, out);
+        return -1;
+    }
+    tsc_dsp_robot_t *r = &d->robots[node];
+    r->gone = true;
+    tsc_dsp_event(d, out, now_us, TSC_DSP_EV_GONE, node, "robot %u reported gone: the robots stop avoiding its last pose",
+                  node);
+    if (r->known) {
+        char why[48];
+        snprintf(why, sizeof why, "robot %u gone", node);
+        r->role = TSC_DSP_ROBOT_LOST;
+        tsc_dsp_leave_plan(d, r, now_us, out, why);
+    }
+    tsc_dsp_out_end(d, out);
+    return 0;
+}
+
 static void heartbeat(tsc_dsp_t *d, uint64_t now_us, tsc_dsp_out_t *out)
 {
     if (now_us < d->hb_due_us) {
         return;
     }
     tsc_host_heartbeat_msg_t m = {.plan_epoch = d->have_epoch ? d->epoch : 0u, .counter = d->hb_counter++,
-                                  .host_state = d->host_state};
+                                  .host_state = d->host_state, .gone_node = next_gone(d)};
     tsc_can_frame_t f;
     if (tsc_host_heartbeat_pack(&m, &f, NULL) == TSC_CODEC_OK) {
         send(out, &f);

@@ -51,6 +51,7 @@
 #include "dispatch/tsc_dsp_job.h"
 #include "dispatch/tsc_dsp_link.h"
 #include "opt/tsc_opt.h"
+#include "traffic/tsc_traffic.h"
 #include "tsc_proto.h"
 
 #define TSC_DSP_NODES (TSC_NODE_ID_MAX + 1u) /* robots are indexed by node id 1..127 */
@@ -63,6 +64,8 @@
 #define TSC_DSP_STALL_GAIN 1e-4       /* ... by this relative margin end the epoch */
 #define TSC_DSP_STOP_RESEND_MS 200u   /* stop: TSC_ESTOP STOP repeated this often */
 #define TSC_DSP_BAD_FRAME_EVENTS 10u  /* refused robot frames reported one by one, then counted */
+#define TSC_DSP_DEFAULT_MARGIN_M 0.05 /* separation r_i + r_j + margin between robot centres */
+#define TSC_DSP_DEFAULT_RADIUS_M 0.177 /* a robot's footprint until its TSC_STATUS says (a Kobuki) */
 
 /* Exit codes the core may finish with (tsc-dispatch returns them). */
 #define TSC_DSP_EXIT_OK 0
@@ -95,6 +98,10 @@ typedef struct {
     double arrival_radius_m;
     uint16_t watchdog_ms;          /* robots' host-heartbeat timeout */
     uint16_t pose_period_ms, status_period_ms, heartbeat_period_ms;
+    /* peer avoidance (the robots' safety filter and the dispatcher's traffic planning) */
+    double separation_m;           /* < 0: from the footprints, r_i + r_j + margin_m; 0: off (the
+                                      paper's behaviour); > 0: this between robot centres */
+    double margin_m;
 } tsc_dsp_config_t;
 
 typedef enum {
@@ -103,7 +110,7 @@ typedef enum {
     TSC_DSP_EV_REBOOTED, TSC_DSP_EV_JOINED, TSC_DSP_EV_PLAN_DROPPED, TSC_DSP_EV_REPLAN,
     TSC_DSP_EV_PLAN, TSC_DSP_EV_ITERATION, TSC_DSP_EV_DEPLOYED, TSC_DSP_EV_CLIENTS,
     TSC_DSP_EV_BAD_FRAME, TSC_DSP_EV_OTHER_HOST, TSC_DSP_EV_STOP, TSC_DSP_EV_STOPPED,
-    TSC_DSP_EV_ERROR, TSC_DSP_EV_COUNT
+    TSC_DSP_EV_ERROR, TSC_DSP_EV_TRAFFIC, TSC_DSP_EV_BLOCKED, TSC_DSP_EV_GONE, TSC_DSP_EV_COUNT
 } tsc_dsp_event_type_t;
 
 typedef struct {
@@ -135,6 +142,15 @@ typedef struct {
     double x_m, y_m;
 } tsc_dsp_wp_record_t;
 
+/* The closest two robots came, centre to centre. */
+typedef struct {
+    bool have;
+    double distance_m;
+    uint64_t t_us;                 /* from the dispatcher's start */
+    uint8_t a, b;                  /* the pair's node ids, a < b */
+    double contact_m;              /* r_a + r_b: below this their footprints touch */
+} tsc_dsp_closest_t;
+
 typedef enum {
     TSC_DSP_ROBOT_NEW = 0,         /* heard, not configured yet */
     TSC_DSP_ROBOT_CONFIGURING,
@@ -157,11 +173,17 @@ typedef struct {
     uint16_t reported_epoch;
     uint8_t fw_major, fw_minor;
     double x_m, y_m, theta_rad;
+    uint64_t pose_us;              /* when the latest pose was heard */
     double start_x_m, start_y_m, start_theta_rad;
     bool have_status;
     uint8_t st_state, st_seq, queue_depth;
     bool st_final, st_current;     /* st_current: sent after this robot adopted the epoch */
     bool saturated, detour, base_fault;
+    bool avoiding, blocked;        /* the safety filter acted / holds it from progress */
+    double radius_m;               /* footprint (TSC_STATUS), TSC_DSP_DEFAULT_RADIUS_M until heard */
+    uint32_t avoid_periods;        /* status periods with Avoiding set */
+    uint32_t avoid_episodes;       /* runs of them */
+    uint32_t blocked_periods;      /* status periods with Blocked set */
     double rho_m, alpha_rad;
     uint8_t loop_overruns;
     uint16_t frames_refused;
@@ -177,6 +199,16 @@ typedef struct {
     double best_x_m, best_y_m;     /* paper mode: the best iterate of the epoch */
     bool stop_acked;
     uint32_t times_lost;
+    /* traffic: a held start, and what the planner did to this robot */
+    bool held;                     /* waypoints wait until release_us */
+    uint64_t release_us;
+    bool held_final;
+    tsc_traffic_plan_t held_plan;
+    uint32_t delays, detours, targets_moved;
+    double delay_s;                /* total start delay */
+    uint16_t blocked_epoch;        /* last epoch a Blocked report re-planned (with have_blocked) */
+    bool have_blocked;
+    bool gone;                     /* reported gone by the operator: robots forget it */
     tsc_dsp_link_t link;
     tsc_dsp_wp_record_t *wps;      /* every waypoint ever sent to it */
     size_t n_wps, cap_wps;
@@ -227,6 +259,9 @@ typedef struct {
     int exit_code;
     bool other_host_seen;
     uint32_t bad_frames;
+    tsc_dsp_closest_t closest;     /* from the measured poses (each robot's latest) */
+    uint32_t interventions[TSC_TRAFFIC_UNRESOLVED + 1]; /* by tsc_traffic_kind_t */
+    unsigned gone_cursor;          /* the next gone robot a heartbeat names */
     /* record */
     tsc_dsp_event_t *events;
     size_t n_events, cap_events;
@@ -253,7 +288,8 @@ typedef struct {
 /* Defaults: direct mode, global method (tsc_opt defaults), 1 robot expected, discovery 10 s,
  * configuration 5 s, lost after 1.5 s, rto 200 ms doubling to 3.2 s, H every 250 ms, stop
  * within 1 s, 3 re-plans, tolerance 0.05 m, profile as reported, omega_max pi, 100 Hz,
- * p 0.75, q 2, k 2, eta 0.5, arrival 0.05 m, watchdog 1000 ms, telemetry at the DBC periods. */
+ * p 0.75, q 2, k 2, eta 0.5, arrival 0.05 m, watchdog 1000 ms, telemetry at the DBC periods,
+ * separation from the footprints with a 0.05 m margin. */
 void tsc_dsp_config_default(tsc_dsp_config_t *cfg);
 
 /* NULL if cfg is usable, else a short reason naming the setting. */
@@ -264,6 +300,11 @@ const char *tsc_dsp_config_check(const tsc_dsp_config_t *cfg);
 tsc_dsp_t *tsc_dsp_new(const tsc_dsp_config_t *cfg, const tsc_dsp_clients_t *clients, char *err,
                        size_t err_size);
 void tsc_dsp_free(tsc_dsp_t *d);
+
+/* The operator reports robot node gone from the floor: it leaves the plan and is named in
+ * TSC_HOST_HEARTBEAT.GoneNode, so the robots stop avoiding where it was. Heard again, it is
+ * a robot like any other. Returns 0, or -1 for a bad node. */
+int tsc_dsp_forget(tsc_dsp_t *d, uint64_t now_us, uint8_t node, tsc_dsp_out_t *out);
 
 /* Speed (m/s, within the TSC_CONFIG range) robot node is to be configured with, instead of
  * the one it reports. Returns 0, or -1 for a bad node or speed. */
@@ -304,6 +345,10 @@ size_t tsc_dsp_active(const tsc_dsp_t *d, uint8_t *nodes);
  * is a node id (0 when there is no active robot), count_by_node[node] the clients per robot
  * (size TSC_DSP_NODES). Returns H (s) there, NAN without active robots. */
 double tsc_dsp_assignment(const tsc_dsp_t *d, uint8_t *assign_node, size_t *count_by_node);
+
+/* Folds one more pair distance into *c if it is the closest yet. */
+void tsc_dsp_closest_update(tsc_dsp_closest_t *c, double distance_m, uint64_t t_us, uint8_t a, uint8_t b,
+                            double contact_m);
 
 const char *tsc_dsp_event_name(tsc_dsp_event_type_t type);
 const char *tsc_dsp_role_name(tsc_dsp_role_t role);

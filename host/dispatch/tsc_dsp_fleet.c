@@ -35,6 +35,10 @@ static void pages_for(const tsc_dsp_t *d, const tsc_dsp_robot_t *r, tsc_config_m
     pages[3].pose_period_ms = c->pose_period_ms;
     pages[3].status_period_ms = c->status_period_ms;
     pages[3].heartbeat_period_ms = c->heartbeat_period_ms;
+    pages[4].page = TSC_WIRE_PAGE_SAFETY;
+    pages[4].avoid = c->separation_m != 0.0;
+    pages[4].margin_m = (float)c->margin_m;
+    pages[4].min_separation_m = c->separation_m > 0.0 ? (float)c->separation_m : 0.0f;
 }
 
 static void ready(tsc_dsp_t *d, tsc_dsp_robot_t *r, uint64_t now_us, tsc_dsp_out_t *out, const char *how)
@@ -113,6 +117,7 @@ static tsc_dsp_robot_t *touch(tsc_dsp_t *d, uint8_t node, uint64_t now_us, tsc_d
         r->speed_given = given;
         r->speed_m_s = speed;
         r->role = TSC_DSP_ROBOT_NEW;
+        r->radius_m = TSC_DSP_DEFAULT_RADIUS_M;
         r->first_rx_us = now_us;
         tsc_dsp_link_init(&r->link, node, d->cfg.rto_min_ms, d->cfg.rto_max_ms);
     } else if (r->role == TSC_DSP_ROBOT_LOST) {
@@ -122,6 +127,7 @@ static tsc_dsp_robot_t *touch(tsc_dsp_t *d, uint8_t node, uint64_t now_us, tsc_d
               tsc_dsp_us_s(now_us - r->last_rx_us));
     }
     r->last_rx_us = now_us;
+    r->gone = false;
     return r;
 }
 
@@ -211,11 +217,31 @@ static void on_heartbeat(tsc_dsp_t *d, tsc_dsp_robot_t *r, const tsc_robot_heart
     announce(d, r, now_us, out);
 }
 
+/* The measured separation: r's new pose against every other robot's latest, where that
+ * one is at most a pose period and a half old (older poses would make robots that never met
+ * look close). */
+static void measure_separation(tsc_dsp_t *d, const tsc_dsp_robot_t *r, uint64_t now_us)
+{
+    uint64_t fresh_us = tsc_dsp_ms_us(d->cfg.pose_period_ms) * 3u / 2u;
+    for (unsigned i = TSC_NODE_ID_MIN; i < TSC_DSP_NODES; i++) {
+        const tsc_dsp_robot_t *o = &d->robots[i];
+        if (o == r || !o->known || !o->have_pose || o->role == TSC_DSP_ROBOT_LOST || now_us - o->pose_us > fresh_us) {
+            continue;
+        }
+        double dist = hypot(r->x_m - o->x_m, r->y_m - o->y_m);
+        uint8_t a = r->node < o->node ? r->node : o->node;
+        uint8_t b = r->node < o->node ? o->node : r->node;
+        tsc_dsp_closest_update(&d->closest, dist, now_us - d->t0_us, a, b, r->radius_m + o->radius_m);
+    }
+}
+
 static void on_pose(tsc_dsp_t *d, tsc_dsp_robot_t *r, const tsc_pose_msg_t *m, uint64_t now_us, tsc_dsp_out_t *out)
 {
     r->x_m = (double)m->x_m;
     r->y_m = (double)m->y_m;
     r->theta_rad = (double)m->theta_rad;
+    r->pose_us = now_us;
+    measure_separation(d, r, now_us);
     if (!r->have_pose) {
         r->have_pose = true;
         r->start_x_m = r->x_m;
@@ -243,6 +269,22 @@ static void on_status(tsc_dsp_t *d, tsc_dsp_robot_t *r, const tsc_status_msg_t *
     r->saturated = m->saturated;
     r->detour = m->detour;
     r->base_fault = m->base_fault;
+    r->radius_m = (double)m->radius_m;
+    r->avoid_periods += m->avoiding ? 1u : 0u;
+    r->avoid_episodes += m->avoiding && !r->avoiding ? 1u : 0u;
+    r->avoiding = m->avoiding;
+    r->blocked = m->blocked;
+    r->blocked_periods += m->blocked ? 1u : 0u;
+    if (m->blocked && r->member && r->adopted && !d->stopping && !(r->have_blocked && r->blocked_epoch == d->epoch)) {
+        char why[64];
+        r->have_blocked = true;
+        r->blocked_epoch = d->epoch;
+        snprintf(why, sizeof why, "robot %u is blocked", r->node);
+        tsc_dsp_event(d, out, now_us, TSC_DSP_EV_BLOCKED, r->node,
+                      "robot %u reports Blocked (its filter has kept it from its target for 2 s): re-planning from "
+                      "where the fleet stands", r->node);
+        tsc_dsp_request_plan(d, now_us, out, why);
+    }
     r->rho_m = (double)m->rho_m;
     r->alpha_rad = (double)m->alpha_rad;
     r->st_current = r->adopted;

@@ -23,7 +23,7 @@
 
 #include "tsc_proto.h"
 
-#define TSC_DSP_LINK_PAGES 4u     /* TSC_CONFIG pages 0..3 */
+#define TSC_DSP_LINK_PAGES 5u     /* TSC_CONFIG pages 0..4 */
 #define TSC_DSP_LINK_WP_MAX 128u  /* seq is 7 bits: 0..127 per epoch */
 
 typedef struct {

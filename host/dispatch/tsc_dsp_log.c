@@ -53,7 +53,7 @@ static void put_pose(FILE *f, double x, double y, double theta)
     fputc(']', f);
 }
 
-static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients)
+static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients, double status_s)
 {
     fprintf(f, "    {\"id\": %u, \"speed\": ", r->node);
     put_num(f, r->speed_m_s > 0.0 ? r->speed_m_s : r->reported_speed_m_s);
@@ -66,6 +66,15 @@ static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients)
             r->times_lost);
     fprintf(f, ", \"transmissions\": %u, \"retransmissions\": %u, \"nacks\": %u, \"loop_overruns\": %u",
             r->link.transmissions, r->link.retransmissions, r->link.nacks, r->loop_overruns);
+    fputs(",\n     \"radius_m\": ", f);
+    put_num(f, r->radius_m);
+    fprintf(f, ", \"avoid_episodes\": %u, \"avoid_s\": ", r->avoid_episodes);
+    put_num(f, status_s * r->avoid_periods);
+    fputs(", \"blocked_s\": ", f);
+    put_num(f, status_s * r->blocked_periods);
+    fprintf(f, ", \"start_delays\": %u, \"start_delay_s\": ", r->delays);
+    put_num(f, r->delay_s);
+    fprintf(f, ", \"detours\": %u, \"targets_moved\": %u", r->detours, r->targets_moved);
     fputs(",\n     \"waypoints\": [", f);
     for (size_t k = 0; k < r->n_wps; k++) {
         const tsc_dsp_wp_record_t *w = &r->wps[k];
@@ -80,6 +89,35 @@ static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients)
         fputc('}', f);
     }
     fputs("]}", f);
+}
+
+static void put_closest(FILE *f, const tsc_dsp_log_meta_t *meta, const tsc_dsp_t *d)
+{
+    const tsc_dsp_closest_t *c = meta->truth != NULL ? meta->truth : &d->closest;
+    fputs("  \"min_separation_m\": ", f);
+    put_num(f, c->have ? c->distance_m : (double)NAN);
+    fputs(",\n  \"min_separation\": ", f);
+    if (c->have) {
+        fputs("{\"t\": ", f);
+        put_num(f, t_s(c->t_us));
+        fprintf(f, ", \"pair\": [%u, %u], \"contact_m\": ", c->a, c->b);
+        put_num(f, c->contact_m);
+        fprintf(f, ", \"source\": \"%s\"}", meta->truth != NULL ? "ground truth" : "measured poses");
+    } else {
+        fputs("null", f);
+    }
+    fprintf(f, ",\n  \"interventions\": {\"%s\": %u, \"%s\": %u, \"%s\": %u, \"%s\": %u}",
+            tsc_traffic_kind_name(TSC_TRAFFIC_TARGET), d->interventions[TSC_TRAFFIC_TARGET],
+            tsc_traffic_kind_name(TSC_TRAFFIC_DELAY), d->interventions[TSC_TRAFFIC_DELAY],
+            tsc_traffic_kind_name(TSC_TRAFFIC_DETOUR), d->interventions[TSC_TRAFFIC_DETOUR],
+            tsc_traffic_kind_name(TSC_TRAFFIC_UNRESOLVED), d->interventions[TSC_TRAFFIC_UNRESOLVED]);
+    fputs(",\n  \"contacts\": ", f);
+    if (meta->contacts >= 0) {
+        fprintf(f, "%ld", meta->contacts);
+    } else {
+        fputs("null", f);
+    }
+    fputs(",\n", f);
 }
 
 static void put_clients(FILE *f, const tsc_dsp_clients_t *c)
@@ -181,7 +219,7 @@ int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *m
         bool dealt_with = r->configured || r->role == TSC_DSP_ROBOT_EXCLUDED || r->role == TSC_DSP_ROBOT_ESTOP;
         if (r->known && r->announced && r->have_pose && dealt_with) {
             fputs(first ? "" : ",\n", f);
-            put_robot(f, r, counts[i]);
+            put_robot(f, r, counts[i], (double)d->cfg.status_period_ms / 1000.0);
             first = false;
         }
     }
@@ -199,6 +237,7 @@ int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *m
             d->epoch, d->bad_frames);
     put_num(f, t_s(meta->now_us - d->t0_us));
     fputs(",\n", f);
+    put_closest(f, meta, d);
     put_events(f, d);
     fputs("}\n", f);
     free(assign);

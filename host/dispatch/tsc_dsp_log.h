@@ -12,7 +12,12 @@
  *   plus: "deployed", "H_final_s", "H_planned_s", "mean_arrival_s", "epochs", "epoch",
  *   "duration_s", "interface", "expected_robots", "tolerance_m", "bad_frames", and per robot
  *   "profile", "state", "role", "times_lost", "transmissions", "retransmissions", "nacks",
- *   "loop_overruns". Times are simulated seconds from the dispatcher's start; the
+ *   "loop_overruns", "radius_m", "avoid_episodes", "avoid_s" (the robot's safety filter acted:
+ *   runs of status periods with Avoiding set, and their total), "blocked_s";
+ *   "min_separation_m" (closest centre distance of two robots, null before two poses) with
+ *   "min_separation": {"t", "pair": [id, id], "contact_m" (r_a + r_b), "source": "measured
+ *   poses" or "ground truth"}, and "contacts" (footprint contacts, null when unknown).
+ *   Times are simulated seconds from the dispatcher's start; the
  *   assignment, "clients" counts and H_final_s are at the final measured poses of the robots
  *   of the last plan. deployment_time_s runs from the first waypoint sent to the fleet's
  *   arrival at its converged plan (when never deployed: to the end of the run, "deployed"
@@ -33,6 +38,8 @@ typedef struct {
     const char *interface;
     double speedup;
     uint64_t now_us;       /* the caller's clock at the end of the run */
+    const tsc_dsp_closest_t *truth; /* the simulator's ground truth, or NULL: measured poses */
+    long contacts;         /* footprint contacts (the simulator's), < 0: unknown */
 } tsc_dsp_log_meta_t;
 
 /* Writes summary.json to f. Returns 0, or -1 if a write failed. Cost O(n m + record). */

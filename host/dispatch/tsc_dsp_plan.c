@@ -6,7 +6,12 @@
 
 #include "dispatch/tsc_dsp_internal.h"
 
-#define PAPER_ITER_CAP (TSC_DSP_LINK_WP_MAX - 1u)
+#define PAPER_ITER_CAP (TSC_DSP_LINK_WP_MAX - 2u) /* room for a via point before the last */
+#define PI 3.14159265358979323846
+/* A Kobuki's turning authority: min(pi, 2 (0.7 - v) / 0.23), its wheel limit and wheelbase. */
+#define KOBUKI_WHEEL_MAX_M_S 0.7
+#define KOBUKI_WHEELBASE_M 0.23
+#define KOBUKI_BRAKE_M_S2 0.25 /* the node's braking ramp: how long a silent robot may coast */
 
 static double plan_cost(const tsc_dsp_t *d)
 {
@@ -53,6 +58,7 @@ void tsc_dsp_request_plan(tsc_dsp_t *d, uint64_t now_us, tsc_dsp_out_t *out, con
 void tsc_dsp_leave_plan(tsc_dsp_t *d, tsc_dsp_robot_t *r, uint64_t now_us, tsc_dsp_out_t *out, const char *why)
 {
     tsc_dsp_link_cancel(&r->link);
+    r->held = false;
     if (r->member) {
         r->member = false;
         r->adopted = false;
@@ -119,25 +125,192 @@ static size_t members_arrived(const tsc_dsp_t *d, size_t *members)
     return ok;
 }
 
-static void push_all(tsc_dsp_t *d, const tsc_dsp_job_t *job, const double *tx, const double *ty, bool final,
-                     uint64_t now_us, tsc_dsp_out_t *out)
+/* ---- traffic -------------------------------------------------------------------------- */
+
+static bool kobuki(const tsc_dsp_t *d, const tsc_dsp_robot_t *r)
+{
+    int profile = d->cfg.profile >= 0 ? d->cfg.profile : (int)r->profile;
+    return profile == (int)TSC_WIRE_PROFILE_KOBUKI;
+}
+
+static double omega_max_rad_s(const tsc_dsp_t *d, const tsc_dsp_robot_t *r)
+{
+    if (!kobuki(d, r)) {
+        return d->cfg.omega_max_rad_s;
+    }
+    double w = 2.0 * (KOBUKI_WHEEL_MAX_M_S - r->speed_m_s) / KOBUKI_WHEELBASE_M;
+    return w < PI ? (w > 0.01 ? w : 0.01) : PI;
+}
+
+/* How far a silent robot may have gone: at its speed until its watchdog stopped it, then its
+ * braking distance (the same bound the robots use, firmware/core/tsc_peers.h). */
+static double silent_reach_m(const tsc_dsp_t *d, const tsc_dsp_robot_t *r, uint64_t now_us)
+{
+    double v = r->speed_m_s > 0.0 ? r->speed_m_s : r->reported_speed_m_s;
+    double moving_s = (double)d->cfg.watchdog_ms / 1000.0 + (kobuki(d, r) ? v / KOBUKI_BRAKE_M_S2 : 0.0);
+    double silent_s = tsc_dsp_us_s(now_us - r->pose_us);
+    return v * (silent_s < moving_s ? silent_s : moving_s);
+}
+
+static void traffic_config(const tsc_dsp_t *d, tsc_traffic_config_t *c)
+{
+    tsc_traffic_config_default(c);
+    c->margin_m = d->cfg.margin_m;
+    c->separation_m = d->cfg.separation_m > 0.0 ? d->cfg.separation_m : 0.0;
+}
+
+/* The planner's view: the job's robots going to (tx, ty), then every other robot with a pose
+ * where it stands (out of the plan, stopped, lost). Returns the count. */
+static size_t traffic_view(const tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_job_t *job, const double *tx,
+                           const double *ty, tsc_traffic_robot_t *v)
+{
+    size_t n = 0u;
+    for (size_t i = 0; i < job->m; i++) {
+        const tsc_dsp_robot_t *r = &d->robots[job->node[i]];
+        v[n++] = (tsc_traffic_robot_t){r->node, true, kobuki(d, r), r->x_m, r->y_m, r->theta_rad, r->speed_m_s,
+                                       omega_max_rad_s(d, r), r->radius_m, 0.0, tx[i], ty[i]};
+    }
+    for (unsigned k = TSC_NODE_ID_MIN; k < TSC_DSP_NODES; k++) {
+        const tsc_dsp_robot_t *r = &d->robots[k];
+        bool in_job = false;
+        for (size_t i = 0; i < job->m && !in_job; i++) {
+            in_job = job->node[i] == k;
+        }
+        if (r->known && r->have_pose && !r->gone && !in_job) {
+            double grow = r->role == TSC_DSP_ROBOT_LOST ? silent_reach_m(d, r, now_us) : 0.0;
+            v[n++] = (tsc_traffic_robot_t){r->node, false, kobuki(d, r), r->x_m, r->y_m, r->theta_rad, 0.0, 0.0,
+                                           r->radius_m, grow, r->x_m, r->y_m};
+        }
+    }
+    return n;
+}
+
+static void traffic_event(tsc_dsp_t *d, uint64_t now_us, const tsc_traffic_intervention_t *e, tsc_dsp_out_t *out)
+{
+    tsc_dsp_robot_t *r = &d->robots[e->node];
+    d->interventions[e->kind]++;
+    switch (e->kind) {
+    case TSC_TRAFFIC_TARGET:
+        r->targets_moved++;
+        tsc_dsp_event(d, out, now_us, TSC_DSP_EV_TRAFFIC, e->node,
+                      "robot %u: target moved %.3f m to (%.3f, %.3f), clear of the other robots", e->node, e->value,
+                      e->x_m, e->y_m);
+        break;
+    case TSC_TRAFFIC_DELAY:
+        r->delays++;
+        r->delay_s += e->value;
+        tsc_dsp_event(d, out, now_us, TSC_DSP_EV_TRAFFIC, e->node,
+                      "robot %u: start held %.1f s more for robot %u (their paths would meet %.1f s from now)",
+                      e->node, e->value, e->other, e->t_s);
+        break;
+    case TSC_TRAFFIC_DETOUR:
+        r->detours++;
+        tsc_dsp_event(d, out, now_us, TSC_DSP_EV_TRAFFIC, e->node,
+                      "robot %u: detour through (%.3f, %.3f) around robot %u (their paths would meet %.1f s from now)",
+                      e->node, e->x_m, e->y_m, e->other, e->t_s);
+        break;
+    default:
+        tsc_dsp_event(d, out, now_us, TSC_DSP_EV_TRAFFIC, e->node,
+                      "robots %u and %u: predicted to meet %.1f s from now at (%.3f, %.3f); left to their filters",
+                      e->node, e->other, e->t_s, e->x_m, e->y_m);
+        break;
+    }
+}
+
+/* Separated targets, start delays and via points for the job's robots going to (tx, ty).
+ * Separation 0 (the paper's behaviour): the targets as they are. */
+static void plan_traffic(tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_job_t *job, const double *tx,
+                         const double *ty, tsc_traffic_plan_t *plans, tsc_dsp_out_t *out)
 {
     for (size_t i = 0; i < job->m; i++) {
-        tsc_dsp_robot_t *r = &d->robots[job->node[i]];
-        if (tsc_dsp_link_push(&r->link, final, tx[i], ty[i]) < 0) {
-            tsc_dsp_event(d, out, now_us, TSC_DSP_EV_ERROR, r->node, "robot %u: no seq left in epoch %u", r->node,
-                  d->epoch);
-            continue;
+        plans[i] = (tsc_traffic_plan_t){tx[i], ty[i], 0.0, false, 0.0, 0.0, 0.0};
+    }
+    if (d->cfg.separation_m == 0.0) {
+        return;
+    }
+    tsc_traffic_config_t c;
+    traffic_config(d, &c);
+    tsc_traffic_robot_t view[TSC_DSP_NODES];
+    tsc_traffic_plan_t all[TSC_DSP_NODES];
+    tsc_traffic_intervention_t iv[TSC_DSP_NODES];
+    size_t n_iv = 0u;
+    size_t n = traffic_view(d, now_us, job, tx, ty, view);
+    int rc = tsc_traffic_plan(&c, view, n, all, iv, TSC_DSP_NODES, &n_iv);
+    if (rc != TSC_TRAFFIC_OK) {
+        tsc_dsp_event(d, out, now_us, TSC_DSP_EV_ERROR, 0u, "traffic planning failed (%d): targets sent unchanged", rc);
+        return;
+    }
+    memcpy(plans, all, job->m * sizeof plans[0]);
+    for (size_t k = 0; k < n_iv && k < TSC_DSP_NODES; k++) {
+        traffic_event(d, now_us, &iv[k], out);
+    }
+}
+
+/* The verify optimum, with its targets separated as a plan's would be (so that a target
+ * moved apart is not taken for an optimum that moved). */
+static void separate_targets(const tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_job_t *job, double *tx, double *ty)
+{
+    if (d->cfg.separation_m == 0.0) {
+        return;
+    }
+    tsc_traffic_config_t c;
+    traffic_config(d, &c);
+    tsc_traffic_robot_t view[TSC_DSP_NODES];
+    size_t n = traffic_view(d, now_us, job, tx, ty, view);
+    if (tsc_traffic_separate(&c, view, n) >= 0) {
+        for (size_t i = 0; i < job->m; i++) {
+            tx[i] = view[i].tx_m;
+            ty[i] = view[i].ty_m;
         }
+    }
+}
+
+static void push_plan(tsc_dsp_t *d, tsc_dsp_robot_t *r, const tsc_traffic_plan_t *p, bool final, uint64_t now_us,
+                      tsc_dsp_out_t *out)
+{
+    r->held = false;
+    if ((p->via && tsc_dsp_link_push(&r->link, false, p->vx_m, p->vy_m) < 0) ||
+        tsc_dsp_link_push(&r->link, final, p->tx_m, p->ty_m) < 0) {
+        tsc_dsp_event(d, out, now_us, TSC_DSP_EV_ERROR, r->node, "robot %u: no seq left in epoch %u", r->node, d->epoch);
+        return;
+    }
+    tsc_dsp_poll_link(d, r, now_us, out);
+}
+
+/* Held starts whose time has come. */
+static void release_held(tsc_dsp_t *d, uint64_t now_us, tsc_dsp_out_t *out)
+{
+    for (unsigned i = TSC_NODE_ID_MIN; i < TSC_DSP_NODES; i++) {
+        tsc_dsp_robot_t *r = &d->robots[i];
+        if (r->held && r->member && now_us >= r->release_us) {
+            push_plan(d, r, &r->held_plan, r->held_final, now_us, out);
+        }
+    }
+}
+
+static void push_all(tsc_dsp_t *d, const tsc_dsp_job_t *job, const tsc_traffic_plan_t *plans, bool final,
+                     uint64_t now_us, tsc_dsp_out_t *out)
+{
+    double hold_s = 0.0;
+    for (size_t i = 0; i < job->m; i++) {
+        tsc_dsp_robot_t *r = &d->robots[job->node[i]];
         r->have_target = true;
-        r->target_x_m = tx[i];
-        r->target_y_m = ty[i];
-        tsc_dsp_poll_link(d, r, now_us, out);
+        r->target_x_m = plans[i].tx_m;
+        r->target_y_m = plans[i].ty_m;
+        if (plans[i].delay_s > 0.0) {
+            r->held = true;
+            r->release_us = now_us + (uint64_t)(plans[i].delay_s * 1e6);
+            r->held_plan = plans[i];
+            r->held_final = final;
+            hold_s = plans[i].delay_s > hold_s ? plans[i].delay_s : hold_s;
+        } else {
+            push_plan(d, r, &plans[i], final, now_us, out);
+        }
     }
     d->final_sent = final;
     d->H_planned_s = plan_cost(d);
     d->have_plan_H = true;
-    d->step_deadline_us = now_us + step_wait_us(d);
+    d->step_deadline_us = now_us + step_wait_us(d) + (uint64_t)(hold_s * 1e6);
 }
 
 static uint32_t paper_cap(const tsc_dsp_t *d)
@@ -169,6 +342,7 @@ static void apply_plan(tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_job_t *job, 
     d->epochs++;
     for (unsigned i = TSC_NODE_ID_MIN; i < TSC_DSP_NODES; i++) {
         d->robots[i].member = false;
+        d->robots[i].held = false;
     }
     double tx[TSC_DSP_NODES], ty[TSC_DSP_NODES], moved = 0.0;
     for (size_t i = 0; i < job->m; i++) {
@@ -193,7 +367,9 @@ static void apply_plan(tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_job_t *job, 
     d->deployed = false;
     d->host_state = TSC_WIRE_HOST_STATE_DEPLOYING;
     d->planned_once = true;
-    push_all(d, job, tx, ty, final, now_us, out);
+    tsc_traffic_plan_t plans[TSC_DSP_NODES];
+    plan_traffic(d, now_us, job, tx, ty, plans, out);
+    push_all(d, job, plans, final, now_us, out);
     tsc_dsp_sample_H(d, now_us);
     tsc_dsp_event(d, out, now_us, TSC_DSP_EV_PLAN, 0u,
           "epoch %u: %zu robots, %s mode, %s method: H %.3f s now, %.3f s planned (mean arrival %.3f s)%s",
@@ -241,7 +417,9 @@ static void apply_step(tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_job_t *job, 
         }
     }
     bool final = converged || stall || d->iteration >= paper_cap(d);
-    push_all(d, job, tx, ty, final, now_us, out);
+    tsc_traffic_plan_t plans[TSC_DSP_NODES];
+    plan_traffic(d, now_us, job, tx, ty, plans, out);
+    push_all(d, job, plans, final, now_us, out);
     char why[64] = "";
     if (converged) {
         snprintf(why, sizeof why, " (converged: final)");
@@ -257,12 +435,15 @@ static void apply_step(tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_job_t *job, 
 
 static void apply_verify(tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_job_t *job, tsc_dsp_out_t *out)
 {
-    double moved = 0.0;
+    double tx[TSC_DSP_NODES], ty[TSC_DSP_NODES], moved = 0.0;
+    for (size_t i = 0; i < job->m; i++) {
+        tx[i] = job->count[i] == 0u ? job->px_m[i] : job->tx_m[i];
+        ty[i] = job->count[i] == 0u ? job->py_m[i] : job->ty_m[i];
+    }
+    separate_targets(d, now_us, job, tx, ty);
     for (size_t i = 0; i < job->m; i++) {
         const tsc_dsp_robot_t *r = &d->robots[job->node[i]];
-        double tx = job->count[i] == 0u ? job->px_m[i] : job->tx_m[i];
-        double ty = job->count[i] == 0u ? job->py_m[i] : job->ty_m[i];
-        double mv = dist(tx, ty, r->target_x_m, r->target_y_m);
+        double mv = dist(tx[i], ty[i], r->target_x_m, r->target_y_m);
         moved = mv > moved ? mv : moved;
     }
     if (moved < d->cfg.tolerance_m) {
@@ -366,7 +547,11 @@ static size_t count_usable(const tsc_dsp_t *d)
 /* Steps 1-3: what to plan next. */
 void tsc_dsp_plan_tick(tsc_dsp_t *d, uint64_t now_us, tsc_dsp_out_t *out)
 {
-    if (d->job_out || d->discovering || d->stopping || d->finished) {
+    if (d->discovering || d->stopping || d->finished) {
+        return;
+    }
+    release_held(d, now_us, out);
+    if (d->job_out) {
         return;
     }
     size_t configuring = tsc_dsp_count_role(d, TSC_DSP_ROBOT_NEW) + tsc_dsp_count_role(d, TSC_DSP_ROBOT_CONFIGURING);

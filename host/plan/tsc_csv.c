@@ -13,7 +13,7 @@
 #define CAP_START 1024u
 
 static const char *const CLIENT_COLS[] = {"x", "y", "w"};
-static const char *const ROBOT_COLS[] = {"id", "x", "y", "theta", "speed"};
+static const char *const ROBOT_COLS[] = {"id", "x", "y", "theta", "speed", "radius_m"};
 
 typedef struct {
     const char *s;
@@ -149,7 +149,7 @@ static int parse_header(tsc_csv_reader_t *r, span_t text, const span_t *fields, 
     const bool clients = r->kind == TSC_CSV_CLIENTS;
     const char *const *cols = clients ? CLIENT_COLS : ROBOT_COLS;
     const size_t lo = clients ? 2u : 5u;
-    const size_t hi = clients ? 3u : 5u;
+    const size_t hi = clients ? 3u : 6u;
     bool ok = n >= lo && n <= hi;
     for (size_t k = 0; ok && k < n; k++) {
         ok = span_is(fields[k], cols[k]);
@@ -157,7 +157,7 @@ static int parse_header(tsc_csv_reader_t *r, span_t text, const span_t *fields, 
     if (!ok) {
         show(text, shown);
         return fail(r, true, "bad header \"%s\": expected %s", shown,
-                    clients ? "\"x,y\" or \"x,y,w\"" : "\"id,x,y,theta,speed\"");
+                    clients ? "\"x,y\" or \"x,y,w\"" : "\"id,x,y,theta,speed\" or \"id,x,y,theta,speed,radius_m\"");
     }
     r->ncol = n;
     return TSC_CSV_OK;
@@ -169,7 +169,7 @@ static int grow(tsc_csv_reader_t *r)
         return TSC_CSV_OK;
     }
     const size_t cap = r->cap == 0 ? CAP_START : r->cap * 2u;
-    double **cols[5];
+    double **cols[6];
     size_t ncols = 0;
     if (r->kind == TSC_CSV_CLIENTS) {
         cols[ncols++] = &r->clients.x_m;
@@ -182,6 +182,9 @@ static int grow(tsc_csv_reader_t *r)
         cols[ncols++] = &r->robots.y_m;
         cols[ncols++] = &r->robots.theta_rad;
         cols[ncols++] = &r->robots.speed_m_s;
+        if (r->ncol == 6u) {
+            cols[ncols++] = &r->robots.radius_m;
+        }
         uint32_t *id = realloc(r->robots.id, cap * sizeof *id);
         size_t *line = id != NULL ? realloc(r->robot_line, cap * sizeof *line) : NULL;
         if (id != NULL) {
@@ -242,11 +245,11 @@ static int client_row(tsc_csv_reader_t *r, const span_t *f)
 static int robot_row(tsc_csv_reader_t *r, const span_t *f)
 {
     uint32_t id = 0;
-    double v[5];
+    double v[6] = {0.0, 0.0, 0.0, 0.0, 0.0, TSC_CSV_DEFAULT_RADIUS_M};
     if (parse_id(r, f[0], &id) != TSC_CSV_OK) {
         return TSC_CSV_EPARSE;
     }
-    for (size_t k = 1; k < 5u; k++) {
+    for (size_t k = 1; k < r->ncol; k++) {
         if (parse_double(r, f[k], ROBOT_COLS[k], &v[k]) != TSC_CSV_OK) {
             return TSC_CSV_EPARSE;
         }
@@ -258,6 +261,10 @@ static int robot_row(tsc_csv_reader_t *r, const span_t *f)
         return fail(r, true, "field 'speed': must be in [%g, %g] m/s, got %g",
                     TSC_CSV_MIN_SPEED_M_S, TSC_CSV_MAX_SPEED_M_S, v[4]);
     }
+    if (!(v[5] >= TSC_CSV_MIN_RADIUS_M && v[5] <= TSC_CSV_MAX_RADIUS_M)) {
+        return fail(r, true, "field 'radius_m': must be in [%g, %g] m, got %g", TSC_CSV_MIN_RADIUS_M,
+                    TSC_CSV_MAX_RADIUS_M, v[5]);
+    }
     if (grow(r) != TSC_CSV_OK) {
         (void)fail(r, true, "out of memory");
         return TSC_CSV_ENOMEM;
@@ -268,6 +275,9 @@ static int robot_row(tsc_csv_reader_t *r, const span_t *f)
     b->y_m[b->n] = v[2];
     b->theta_rad[b->n] = v[3];
     b->speed_m_s[b->n] = v[4];
+    if (b->radius_m != NULL) {
+        b->radius_m[b->n] = v[5];
+    }
     r->robot_line[b->n] = r->line;
     b->n++;
     return TSC_CSV_OK;
@@ -275,7 +285,7 @@ static int robot_row(tsc_csv_reader_t *r, const span_t *f)
 
 static int line(tsc_csv_reader_t *r, const char *s, size_t len)
 {
-    span_t fields[5];
+    span_t fields[6];
     r->line++;
     if (r->line == 1u && len >= 3u && memcmp(s, "\xEF\xBB\xBF", 3) == 0) {
         s += 3;
@@ -287,7 +297,7 @@ static int line(tsc_csv_reader_t *r, const char *s, size_t len)
     if (len == 0) {
         return fail(r, true, "empty line");
     }
-    const size_t max = r->kind == TSC_CSV_CLIENTS ? 3u : 5u;
+    const size_t max = r->kind == TSC_CSV_CLIENTS ? 3u : 6u;
     const size_t n = split(s, len, fields, max);
     if (r->ncol == 0) {
         return parse_header(r, (span_t){s, len}, fields, n);
@@ -459,6 +469,7 @@ void tsc_csv_robots_free(tsc_csv_robots_t *b)
     free(b->y_m);
     free(b->theta_rad);
     free(b->speed_m_s);
+    free(b->radius_m);
     memset(b, 0, sizeof *b);
 }
 

@@ -2,14 +2,15 @@
  * so a large file never has to be in memory whole, or parsed from one buffer.
  *
  * Clients: header `x,y` or `x,y,w` (metres, weight). Robots: header `id,x,y,theta,speed`
- * (integer id, metres, radians, m/s). Fields may be padded with spaces or tabs; lines end in
+ * (integer id, metres, radians, m/s), optionally followed by `radius_m` (footprint, metres). Fields may be padded with spaces or tabs; lines end in
  * LF or CRLF; a UTF-8 byte-order mark before the header is skipped; the last line may lack
  * its newline.
  *
  * Refused, with "FILE:LINE: field 'NAME': why" (or "FILE:LINE: why" for whole lines):
  * a bad header, an empty line, too many or too few fields, an empty field, text that is not
  * a decimal number, NaN or infinite values, |coordinate| > TSC_CSV_MAX_COORD_M, weights <= 0,
- * speeds outside [TSC_CSV_MIN_SPEED_M_S, TSC_CSV_MAX_SPEED_M_S], ids that are not integers in
+ * speeds outside [TSC_CSV_MIN_SPEED_M_S, TSC_CSV_MAX_SPEED_M_S], footprint radii outside
+ * [TSC_CSV_MIN_RADIUS_M, TSC_CSV_MAX_RADIUS_M], ids that are not integers in
  * [0, 4294967295], duplicate robot ids, lines longer than TSC_CSV_LINE_MAX, and files with no
  * data rows ("FILE: no clients" / "FILE: no robots"). */
 #ifndef TSC_CSV_H
@@ -24,6 +25,9 @@
 #define TSC_CSV_MAX_COORD_M 1e9
 #define TSC_CSV_MIN_SPEED_M_S 1e-6
 #define TSC_CSV_MAX_SPEED_M_S 1e3
+#define TSC_CSV_MIN_RADIUS_M 0.05      /* the robots' footprint range (firmware/core/tsc_safety.h) */
+#define TSC_CSV_MAX_RADIUS_M 2.5
+#define TSC_CSV_DEFAULT_RADIUS_M 0.177 /* a Kobuki */
 
 typedef enum {
     TSC_CSV_OK = 0,
@@ -41,7 +45,7 @@ typedef struct {
     double *w;
 } tsc_csv_clients_t;
 
-/* Parsed robots, in file order. */
+/* Parsed robots, in file order. radius_m is NULL when the file has no radius_m column. */
 typedef struct {
     size_t n;
     uint32_t *id;
@@ -49,6 +53,7 @@ typedef struct {
     double *y_m;
     double *theta_rad;
     double *speed_m_s;
+    double *radius_m;
 } tsc_csv_robots_t;
 
 /* Reader state; the caller owns it (fields are private). */

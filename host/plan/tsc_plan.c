@@ -244,7 +244,7 @@ int tsc_plan_main(int argc, char **argv, FILE *out, FILE *err)
         return 1;
     }
     tsc_csv_clients_t cl = {0, NULL, NULL, NULL};
-    tsc_csv_robots_t rb = {0, NULL, NULL, NULL, NULL, NULL};
+    tsc_csv_robots_t rb = {0, NULL, NULL, NULL, NULL, NULL, NULL};
     int status = 1;
     tsc_csv_init(r, TSC_CSV_ROBOTS, a.robots);
     if (read_csv(a.robots, r, err) == 0) {

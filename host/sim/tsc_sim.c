@@ -7,6 +7,8 @@
 #include <string.h>
 
 #define HOST_PERIOD_US ((uint64_t)TSC_HOST_HEARTBEAT_PERIOD_MS * 1000u)
+#define PI 3.14159265358979323846
+#define BUMPER_CENTRE_RAD (PI / 6.0)   /* the Kobuki's centre bumper: 30 degrees either side */
 
 struct tsc_sim {
     tsc_sim_config_t cfg;
@@ -29,6 +31,9 @@ struct tsc_sim {
     size_t n_samples, cap_samples;
     tsc_dsp_row_t *rows;
     size_t n_rows, cap_rows;
+    uint8_t bumper[TSC_SIM_ROBOTS_MAX];
+    uint32_t bumps[TSC_SIM_ROBOTS_MAX];
+    bool touching[TSC_SIM_ROBOTS_MAX][TSC_SIM_ROBOTS_MAX];
 };
 
 void tsc_sim_config_default(tsc_sim_config_t *cfg)
@@ -58,6 +63,10 @@ static const char *check(const tsc_sim_config_t *cfg, const tsc_sim_robot_t *rob
                 return "node ids must be distinct";
             }
         }
+        if (robots[i].radius_m != 0.0 &&
+            !(robots[i].radius_m >= (double)TSC_SAFETY_RADIUS_MIN_M && robots[i].radius_m <= (double)TSC_SAFETY_RADIUS_MAX_M)) {
+            return "footprint radii must be 0.05..2.5 m";
+        }
     }
     if (cfg->profile != TSC_PROFILE_KOBUKI && cfg->profile != TSC_PROFILE_UNICYCLE) {
         return "profile must be kobuki or unicycle";
@@ -81,6 +90,7 @@ static int init_rig(tsc_sim_t *s, size_t i)
     nc.reg.speed_m_s = (float)r->speed_m_s;
     nc.reg.profile = s->cfg.profile;
     nc.reg.omega_max_rad_s = (float)s->cfg.unicycle_omega_max_rad_s;
+    nc.radius_m = (float)r->radius_m;
     tsc_plant_config_t pc;
     tsc_plant_config_default(&pc, s->cfg.profile);
     if (s->cfg.profile == TSC_PROFILE_UNICYCLE) {
@@ -117,6 +127,9 @@ tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *cli
     s->rigs = rigs;
     memcpy(s->robots, robots, m * sizeof robots[0]);
     for (size_t i = 0; i < m; i++) {
+        if (s->robots[i].radius_m == 0.0) {
+            s->robots[i].radius_m = (double)TSC_SAFETY_DEFAULT_RADIUS_M;
+        }
         s->speed_m_s[i] = robots[i].speed_m_s;
         const int rc = init_rig(s, i);
         if (rc != 0) {
@@ -299,6 +312,56 @@ static void sample(tsc_sim_t *s, uint64_t now_us)
     s->next_sample_us = now_us + (uint64_t)(s->cfg.sample_period_s * 1e6);
 }
 
+/* ---- the floor ------------------------------------------------------------------------ */
+
+/* Which bumper a touch at world bearing bearing_rad sets on a robot heading theta_rad. */
+static uint8_t bumper_for(double bearing_rad, double theta_rad)
+{
+    double rel = remainder(bearing_rad - theta_rad, 2.0 * PI);
+    if (fabs(rel) > 0.5 * PI) {
+        return 0u; /* behind: a Kobuki has no bumper there */
+    }
+    if (fabs(rel) <= BUMPER_CENTRE_RAD) {
+        return TSC_PLANT_BUMPER_CENTRE;
+    }
+    return rel > 0.0 ? TSC_PLANT_BUMPER_LEFT : TSC_PLANT_BUMPER_RIGHT;
+}
+
+/* After the robots' ticks at now_us: the closest approach, and every contact resolved. */
+static void floor_step(tsc_sim_t *s, uint64_t now_us)
+{
+    uint8_t bumper[TSC_SIM_ROBOTS_MAX] = {0};
+    for (size_t i = 0; i < s->m; i++) {
+        for (size_t j = i + 1u; j < s->m; j++) {
+            const tsc_plant_pose_t a = tsc_plant_pose(&s->rigs[i].plant);
+            const tsc_plant_pose_t b = tsc_plant_pose(&s->rigs[j].plant);
+            const double dx = b.x_m - a.x_m, dy = b.y_m - a.y_m;
+            const double d = hypot(dx, dy);
+            const double contact = s->robots[i].radius_m + s->robots[j].radius_m;
+            const uint8_t na = s->robots[i].node_id, nb = s->robots[j].node_id;
+            tsc_dsp_closest_update(&s->stats.closest, d, now_us, na < nb ? na : nb, na < nb ? nb : na, contact);
+            const bool touch = d < contact;
+            s->stats.contacts += touch && !s->touching[i][j] ? 1u : 0u;
+            s->touching[i][j] = touch;
+            if (!touch || s->cfg.dsp.separation_m == 0.0) {
+                continue; /* separation 0: the paper's point robots pass through each other */
+            }
+            const double bearing = atan2(dy, dx);
+            bumper[i] |= bumper_for(bearing, a.theta_rad);
+            bumper[j] |= bumper_for(bearing + PI, b.theta_rad);
+            const double push = 0.5 * (contact - d);
+            const double ux = d > 1e-12 ? dx / d : 1.0, uy = d > 1e-12 ? dy / d : 0.0;
+            tsc_plant_push(&s->rigs[i].plant, -push * ux, -push * uy);
+            tsc_plant_push(&s->rigs[j].plant, push * ux, push * uy);
+        }
+    }
+    for (size_t i = 0; i < s->m; i++) {
+        s->bumps[i] += bumper[i] != 0u && s->bumper[i] == 0u ? 1u : 0u;
+        s->bumper[i] = bumper[i];
+        tsc_plant_set_bumper(&s->rigs[i].plant, bumper[i]);
+    }
+}
+
 /* ---- the loop ------------------------------------------------------------------------- */
 
 static uint64_t robots_due(const tsc_sim_t *s)
@@ -352,6 +415,7 @@ int tsc_sim_run(tsc_sim_t *s)
                     robot_tick(s, i, t);
                 }
             }
+            floor_step(s, t);
         }
         settle_check(s, t);
     }
@@ -401,6 +465,11 @@ const tsc_sim_robot_t *tsc_sim_robot(const tsc_sim_t *s, size_t i)
 const tsc_sim_rig_t *tsc_sim_rig(const tsc_sim_t *s, size_t i)
 {
     return &s->rigs[i];
+}
+
+uint32_t tsc_sim_bumps(const tsc_sim_t *s, size_t i)
+{
+    return s->bumps[i];
 }
 
 size_t tsc_sim_samples(const tsc_sim_t *s)

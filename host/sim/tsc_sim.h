@@ -16,6 +16,13 @@
  *    plan_latency_s of simulated time later (default 0: at once).
  *  - The bases: tsc_plant (Kobuki with its wheel and acceleration limits, or the ideal
  *    unicycle), optionally with the plant's seeded wheel noise, slip and gyro noise.
+ *  - The floor: every robot is a disc of its footprint radius. After each loop period,
+ *    two discs that overlap are pushed apart along the line of their centres, each by half
+ *    the overlap (rigid bodies of equal mass; the wheels slip, the encoders do not see it),
+ *    and a robot whose front half (within 90 degrees of its heading) is touched reports it on
+ *    its bumper as a Kobuki does (right, centre within 30 degrees, left) until the contact
+ *    ends. The node stops its base on a bumper event. With dsp.separation_m 0 (the paper's
+ *    model, for comparison) the robots are points: contacts are counted, not resolved.
  * Ground truth is sampled every sample_period_s: the true poses, the node states and H at the
  * true positions (tsc_opt_cost with every robot's speed).
  *
@@ -35,12 +42,13 @@
 /* Sees every frame put on the bus, at its simulated time (from_host: sent by the dispatcher). */
 typedef void (*tsc_sim_tap_fn)(void *ctx, uint64_t t_us, const tsc_can_frame_t *f, bool from_host);
 
-/* A robot as it is switched on: node id, true start pose, configured speed. The node's
- * odometry starts at the true pose. */
+/* A robot as it is switched on: node id, true start pose, configured speed, footprint. The
+ * node's odometry starts at the true pose. */
 typedef struct {
     uint8_t node_id;        /* 1..127, distinct */
     double x_m, y_m, theta_rad;
     double speed_m_s;
+    double radius_m;        /* footprint; 0: a Kobuki's (TSC_SAFETY_DEFAULT_RADIUS_M) */
 } tsc_sim_robot_t;
 
 typedef struct {
@@ -76,6 +84,8 @@ typedef struct {
     uint64_t robot_ticks;
     uint32_t jobs;                  /* planning jobs run */
     uint32_t inbox_dropped, outbox_dropped, host_out_dropped; /* all 0 unless a bug */
+    tsc_dsp_closest_t closest;      /* true closest approach of two centres, at loop ticks */
+    uint32_t contacts;              /* pairs coming into contact (footprints overlapping) */
 } tsc_sim_stats_t;
 
 typedef struct tsc_sim tsc_sim_t;
@@ -108,6 +118,9 @@ const tsc_dsp_t *tsc_sim_dsp(const tsc_sim_t *s);
 size_t tsc_sim_robots(const tsc_sim_t *s);
 const tsc_sim_robot_t *tsc_sim_robot(const tsc_sim_t *s, size_t i);
 const tsc_sim_rig_t *tsc_sim_rig(const tsc_sim_t *s, size_t i);
+
+/* Robot i's bumper contacts (times one of its bumpers came on). */
+uint32_t tsc_sim_bumps(const tsc_sim_t *s, size_t i);
 
 /* Ground-truth samples k = 0..count-1: sample k, and robot i's true pose and node state at
  * it. */

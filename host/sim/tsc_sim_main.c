@@ -19,7 +19,8 @@ static const char USAGE[] =
     "Runs the dispatcher core and every robot's firmware (node, robot loop, Kobuki driver) on\n"
     "simulated bases over an in-memory CAN bus, in simulated time, until the fleet is deployed.\n"
     "  --clients FILE          header x,y or x,y,w\n"
-    "  --robots FILE           header id,x,y,theta,speed: node ids 1..127, true start poses, speeds\n"
+    "  --robots FILE           header id,x,y,theta,speed[,radius_m]: node ids 1..127, true start\n"
+    "                          poses, speeds, footprint radii (default 0.177 m, a Kobuki)\n"
     "  --mode direct|paper     as tsc-dispatch (default direct)\n"
     "  --method M              global | exact | paper (default: global in direct, paper in paper mode)\n"
     "  --restarts N --seed N --max-iter N   optimizer settings, as tsc-plan\n"
@@ -27,6 +28,9 @@ static const char USAGE[] =
     "  --profile kobuki|unicycle  every robot's base (default kobuki)\n"
     "  --omega-max W           unicycle turn-rate limit, rad/s (default 3.14159)\n"
     "  --arrival M             arrival radius configured by the dispatcher (default 0.05)\n"
+    "  --separation-m M        keep M metres between robot centres; 0: no avoidance at all (the\n"
+    "                          paper's behaviour); default: r_i + r_j + the margin\n"
+    "  --margin-m M            added to the footprints for the default separation (default 0.05)\n"
     "  --noise W,S,G           base disturbances: wheel-speed noise fraction, slip fraction, gyro\n"
     "                          noise rad (default 0,0,0); --plant-seed N seeds them (default 0)\n"
     "  --plan-latency S        simulated time a planning job takes (default 0)\n"
@@ -84,7 +88,7 @@ static int u32(const char *opt, const char *s, double lo, double hi, uint32_t *v
 enum {
     O_CLIENTS = 1, O_ROBOTS, O_MODE, O_METHOD, O_RESTARTS, O_SEED, O_MAX_ITER, O_TOL, O_PROFILE,
     O_OMEGA, O_ARRIVAL, O_NOISE, O_PLANT_SEED, O_LATENCY, O_SAMPLE, O_SETTLE, O_NO_STOP,
-    O_MAX_TIME, O_OUT, O_SCENARIO, O_QUIET, O_HELP
+    O_MAX_TIME, O_OUT, O_SCENARIO, O_QUIET, O_SEPARATION, O_MARGIN, O_HELP
 };
 
 static int option(int c, const char *v, options_t *o)
@@ -125,6 +129,8 @@ static int option(int c, const char *v, options_t *o)
         s->unicycle_omega_max_rad_s = d->omega_max_rad_s;
         return 0;
     case O_ARRIVAL: return num("--arrival", v, 0.001, 1.0, &d->arrival_radius_m);
+    case O_SEPARATION: return num("--separation-m", v, 0.0, 10.0, &d->separation_m);
+    case O_MARGIN: return num("--margin-m", v, 0.0, 1.0, &d->margin_m);
     case O_NOISE:
         if (sscanf(v, "%lf,%lf,%lf%c", &s->wheel_noise_frac, &s->slip_max, &s->gyro_noise_rad,
                    &extra) != 3) {
@@ -155,7 +161,8 @@ static int parse(int argc, char **argv, options_t *o)
         {"sample", required_argument, NULL, O_SAMPLE}, {"settle", required_argument, NULL, O_SETTLE},
         {"no-stop", no_argument, NULL, O_NO_STOP}, {"max-time", required_argument, NULL, O_MAX_TIME},
         {"out", required_argument, NULL, O_OUT}, {"scenario", required_argument, NULL, O_SCENARIO},
-        {"quiet", no_argument, NULL, O_QUIET}, {"help", no_argument, NULL, O_HELP},
+        {"quiet", no_argument, NULL, O_QUIET}, {"separation-m", required_argument, NULL, O_SEPARATION},
+        {"margin-m", required_argument, NULL, O_MARGIN}, {"help", no_argument, NULL, O_HELP},
         {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
     tsc_sim_config_default(&o->cfg);
@@ -251,7 +258,7 @@ static int load(const options_t *o, tsc_dsp_clients_t *clients, tsc_sim_robot_t 
             rc = -1;
         }
         robots[i] = (tsc_sim_robot_t){(uint8_t)rb.id[i], rb.x_m[i], rb.y_m[i], rb.theta_rad[i],
-                                      rb.speed_m_s[i]};
+                                      rb.speed_m_s[i], rb.radius_m != NULL ? rb.radius_m[i] : 0.0};
     }
     if (rc != 0) {
         fprintf(stderr, PROG ": %s: at most 127 robots, ids 1..127\n", o->robots);
@@ -329,8 +336,9 @@ static int write_logs(const tsc_sim_t *s, const options_t *o)
         rc |= close_ok(traj);
     }
     if (sum != NULL) {
-        const tsc_dsp_log_meta_t meta = {o->scenario, "sim", (double)NAN,
-                                         (uint64_t)(tsc_sim_stats(s).end_s * 1e6 + 0.5)};
+        const tsc_sim_stats_t st = tsc_sim_stats(s);
+        const tsc_dsp_log_meta_t meta = {o->scenario, "sim", (double)NAN, (uint64_t)(st.end_s * 1e6 + 0.5),
+                                         &st.closest, (long)st.contacts};
         rc |= tsc_dsp_log_summary(sum, tsc_sim_dsp(s), &meta);
         rc |= close_ok(sum);
     }
@@ -400,11 +408,14 @@ int main(int argc, char **argv)
         }
         printf("%s: %s mode, %zu robots, %zu clients: %s at %.2f s (first waypoint at %.2f s), "
                "H %.3f s (mean arrival %.3f s) at the true final poses; end %.2f s, %u plans, "
-               "%llu + %llu frames (host + robots)\n",
+               "%llu + %llu frames (host + robots); closest approach %.3f m (robots %u and %u at "
+               "%.2f s), %u contacts\n",
                o.scenario, tsc_dsp_mode_name(o.cfg.dsp.mode), m, c->n,
                st.deployed ? "deployed" : "NOT deployed", st.deployed_s, st.first_wp_s, H,
                H / w, st.end_s, st.jobs,
-               (unsigned long long)st.host_frames, (unsigned long long)st.robot_frames);
+               (unsigned long long)st.host_frames, (unsigned long long)st.robot_frames,
+               st.closest.have ? st.closest.distance_m : (double)NAN, st.closest.a, st.closest.b,
+               (double)st.closest.t_us * 1e-6, st.contacts);
     }
     tsc_sim_free(s);
     return rc == 0 ? 0 : 1;

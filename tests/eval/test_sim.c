@@ -100,7 +100,7 @@ END_TEST
 
 #define N_CLIENTS 30u
 static double cx[N_CLIENTS], cy[N_CLIENTS], cw[N_CLIENTS];
-static const tsc_sim_robot_t ROBOTS[2] = {{1u, 0.15, 0.75, 0.785398, 0.15}, {2u, 0.36, 0.05, 0.785398, 0.2}};
+static const tsc_sim_robot_t ROBOTS[2] = {{1u, 0.15, 0.75, 0.785398, 0.15, 0.0}, {2u, 0.36, 0.05, 0.785398, 0.2, 0.0}};
 
 static tsc_dsp_clients_t clients(void)
 {

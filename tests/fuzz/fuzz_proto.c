@@ -17,7 +17,7 @@
 #include "fuzz_util.h"
 #include "tsc_proto.h"
 
-#define MAX_SIGNALS 32u
+#define MAX_SIGNALS TSC_PROTO_SIGNALS_MAX
 #define SENTINEL 0xA5u
 
 /* Bits of the payload that active signals cover, for the page the frame selects. */

@@ -104,7 +104,8 @@ def dump_line(t, name, values, node=0):
 
 
 STATUS = {"State": 2, "Saturated": 1, "Detour": 0, "BaseFault": 0, "CanErrorPassive": 0, "Seq": 4, "Final": 0,
-          "QueueDepth": 1, "Alpha_rad": -0.107, "Rho_m": 1.25}
+          "QueueDepth": 1, "Avoiding": 0, "Blocked": 0, "Alpha_rad": -0.107, "Rho_m": 1.25,
+          "Radius_m": 0.18}
 # can-utils `candump -L` lines (no direction suffix), as a Linux box records them.
 CANDUMP = "\n".join([
     dump_line(1700000000.0, "TSC_POSE", {"X_m": 1.0, "Y_m": -0.004, "Theta_rad": 0.0076, "Counter": 0}, 1),
@@ -129,7 +130,7 @@ def test_candump_text_decodes_to_csv(tmp_path):
     assert pose["signals"] == "X_m=1.000 Y_m=-0.004 Theta_rad=0.0076 Counter=0"
     status = dict(kv.split("=") for kv in rows[1]["signals"].split())
     assert (rows[1]["node"], status["State"], status["Alpha_rad"], status["Rho_m"]) == ("2", "2", "-0.1070", "1.250")
-    assert rows[2]["error"] == "TSC_STATUS: DLC: 2 bytes, expected 7" and rows[2]["signals"] == ""
+    assert rows[2]["error"] == "TSC_STATUS: DLC: 2 bytes, expected 8" and rows[2]["signals"] == ""
     assert (rows[3]["message"], rows[3]["error"], rows[3]["data"]) == ("", "no DBC message", "DEAD")
     config = dict(kv.split("=") for kv in rows[4]["signals"].split())
     assert config == {"Page": "1", "P": "0.7000", "Q": "2.000", "K_1_s": "1.000"}

@@ -20,12 +20,13 @@ def frame(t, name, values, node=0):
 def status(t, node, seq, alpha, state=2, saturated=0, base_fault=0, final=0):
     return frame(t, "TSC_STATUS", {"State": state, "Saturated": saturated, "Detour": 0, "BaseFault": base_fault,
                                    "CanErrorPassive": 0, "Seq": seq, "Final": final, "QueueDepth": 2,
-                                   "Alpha_rad": alpha, "Rho_m": 1.25}, node)
+                                   "Avoiding": 0, "Blocked": 0, "Alpha_rad": alpha, "Rho_m": 1.25,
+                                   "Radius_m": 0.18}, node)
 
 
 def script():
     """Two robots, host commands and answers, plus an unknown id and three malformed frames."""
-    frames = [frame(T0, "TSC_HOST_HEARTBEAT", {"PlanEpoch": 3, "Counter": 0, "HostState": 2})]
+    frames = [frame(T0, "TSC_HOST_HEARTBEAT", {"PlanEpoch": 3, "Counter": 0, "HostState": 2, "GoneNode": 0})]
     for seq, (x, y) in enumerate([(1.5, 2.0), (2.5, -1.0)]):
         frames.append(frame(T0 + 0.01, "TSC_WAYPOINT", {"PlanEpoch": 3, "Seq": seq, "Final": seq, "X_m": x, "Y_m": y}, 1))
         frames.append(frame(T0 + 0.02, "TSC_WAYPOINT_ACK", {"PlanEpoch": 3, "Seq": seq, "Result": 0,
@@ -49,7 +50,7 @@ def script():
         can.Message(timestamp=T0 + 0.91, arbitration_id=0x12345, data=b"\xAA", is_extended_id=True),
         can.Message(timestamp=T0 + 0.92, arbitration_id=0x381, data=b"\x01\x02", is_extended_id=False),  # DLC
         # Alpha_rad raw 0x7FFF = 3.2767 rad, outside [-3.1416, 3.1416]
-        can.Message(timestamp=T0 + 0.93, arbitration_id=0x382, data=bytes([2, 0, 0, 0xFF, 0x7F, 0, 0]),
+        can.Message(timestamp=T0 + 0.93, arbitration_id=0x382, data=bytes([2, 0, 0, 0xFF, 0x7F, 0, 0, 18]),
                     is_extended_id=False),
         can.Message(timestamp=T0 + 0.94, arbitration_id=0x282, data=bytes([9, 0, 0, 0, 0, 0, 0, 0]),
                     is_extended_id=False),  # Page 9: no such page
@@ -90,7 +91,7 @@ def test_fleet_state_from_the_script():
     assert fleet.host.heartbeat["PlanEpoch"] == 3 and fleet.host.estop == "STOP -> all"
     assert set(fleet.unknown) == {(0x555, False), (0x12345, True)}
     assert set(fleet.refused) == {0x381, 0x382, 0x282}
-    assert fleet.refused[0x381].error == "TSC_STATUS: DLC: 2 bytes, expected 7"
+    assert fleet.refused[0x381].error == "TSC_STATUS: DLC: 2 bytes, expected 8"
     assert "Alpha_rad: RANGE" in fleet.refused[0x382].error
     assert "TSC_CONFIG.Page: RANGE" in fleet.refused[0x282].error
     assert (r1.refused, r2.refused) == (1, 2)
@@ -105,7 +106,7 @@ def test_table_shows_robots_unknown_and_refused_frames():
         assert cell in row1, (cell, row1)
     assert "host: DEPLOYING epoch 3" in text and "estop: STOP -> all" in text
     assert "0x555" in text and "01 02" in text and "0x00012345" in text
-    assert "TSC_STATUS: DLC: 2 bytes, expected 7" in text
+    assert "TSC_STATUS: DLC: 2 bytes, expected 8" in text
     rates = lines[lines.index("frames/s") + 1:]
     assert "pose" in rates[0] and "10.0" in rates[1]
 

@@ -42,12 +42,14 @@ static tsc_config_msg_t page(uint8_t p)
     m.pose_period_ms = 100u;
     m.status_period_ms = 200u;
     m.heartbeat_period_ms = 500u;
+    m.avoid = true;
+    m.margin_m = 0.05f;
     return m;
 }
 
-static void pages4(tsc_config_msg_t p[4])
+static void all_pages(tsc_config_msg_t p[TSC_DSP_LINK_PAGES])
 {
-    for (uint8_t i = 0; i < 4u; i++) {
+    for (uint8_t i = 0; i < TSC_DSP_LINK_PAGES; i++) {
         p[i] = page(i);
     }
 }
@@ -110,8 +112,8 @@ START_TEST(test_link_pages_in_order_with_backoff)
 {
     tsc_dsp_link_t l;
     tsc_dsp_link_init(&l, 3u, 200u, 800u);
-    tsc_config_msg_t p[4];
-    pages4(p);
+    tsc_config_msg_t p[TSC_DSP_LINK_PAGES];
+    all_pages(p);
     tsc_dsp_link_configure(&l, p);
     tsc_dsp_link_tx_t tx;
     ck_assert(tsc_dsp_link_poll(&l, 0u, &tx));
@@ -141,7 +143,7 @@ START_TEST(test_link_pages_in_order_with_backoff)
     ck_assert(tsc_dsp_link_poll(&l, t, &tx));
     ck_assert_uint_eq(tx.page, 1u);
     ck_assert_uint_eq(tsc_dsp_link_next_due(&l), t + 200u * MS); /* backoff reset */
-    for (uint8_t pg = 1u; pg < 4u; pg++) {
+    for (uint8_t pg = 1u; pg < TSC_DSP_LINK_PAGES; pg++) {
         ok = cfg_ack(pg, TSC_WIRE_RESULT_OK, 0u);
         ck_assert_int_eq(tsc_dsp_link_on_ack(&l, t, &ok), TSC_DSP_LINK_ACCEPTED);
         (void)tsc_dsp_link_poll(&l, t, &tx);
@@ -155,8 +157,8 @@ START_TEST(test_link_config_nacks)
 {
     tsc_dsp_link_t l;
     tsc_dsp_link_init(&l, 1u, 100u, 1000u);
-    tsc_config_msg_t p[4];
-    pages4(p);
+    tsc_config_msg_t p[TSC_DSP_LINK_PAGES];
+    all_pages(p);
     tsc_dsp_link_configure(&l, p);
     tsc_dsp_link_tx_t tx;
     ck_assert(tsc_dsp_link_poll(&l, 0u, &tx));
@@ -337,7 +339,7 @@ static void fx_tick(fx_t *fx, uint32_t advance_ms)
 /* Answers every configuration page with OK. */
 static void fx_configure(fx_t *fx, uint8_t node)
 {
-    for (uint8_t pg = 0; pg < 4u; pg++) {
+    for (uint8_t pg = 0; pg < TSC_DSP_LINK_PAGES; pg++) {
         fx_ack(fx, node, cfg_ack(pg, TSC_WIRE_RESULT_OK, 0u));
     }
     ck_assert_int_eq(fx->d->robots[node].role, TSC_DSP_ROBOT_READY);
@@ -677,7 +679,7 @@ START_TEST(test_paper_mode_step_waits_for_arrival)
         ck_assert_ptr_null(out_g.job);
     }
     /* arrival (HOLD at seq 0) ends Step 2 at once */
-    tsc_status_msg_t st = {.state = TSC_WIRE_STATE_HOLD, .seq = 0u, .final = false};
+    tsc_status_msg_t st = {.state = TSC_WIRE_STATE_HOLD, .seq = 0u, .final = false, .radius_m = 0.18f};
     tsc_can_frame_t f;
     ck_assert_int_eq(tsc_status_pack(&st, 1u, &f, NULL), TSC_CODEC_OK);
     fx_pose(&fx, 1u, (float)r->target_x_m, (float)r->target_y_m);
@@ -1162,7 +1164,7 @@ START_TEST(test_summary_json_fields)
     char *buf = NULL;
     size_t len = 0;
     FILE *f = open_memstream(&buf, &len);
-    tsc_dsp_log_meta_t meta = {"unit \"fig4\"", "mem0", 4.0, sim_g.now};
+    tsc_dsp_log_meta_t meta = {"unit \"fig4\"", "mem0", 4.0, sim_g.now, NULL, -1};
     ck_assert_int_eq(tsc_dsp_log_summary(f, sim_g.d, &meta), 0);
     fclose(f);
     const char *keys[] = {"\"scenario\": \"unit \\\"fig4\\\"\"", "\"mode\": \"direct\"", "\"method\": \"exact\"",

@@ -146,6 +146,11 @@ START_TEST(robots_parse)
     tsc_csv_robots_free(&r);
     ck_assert_int_eq(robots("id,x,y,theta,speed\n4294967295,0,0,0,1\n", &r), TSC_CSV_OK);
     ck_assert_uint_eq(r.id[0], 4294967295u);
+    ck_assert_ptr_null(r.radius_m);
+    tsc_csv_robots_free(&r);
+    ck_assert_int_eq(robots("id,x,y,theta,speed,radius_m\n1,0,0,0,1,0.25\n2,1,1,0,1,0.177\n", &r), TSC_CSV_OK);
+    ck_assert_double_eq(r.radius_m[0], 0.25);
+    ck_assert_double_eq(r.radius_m[1], 0.177);
     tsc_csv_robots_free(&r);
 }
 END_TEST
@@ -154,7 +159,14 @@ START_TEST(robot_errors)
 {
     refuse_robots("id,x,y,theta,speed\n", "r.csv: no robots");
     refuse_robots("id,x,y,speed\n1,0,0,1\n",
-                  "r.csv:1: bad header \"id,x,y,speed\": expected \"id,x,y,theta,speed\"");
+                  "r.csv:1: bad header \"id,x,y,speed\": expected \"id,x,y,theta,speed\" or "
+                  "\"id,x,y,theta,speed,radius_m\"");
+    refuse_robots("id,x,y,theta,speed,radius_m\n1,0,0,0,1,0.04\n",
+                  "r.csv:2: field 'radius_m': must be in [0.05, 2.5] m, got 0.04");
+    refuse_robots("id,x,y,theta,speed,radius_m\n1,0,0,0,1\n", "r.csv:2: expected 6 fields, got 5");
+    refuse_robots("id,x,y,theta,speed,radius\n1,0,0,0,1,0.2\n",
+                  "r.csv:1: bad header \"id,x,y,theta,speed,radius\": expected \"id,x,y,theta,speed\" or "
+                  "\"id,x,y,theta,speed,radius_m\"");
     refuse_robots("id,x,y,theta,speed\n1,0,0,0,0\n",
                   "r.csv:2: field 'speed': must be in [1e-06, 1000] m/s, got 0");
     refuse_robots("id,x,y,theta,speed\n1,0,0,0,-0.5\n",

@@ -2,10 +2,10 @@
 #ifndef TSC_TEST_VECTORS_H
 #define TSC_TEST_VECTORS_H
 
-#include "tsc_codec.h"
+#include "tsc_proto.h"
 
 #define VEC_MAX 256
-#define VEC_MAX_VALUES 16
+#define VEC_MAX_VALUES TSC_PROTO_SIGNALS_MAX
 
 typedef enum { VEC_OK, VEC_ROUNDS, VEC_ENCODE_REFUSED, VEC_DECODE_REFUSED } vec_kind_t;
 

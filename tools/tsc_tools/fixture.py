@@ -140,7 +140,7 @@ def write_run(folder, seed=7, clients_n=50, duration_s=12.0):
             deployed_t = round(t, 3)
         if ms % 100 == 0:
             _frame(frames, t, "TSC_HOST_HEARTBEAT", {"PlanEpoch": epoch, "Counter": (ms // 100) % 256,
-                                                     "HostState": 3 if deployed_t is not None else 2})
+                                                     "HostState": 3 if deployed_t is not None else 2, "GoneNode": 0})
             for robot in robots:
                 traj.append([f"{t:.2f}", robot.id, f"{robot.x:.4f}", f"{robot.y:.4f}", f"{robot.theta:.4f}", robot.state])
                 _frame(frames, t, "TSC_POSE", {"X_m": robot.x, "Y_m": robot.y, "Theta_rad": robot.theta,
@@ -152,8 +152,9 @@ def write_run(folder, seed=7, clients_n=50, duration_s=12.0):
                 _frame(frames, t, "TSC_STATUS", {"State": number, "Saturated": int(robot.saturated), "Detour": 0,
                                                  "BaseFault": 0, "CanErrorPassive": 0, "Seq": robot.seq,
                                                  "Final": int(robot.seq == len(robot.queue) - 1),
-                                                 "QueueDepth": len(robot.queue) - robot.seq,
-                                                 "Alpha_rad": robot.alpha, "Rho_m": min(robot.rho, 65.535)}, robot.id)
+                                                 "QueueDepth": len(robot.queue) - robot.seq, "Avoiding": 0, "Blocked": 0,
+                                                 "Alpha_rad": robot.alpha, "Rho_m": min(robot.rho, 65.535),
+                                                 "Radius_m": 0.18}, robot.id)
         if ms % 500 == 0:
             h_rows.append([round(t, 2), round(_mean_arrival_s(clients, [(r.x, r.y) for r in robots], speeds), 4),
                            round(planned, 4)])

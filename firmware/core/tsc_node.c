@@ -85,6 +85,13 @@ static tsc_safety_params_t safety_params(const tsc_node_config_t *cfg)
     return p;
 }
 
+static tsc_peers_timing_t peers_timing(const tsc_node_config_t *cfg)
+{
+    tsc_peers_timing_t t = {cfg->pose_period_ms, cfg->heartbeat_timeout_ms, cfg->peer_forget_ms,
+                            TSC_SAFETY_DEFAULT_LOOKAHEAD_M};
+    return t;
+}
+
 static bool period_ok(uint16_t period_ms)
 {
     return period_ms >= 10u && period_ms <= 10000u;
@@ -417,7 +424,8 @@ static void on_peer_frame(tsc_node_t *n, const tsc_codec_msg_t *msg, const tsc_c
         if (tsc_pose_unpack(f, &m, &from, NULL) == TSC_CODEC_OK) {
             tsc_pose_t self = tsc_odom_pose(&n->odom);
             tsc_peers_pose_t p = {m.x_m, m.y_m, m.theta_rad, m.counter};
-            tsc_peers_on_pose(&n->peers, node, n->now_us, &p, n->cfg.pose_period_ms, self.x_m, self.y_m);
+            const tsc_peers_timing_t timing = peers_timing(&n->cfg);
+            tsc_peers_on_pose(&n->peers, node, n->now_us, &p, &timing, self.x_m, self.y_m);
         }
     } else if (msg == &tsc_status_desc) {
         tsc_status_msg_t m;
@@ -591,15 +599,14 @@ static void track(tsc_node_t *n, float dt_s, tsc_node_out_t *out)
 /* The safety filter between the command and the base, against every peer in the table. */
 static void avoid(tsc_node_t *n, tsc_node_out_t *out)
 {
-    const tsc_peers_timing_t timing = {n->cfg.pose_period_ms, n->cfg.heartbeat_timeout_ms, n->cfg.peer_forget_ms};
+    const tsc_peers_timing_t timing = peers_timing(&n->cfg);
     tsc_peers_expire(&n->peers, n->now_us, &timing);
     bool was_active = n->safety.active;
     n->safety.active = false;
     if (!n->cfg.avoid || (out->v_m_s == 0.0f && out->omega_rad_s == 0.0f)) {
         return; /* standing still keeps every constraint */
     }
-    tsc_safety_peer_t peers[TSC_PEERS_MAX];
-    size_t k = tsc_peers_predict(&n->peers, n->now_us, &timing, peers);
+    size_t k = tsc_peers_predict(&n->peers, n->now_us, &timing);
     if (k == 0u) {
         return;
     }
@@ -607,7 +614,7 @@ static void avoid(tsc_node_t *n, tsc_node_out_t *out)
     tsc_safety_params_t prm = safety_params(&n->cfg);
     tsc_safety_in_t in = {pose, cosf(pose.theta_rad), sinf(pose.theta_rad), n->last_v_m_s, n->last_omega_rad_s,
                           out->v_m_s, out->omega_rad_s};
-    (void)tsc_safety_filter(&prm, &in, peers, k, &n->safety);
+    (void)tsc_safety_filter(&prm, &in, n->peers.view, k, &n->safety);
     out->v_m_s = n->safety.v_m_s;
     out->omega_rad_s = n->safety.omega_rad_s;
     if (n->safety.active) {
@@ -754,7 +761,7 @@ tsc_node_view_t tsc_node_view(const tsc_node_t *n)
     v.queue_depth = n->queue.count;
     v.frames_refused = n->frames_refused;
     v.encode_errors = n->encode_errors;
-    v.peers = tsc_peers_count(&n->peers);
+    v.peers = n->peers.count;
     v.avoiding = n->safety.active;
     v.blocked = n->blocked;
     v.avoid_ticks = n->avoid_ticks;

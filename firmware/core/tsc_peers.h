@@ -5,9 +5,10 @@
  * and TSC_ROBOT_HEARTBEAT (state, profile, cruise speed). It holds the TSC_PEERS_MAX
  * robots nearest to this one; a farther newcomer waits until a slot frees.
  *
- * tsc_peers_predict turns the table into what the safety filter needs at a time t:
- *  - fresh (pose younger than 3 pose periods): the pose advanced by its velocity, grown by
- *    a_max age^2 / 2 for what an acceleration could have changed; it shares the avoidance.
+ * tsc_peers_predict readies the table for the safety filter at a time t, in place:
+ *  - fresh (pose younger than 3 pose periods): the look-ahead point is moved on at its
+ *    velocity for the pose's age and grown by a_max age^2 / 2 for what an acceleration
+ *    could have changed; the peer shares the avoidance.
  *  - silent (older): the last fresh prediction grown by what the peer could have moved since
  *    at its cruise speed, up to the time it must have stopped: a robot that hears no host
  *    heartbeat stops within its watchdog timeout (the fleet's, which this robot shares)
@@ -33,35 +34,32 @@
 #define TSC_PEERS_FRESH_PERIODS 3u
 #define TSC_PEERS_SPEED_UNKNOWN_M_S 0.7f   /* before its heartbeat: a Kobuki's wheel limit */
 
+/* What the table keeps of a peer besides what the filter sees. */
 typedef struct {
-    bool used;
-    uint8_t node;
     uint8_t state;              /* TSC_WIRE_STATE_*, from status or heartbeat */
     uint8_t profile;            /* TSC_PROFILE_* */
     bool have_motion;           /* two poses: the velocity is known */
-    float x_m, y_m;
-    float cos_theta, sin_theta;
     uint8_t counter;            /* TSC_POSE.Counter of the last pose */
-    float vx_m_s, vy_m_s;
-    float theta_rad, omega_rad_s;
-    uint64_t pose_us;           /* when the last pose was heard */
-    float radius_m;             /* TSC_SAFETY_DEFAULT_RADIUS_M until heard */
+    float x_m, y_m, theta_rad;  /* the last pose */
+    uint64_t pose_us;           /* when it was heard */
     float speed_m_s;            /* cruise speed, TSC_PEERS_SPEED_UNKNOWN_M_S until heard */
 } tsc_peer_t;
 
+/* peer[0..count) and view[0..count) describe the same robots, in the same order. */
 typedef struct {
+    size_t count;
     tsc_peer_t peer[TSC_PEERS_MAX];
+    tsc_safety_peer_t view[TSC_PEERS_MAX]; /* the filter's input (see tsc_peers_predict) */
     uint32_t turned_away;       /* poses of far newcomers that found the table full */
 } tsc_peers_t;
 
-/* Timing the predictions use (from the node's configuration). */
+/* What the predictions use (from the node's configuration). */
 typedef struct {
     uint32_t pose_period_ms;    /* the fleet's TSC_POSE period */
     uint32_t watchdog_ms;       /* the fleet's host-heartbeat timeout */
     uint32_t forget_ms;         /* silence after which a peer is dropped */
+    float lookahead_m;          /* the safety filter's look-ahead distance l */
 } tsc_peers_timing_t;
-
-void tsc_peers_init(tsc_peers_t *t);
 
 /* A peer's TSC_POSE, as decoded. */
 typedef struct {
@@ -69,11 +67,13 @@ typedef struct {
     uint8_t counter;
 } tsc_peers_pose_t;
 
-/* A TSC_POSE from node, heard at now_us, with this robot at (self_x_m, self_y_m); the
- * fleet sends poses every pose_period_ms. Inserts the peer if there is room, or if it is
- * nearer than the farthest entry (which it replaces). Cost: one sinf and cosf. */
+void tsc_peers_init(tsc_peers_t *t);
+
+/* A TSC_POSE from node, heard at now_us, with this robot at (self_x_m, self_y_m). Inserts
+ * the peer if there is room, or if it is nearer than the farthest entry (which it replaces).
+ * Cost: one sinf and cosf. */
 void tsc_peers_on_pose(tsc_peers_t *t, uint8_t node, uint64_t now_us, const tsc_peers_pose_t *pose,
-                       uint32_t pose_period_ms, float self_x_m, float self_y_m);
+                       const tsc_peers_timing_t *timing, float self_x_m, float self_y_m);
 
 /* State and footprint from a TSC_STATUS; state, profile and speed from a heartbeat. Only
  * for peers already in the table (a position comes first). */
@@ -85,11 +85,9 @@ void tsc_peers_on_heartbeat(tsc_peers_t *t, uint8_t node, uint8_t state, uint8_t
 void tsc_peers_forget(tsc_peers_t *t, uint8_t node);
 void tsc_peers_expire(tsc_peers_t *t, uint64_t now_us, const tsc_peers_timing_t *timing);
 
-/* Peers in the table. */
-size_t tsc_peers_count(const tsc_peers_t *t);
-
-/* Fills out[0..return) (room for TSC_PEERS_MAX) with every peer predicted to now_us. */
-size_t tsc_peers_predict(const tsc_peers_t *t, uint64_t now_us, const tsc_peers_timing_t *timing,
-                         tsc_safety_peer_t *out);
+/* Readies t->view[0..t->count) for the filter at now_us: for each peer the fresh part of the
+ * pose's age (ahead_s), the growth and whether it shares, as above. Returns t->count.
+ * Cost: a dozen flops per peer. */
+size_t tsc_peers_predict(tsc_peers_t *t, uint64_t now_us, const tsc_peers_timing_t *timing);
 
 #endif

@@ -92,13 +92,26 @@ tsc_reg_result_t tsc_reg_validate(const tsc_reg_params_t *prm)
 
 static bool pose_finite(const tsc_pose_t *pose)
 {
-    return isfinite(pose->x_m) && isfinite(pose->y_m) && isfinite(pose->theta_rad);
+    return tsc_finite_f(pose->x_m) && tsc_finite_f(pose->y_m) && tsc_finite_f(pose->theta_rad);
+}
+
+/* x^e for x >= 0: exact without powf for the exponents of the defaults (2p - 1 = 1/2 at
+ * p = 3/4, 2q - 1 = 3 at q = 2), which is most of the step's cost on a Cortex-M4F. */
+static float power(float x, float e)
+{
+    if (e == 0.5f) {
+        return sqrtf(x);
+    }
+    if (e == 3.0f) {
+        return x * x * x;
+    }
+    return powf(x, e);
 }
 
 tsc_reg_result_t tsc_reg_start(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
                                const tsc_pose_t *pose, tsc_point_t target)
 {
-    if (!pose_finite(pose) || !isfinite(target.x_m) || !isfinite(target.y_m)) {
+    if (!pose_finite(pose) || !tsc_finite_f(target.x_m) || !tsc_finite_f(target.y_m)) {
         return TSC_REG_ERR_NOT_FINITE;
     }
     const float dx = target.x_m - pose->x_m;
@@ -138,7 +151,7 @@ static float inside_depth_m2(float r_min, float rho, float sin_alpha, float side
  * radius (d < r_min - h). RUN_OUT ends at depth 0: the band between is the hysteresis. */
 static float run_out_depth_m2(const tsc_reg_state_t *st, const tsc_reg_params_t *prm)
 {
-    const float h = fminf(0.5f * prm->arrival_radius_m, st->r_min_m);
+    const float h = tsc_min_f(0.5f * prm->arrival_radius_m, st->r_min_m);
     return h * (2.0f * st->r_min_m - h);
 }
 
@@ -179,10 +192,10 @@ static float run_out_omega(const tsc_reg_state_t *st, const tsc_reg_params_t *pr
 static float direct_omega_mag(const tsc_reg_state_t *st, const tsc_reg_params_t *prm,
                               float abs_alpha, float phi_s, float dt_s)
 {
-    float w = phi_s + st->gain_p * powf(abs_alpha, 2.0f * prm->p - 1.0f) +
-              st->gain_q * powf(abs_alpha, 2.0f * prm->q - 1.0f) + prm->k * abs_alpha;
-    w = fminf(w, phi_s + abs_alpha / dt_s); /* do not turn past alpha = 0 within one tick */
-    return fmaxf(w, 2.0f * phi_s);          /* the circle through the target: v 2 sin(alpha)/rho */
+    float w = phi_s + st->gain_p * power(abs_alpha, 2.0f * prm->p - 1.0f) +
+              st->gain_q * power(abs_alpha, 2.0f * prm->q - 1.0f) + prm->k * abs_alpha;
+    w = tsc_min_f(w, phi_s + abs_alpha / dt_s); /* do not turn past alpha = 0 within one tick */
+    return tsc_max_f(w, 2.0f * phi_s);          /* the circle through the target: v 2 sin(alpha)/rho */
 }
 
 static float ours_omega(tsc_reg_state_t *st, const tsc_reg_params_t *prm, float alpha,
@@ -196,7 +209,7 @@ static float ours_omega(tsc_reg_state_t *st, const tsc_reg_params_t *prm, float 
     }
     const float w = direct_omega_mag(st, prm, fabsf(alpha), side * phi, dt_s);
     *saturated = w >= st->omega_max_rad_s;
-    return side * fminf(w, st->omega_max_rad_s);
+    return side * tsc_min_f(w, st->omega_max_rad_s);
 }
 
 tsc_reg_result_t tsc_reg_step(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
@@ -214,7 +227,7 @@ tsc_reg_result_t tsc_reg_step(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
     const float rho = sqrtf(dx * dx + dy * dy);
     const float alpha = tsc_reg_wrap_rad(atan2f(dy, dx) - pose->theta_rad);
     const float sin_alpha = sinf(alpha);
-    const float phi = prm->speed_m_s * sin_alpha / fmaxf(rho, RHO_FLOOR_M);
+    const float phi = prm->speed_m_s * sin_alpha / tsc_max_f(rho, RHO_FLOOR_M);
     bool saturated;
     out->omega_rad_s = prm->law == TSC_REG_LAW_PAPER
                            ? paper_omega(st, prm, alpha, phi, &saturated)

@@ -5,7 +5,8 @@
 
 #define EPS 1e-6f
 #define SHARE_RECIPROCAL 0.5f
-#define COS_TIE_CONE 0.8660254f /* cos(TSC_SAFETY_TIE_CONE_RAD) */
+#define COS2_TIE_CONE 0.75f             /* cos^2(TSC_SAFETY_TIE_CONE_RAD) */
+#define INV_1M_COS2_TIE_CONE 4.0f       /* 1 / (1 - cos^2) */
 /* Yielding: the speed falls by this many times the breached fraction of the command, so
  * the yielding robot drops below the other's pace and falls behind it. */
 #define TSC_SAFETY_YIELD_GAIN 3.0f
@@ -13,7 +14,8 @@
  * circles it would wait for ever. */
 #define TSC_SAFETY_YIELD_MAX 0.6f
 
-/* One half-plane n . y >= b in body coordinates y = (v, l omega), |n| = 1. */
+/* One half-plane n . y >= b in body coordinates y = (v, l omega); n need not be a unit
+ * vector (it is the offset between the two look-ahead points). */
 typedef struct {
     float n1, n2;
     float b;
@@ -22,7 +24,7 @@ typedef struct {
 static bool finite_all(const float *v, size_t n)
 {
     for (size_t i = 0u; i < n; i++) {
-        if (!isfinite(v[i])) {
+        if (!tsc_finite_f(v[i])) {
             return false;
         }
     }
@@ -47,11 +49,6 @@ float tsc_safety_separation_m(const tsc_safety_params_t *prm, float peer_radius_
 {
     return prm->min_separation_m > 0.0f ? prm->min_separation_m
                                         : prm->radius_m + peer_radius_m + prm->margin_m;
-}
-
-static float clampf(float v, float lo, float hi)
-{
-    return v < lo ? lo : (v > hi ? hi : v);
 }
 
 /* The box 0 <= y1 <= v_max, |y2| <= y2_max. */
@@ -82,8 +79,9 @@ static bool solve_on_line(const half_plane_t *hp, size_t k, const box_t *box, fl
                           float *y1, float *y2)
 {
     const half_plane_t *c = &hp[k];
-    float q1 = c->b * c->n1, q2 = c->b * c->n2; /* the line's point nearest the origin */
-    float d1 = -c->n2, d2 = c->n1;              /* its direction */
+    const float inv_norm2 = 1.0f / (c->n1 * c->n1 + c->n2 * c->n2);
+    float q1 = c->b * c->n1 * inv_norm2, q2 = c->b * c->n2 * inv_norm2; /* the point nearest 0 */
+    float d1 = -c->n2, d2 = c->n1;                                       /* its direction */
     float lo = -INFINITY, hi = INFINITY;
     bool ok = narrow(d1, -q1, &lo, &hi) && narrow(-d1, q1 - box->v_max, &lo, &hi) &&
               narrow(d2, -box->y2_max - q2, &lo, &hi) && narrow(-d2, q2 - box->y2_max, &lo, &hi);
@@ -93,7 +91,7 @@ static bool solve_on_line(const half_plane_t *hp, size_t k, const box_t *box, fl
     if (!ok) {
         return false;
     }
-    float t = clampf(d1 * (y01 - q1) + d2 * (y02 - q2), lo, hi);
+    float t = tsc_clamp_f((d1 * (y01 - q1) + d2 * (y02 - q2)) * inv_norm2, lo, hi);
     *y1 = q1 + t * d1;
     *y2 = q2 + t * d2;
     return true;
@@ -116,8 +114,8 @@ int tsc_safety_filter(const tsc_safety_params_t *prm, const tsc_safety_in_t *in,
     out->v_m_s = v_nom_m_s;
     out->omega_rad_s = omega_nom_rad_s;
     out->active = false;
-    if (!isfinite(v_nom_m_s) || !isfinite(omega_nom_rad_s) || v_nom_m_s < 0.0f || !isfinite(in->v_m_s) ||
-        !isfinite(in->omega_rad_s)) {
+    if (!tsc_finite_f(v_nom_m_s) || !tsc_finite_f(omega_nom_rad_s) || v_nom_m_s < 0.0f ||
+        !tsc_finite_f(in->v_m_s) || !tsc_finite_f(in->omega_rad_s)) {
         stop(out, v_nom_m_s, omega_nom_rad_s);
         return TSC_SAFETY_EINVAL;
     }
@@ -127,81 +125,83 @@ int tsc_safety_filter(const tsc_safety_params_t *prm, const tsc_safety_in_t *in,
     const float l = prm->lookahead_m, c = in->cos_theta, s = in->sin_theta;
     const box_t box = {v_nom_m_s, l * prm->omega_max_rad_s};
     float y01 = v_nom_m_s;
-    float y02 = clampf(l * omega_nom_rad_s, -box.y2_max, box.y2_max);
+    float y02 = tsc_clamp_f(l * omega_nom_rad_s, -box.y2_max, box.y2_max);
     const float yc1 = in->v_m_s, yc2 = l * in->omega_rad_s; /* the current motion, body frame */
     const float px = in->pose.x_m + l * c, py = in->pose.y_m + l * s;
-    /* |n . y| never exceeds these: within the box, now, and (per peer) the peer's motion */
+    const float gamma = prm->gamma_1_s;
+    /* With D = (x - x_j) in body coordinates and h = |D|^2 - sep^2, a peer's constraint is
+     * D . y >= b with b >= -(|D| speed_cap + gamma h / 2): it cannot bind while
+     * gamma h / 2 > |D| speed_cap, i.e. beyond d = (k + sqrt(k^2 + gamma^2 sep^2)) / gamma,
+     * k = speed_cap (own) or speed_cap + (|y_now| + |v_j|) / 2 (shared). */
     const float speed_cap = box.v_max + box.y2_max;
     const float current_cap = fabsf(yc1) + fabsf(yc2);
-    const float y0_norm = sqrtf(y01 * y01 + y02 * y02);
-    const float gamma = prm->gamma_1_s;
+    const bool fixed = prm->min_separation_m > 0.0f;
+    const float sep0 = (fixed ? prm->min_separation_m : prm->radius_m + prm->margin_m) + 2.0f * l;
+    const float inv_gamma = 1.0f / gamma;
     half_plane_t hp[TSC_SAFETY_PEERS_MAX];
     size_t k = 0u;
-    float bias1 = 0.0f, bias2 = 0.0f, yield = 0.0f;
+    float bias1 = 0.0f, bias2 = 0.0f, yield = 0.0f, nearest_h2 = INFINITY, nearest_d2 = 0.0f, nearest_sep = 0.0f;
     n = n < TSC_SAFETY_PEERS_MAX ? n : TSC_SAFETY_PEERS_MAX;
     for (size_t i = 0u; i < n; i++) {
         const tsc_safety_peer_t *q = &peers[i];
-        const float sep = tsc_safety_separation_m(prm, q->radius_m) + 2.0f * l + q->grow_m;
-        const float dx = px - (q->x_m + l * q->cos_theta), dy = py - (q->y_m + l * q->sin_theta);
+        const float sep = sep0 + (fixed ? 0.0f : q->radius_m) + q->grow_m;
+        const float dx = px - (q->x_m + q->vx_m_s * q->ahead_s), dy = py - (q->y_m + q->vy_m_s * q->ahead_s);
         const float d2 = dx * dx + dy * dy;
-        /* The peer's look-ahead point moves with its centre plus l omega across its heading. */
-        const float qvx = q->shares ? q->vx_m_s - l * q->omega_rad_s * q->sin_theta : 0.0f;
-        const float qvy = q->shares ? q->vy_m_s + l * q->omega_rad_s * q->cos_theta : 0.0f;
-        const float share = q->shares ? SHARE_RECIPROCAL : 1.0f;
-        const float motion_cap = q->shares ? SHARE_RECIPROCAL * (current_cap + fabsf(qvx) + fabsf(qvy)) : 0.0f;
-        const float reach = sep + (speed_cap + motion_cap) / (share * gamma);
+        /* a peer that does not share is taken as standing (its motion is in grow_m) */
+        const float qvx = q->shares ? q->vx_m_s : 0.0f, qvy = q->shares ? q->vy_m_s : 0.0f;
+        const float kk = q->shares ? speed_cap + 0.5f * (current_cap + fabsf(qvx) + fabsf(qvy)) : speed_cap;
+        const float reach = 2.0f * kk * inv_gamma + sep; /* >= the bound above */
         if (d2 >= reach * reach) {
             continue; /* no command within the box can break this constraint */
         }
-        const float d = sqrtf(d2);
-        float nx = -c, ny = -s; /* look-ahead points on top of each other: back off */
-        if (d > EPS) {
-            nx = dx / d;
-            ny = dy / d;
-        }
-        const float n1 = nx * c + ny * s, n2 = -nx * s + ny * c;
-        const float h = d - sep;
-        if (h < out->nearest_h_m) {
-            out->nearest_h_m = h;
+        const float h2 = d2 - sep * sep;
+        if (h2 < nearest_h2) {
+            nearest_h2 = h2;
+            nearest_d2 = d2;
+            nearest_sep = sep;
             out->nearest_node = q->node;
         }
-        /* Our share of dh/dt >= -gamma h. A peer that runs this filter takes half of the change
-         * the pair's current closing rate needs (reciprocal, as with velocity obstacles); we
-         * take it all for one that does not (its motion is in grow_m). Never more than to stop
-         * closing in: standing still always satisfies it. */
-        const float h_pos = h > 0.0f ? h : 0.0f;
-        float b = q->shares ? SHARE_RECIPROCAL * (n1 * yc1 + n2 * yc2 + nx * qvx + ny * qvy - gamma * h_pos)
-                            : -gamma * h_pos;
+        const float n1 = dx * c + dy * s, n2 = dy * c - dx * s; /* D in body coordinates */
+        /* Our share of dh/dt >= -gamma h, dh/dt = 2 D . (dp/dt - dp_j/dt). A peer that runs
+         * this filter takes half of the change the pair's current rate needs (reciprocal, as
+         * with velocity obstacles); we take it all for one that does not (its motion is in
+         * grow_m). Never more than to stop closing in: standing still always satisfies it. */
+        const float gh = 0.5f * gamma * (h2 > 0.0f ? h2 : 0.0f);
+        float b = q->shares ? SHARE_RECIPROCAL * (n1 * yc1 + n2 * yc2 + dx * qvx + dy * qvy - 0.5f * gh) : -gh;
         b = b < 0.0f ? b : 0.0f;
         hp[k++] = (half_plane_t){n1, n2, b};
-        const float approach = -(n1 * y01 + n2 * y02); /* nominal speed into the peer */
-        const float breach = b + approach;              /* b - n . y0 */
-        if (breach > 0.0f && approach > 0.0f && y0_norm > EPS) {
-            out->binding++;
-            /* Right-hand rule: when the nominal motion relative to the peer's heads straight
-             * at it (a collision course no projection would turn off), turn the approach to
-             * the right (the tangent (-n2, n1) of the direction -n to the peer, rotated by
-             * -90 degrees). A peer crossing ahead makes the relative motion pass behind it,
-             * and the projection slides that way by itself. */
-            const float r1 = y01 - (qvx * c + qvy * s), r2 = y02 - (-qvx * s + qvy * c);
-            const float r_norm = sqrtf(r1 * r1 + r2 * r2);
-            const float closing = -(n1 * r1 + n2 * r2);
-            float cone = r_norm > EPS ? (closing / r_norm - COS_TIE_CONE) / (1.0f - COS_TIE_CONE) : 0.0f;
-            cone = clampf(cone, 0.0f, 1.0f) * approach;
-            bias1 += cone * -n2;
-            bias2 += cone * n1;
-            if (q->moving && q->node < prm->node_id) {
-                float w = TSC_SAFETY_YIELD_GAIN * breach / y0_norm;
-                yield = w > yield ? w : yield;
-            }
+        const float approach = -(n1 * y01 + n2 * y02); /* nominal speed into the peer, times |D| */
+        const float breach = b + approach;              /* b - D . y0 */
+        if (!(breach > 0.0f && approach > 0.0f)) {
+            continue;
         }
+        out->binding++;
+        /* Right-hand rule: when the nominal motion relative to the peer's heads straight at
+         * it (a collision course no projection would turn off), turn the approach to the
+         * right, along (-n2, n1): the direction -D to the peer, rotated by -90 degrees. A peer
+         * crossing ahead makes the relative motion pass behind it, and the projection slides
+         * that way by itself. */
+        const float r1 = y01 - (qvx * c + qvy * s), r2 = y02 - (qvy * c - qvx * s);
+        const float closing = -(n1 * r1 + n2 * r2), cone_den = d2 * (r1 * r1 + r2 * r2);
+        if (closing > 0.0f && closing * closing > COS2_TIE_CONE * cone_den) {
+            const float w = (closing * closing / cone_den - COS2_TIE_CONE) * INV_1M_COS2_TIE_CONE * approach / d2;
+            bias1 -= w * n2;
+            bias2 += w * n1;
+        }
+        if (q->moving && q->node < prm->node_id) {
+            const float w = TSC_SAFETY_YIELD_GAIN * breach / sqrtf(d2 * (y01 * y01 + y02 * y02));
+            yield = w > yield ? w : yield;
+        }
+    }
+    if (out->nearest_node != 0u) {
+        out->nearest_h_m = sqrtf(nearest_d2) - nearest_sep;
     }
     if (out->binding == 0u) {
         return TSC_SAFETY_OK;
     }
-    y01 = y01 * (1.0f - clampf(yield, 0.0f, TSC_SAFETY_YIELD_MAX)) + bias1;
+    y01 = y01 * (1.0f - tsc_clamp_f(yield, 0.0f, TSC_SAFETY_YIELD_MAX)) + bias1;
     y02 += bias2;
-    float y1 = clampf(y01, 0.0f, box.v_max), y2 = clampf(y02, -box.y2_max, box.y2_max);
+    float y1 = tsc_clamp_f(y01, 0.0f, box.v_max), y2 = tsc_clamp_f(y02, -box.y2_max, box.y2_max);
     for (size_t j = 0u; j < k; j++) {
         if (hp[j].n1 * y1 + hp[j].n2 * y2 >= hp[j].b - EPS) {
             continue;
@@ -211,8 +211,8 @@ int tsc_safety_filter(const tsc_safety_params_t *prm, const tsc_safety_in_t *in,
             return TSC_SAFETY_ESOLVE;
         }
     }
-    out->v_m_s = clampf(y1, 0.0f, box.v_max);
-    out->omega_rad_s = clampf(y2, -box.y2_max, box.y2_max) / l;
+    out->v_m_s = tsc_clamp_f(y1, 0.0f, box.v_max);
+    out->omega_rad_s = tsc_clamp_f(y2, -box.y2_max, box.y2_max) / l;
     out->active = fabsf(out->v_m_s - v_nom_m_s) > EPS || fabsf(out->omega_rad_s - omega_nom_rad_s) > EPS;
     return TSC_SAFETY_OK;
 }

@@ -75,12 +75,11 @@ typedef struct {
     float omega_max_rad_s;    /* output turn-rate bound, > 0 */
 } tsc_safety_params_t;
 
-/* A peer as the filter sees it, predicted to the time of the step. */
+/* A peer as the filter sees it (tsc_peers.h keeps a table of them up to date). */
 typedef struct {
-    float x_m, y_m;           /* centre */
-    float cos_theta, sin_theta; /* heading */
-    float vx_m_s, vy_m_s;     /* centre velocity (used when it shares) */
-    float omega_rad_s;        /* turn rate (used when it shares) */
+    float x_m, y_m;           /* its look-ahead point, l ahead of its centre, when measured */
+    float vx_m_s, vy_m_s;     /* that point's velocity */
+    float ahead_s;            /* move it on at that velocity for this long: now */
     float radius_m;           /* footprint */
     float grow_m;             /* uncertainty of the position, >= 0 */
     bool shares;              /* runs this filter and takes half of the avoidance */

@@ -172,7 +172,7 @@ static void check_typed(const tsc_codec_msg_t *m, const tsc_can_frame_t *f, int 
     } else if (m == &tsc_host_heartbeat_desc) {
         BROADCAST(tsc_host_heartbeat_msg_t, tsc_host_heartbeat,
                   same_u(msg_.plan_epoch, v[0]) && same_u(msg_.counter, v[1]) &&
-                      same_u(msg_.host_state, v[2]));
+                      same_u(msg_.host_state, v[2]) && same_u(msg_.gone_node, v[3]));
     } else if (m == &tsc_pose_fix_desc) {
         PER_NODE(tsc_pose_fix_msg_t, tsc_pose_fix,
                  msg_.x_m == v[0] && msg_.y_m == v[1] && msg_.theta_rad == v[2] &&
@@ -193,7 +193,8 @@ static void check_typed(const tsc_codec_msg_t *m, const tsc_can_frame_t *f, int 
                      msg_.p == v[5] && msg_.q == v[6] && msg_.k_1_s == v[7] && msg_.eta == v[8] &&
                      msg_.arrival_radius_m == v[9] && same_u(msg_.heartbeat_timeout_ms, v[10]) &&
                      same_u(msg_.pose_period_ms, v[11]) && same_u(msg_.status_period_ms, v[12]) &&
-                     same_u(msg_.heartbeat_period_ms, v[13]));
+                     same_u(msg_.heartbeat_period_ms, v[13]) && same_u(msg_.avoid, v[14]) &&
+                     msg_.margin_m == v[15] && msg_.min_separation_m == v[16]);
     } else if (m == &tsc_ack_desc) {
         PER_NODE(tsc_ack_msg_t, tsc_ack,
                  same_u(msg_.function, v[0]) && same_u(msg_.page, v[1]) &&
@@ -204,7 +205,8 @@ static void check_typed(const tsc_codec_msg_t *m, const tsc_can_frame_t *f, int 
                      same_u(msg_.detour, v[2]) && same_u(msg_.base_fault, v[3]) &&
                      same_u(msg_.can_error_passive, v[4]) && same_u(msg_.seq, v[5]) &&
                      same_u(msg_.final, v[6]) && same_u(msg_.queue_depth, v[7]) &&
-                     msg_.alpha_rad == v[8] && msg_.rho_m == v[9]);
+                     same_u(msg_.avoiding, v[8]) && same_u(msg_.blocked, v[9]) &&
+                     msg_.alpha_rad == v[10] && msg_.rho_m == v[11] && msg_.radius_m == v[12]);
     } else if (m == &tsc_pose_desc) {
         PER_NODE(tsc_pose_msg_t, tsc_pose,
                  msg_.x_m == v[0] && msg_.y_m == v[1] && msg_.theta_rad == v[2] &&

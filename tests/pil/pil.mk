@@ -50,10 +50,12 @@ test-pil: $(PIL_GEN) $(PIL_REPLAY) $(PIL_COMPARE) $(PIL_M4_REPLAY)
 	@$(call pil_qemu,$(PIL_M4_REPLAY),$(PIL_OUT)/trace.txt $(PIL_OUT)/m4.txt)
 	@$(PIL_COMPARE) $(PIL_OUT)/host.txt $(PIL_OUT)/m4.txt
 
-## bench-mcu-reg: instructions and estimated cycles of one tsc_reg_step on the Cortex-M4F build
+## bench-mcu-reg: instructions and estimated cycles on the Cortex-M4F build of one tsc_reg_step, and of
+## the regulator plus the safety filter with a full neighbour table (pil_regcost.c's control_step)
 bench-mcu-reg: $(PIL_M4_REGCOST)
 	@mkdir -p $(PIL_OUT)
 	@$(call pil_qemu,$(PIL_M4_REGCOST),) -singlestep -d exec,nochain -D $(PIL_OUT)/regcost-exec.log
 	@$(PY) tests/pil/regcost.py $(PIL_M4_REGCOST) $(PIL_OUT)/regcost-exec.log
+	@$(PY) tests/pil/regcost.py $(PIL_M4_REGCOST) $(PIL_OUT)/regcost-exec.log control_step
 	@rm -f $(PIL_OUT)/regcost-exec.log
 BENCH_TARGETS += bench-mcu-reg

@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
-"""Cost of tsc_reg_step on the Cortex-M4F build, from QEMU's execution trace.
+"""Cost of one function (tsc_reg_step by default) on the Cortex-M4F build, from QEMU's
+execution trace.
 
-usage: regcost.py ELF EXEC_LOG
+usage: regcost.py ELF EXEC_LOG [FUNCTION]
 
 EXEC_LOG comes from running ELF (pil-regcost) under
     qemu-system-arm -machine mps2-an386 ... -singlestep -d exec,nochain -D EXEC_LOG
 so that it holds one line per executed instruction with its address. Every call of
-tsc_reg_step is cut out of it (from its entry to the return address after a `bl` that calls
+FUNCTION is cut out of it (from its entry to the return address after a `bl` that calls
 it) and measured:
 
   instructions  exact count of executed instructions, callees (sinf, atan2f, powf ...) included
@@ -167,20 +168,21 @@ def measure(call, insns):
 
 
 def main(argv):
-    if len(argv) != 3:
+    if len(argv) not in (3, 4):
         print(__doc__, file=sys.stderr)
         return 2
     elf, log = argv[1], argv[2]
+    func = argv[3] if len(argv) == 4 else "tsc_reg_step"
     insns, funcs = disassemble(elf)
-    entry = next((a for a, n in funcs if n == "tsc_reg_step"), None)
+    entry = next((a for a, n in funcs if n == func), None)
     if entry is None:
-        print("regcost: no tsc_reg_step in the image", file=sys.stderr)
+        print(f"regcost: no {func} in the image", file=sys.stderr)
         return 1
     returns = {a + s for a, (mn, op, s) in insns.items()
-               if base_mnemonic(mn) == "bl" and op.endswith("<tsc_reg_step>")}
+               if base_mnemonic(mn) == "bl" and op.endswith(f"<{func}>")}
     calls = calls_in_log(log, entry, returns)
     if not calls:
-        print("regcost: no complete call of tsc_reg_step in the trace", file=sys.stderr)
+        print(f"regcost: no complete call of {func} in the trace", file=sys.stderr)
         return 1
     rows = [measure(c, insns) for c in calls]
     n_insn = [r[0] for r in rows]
@@ -188,7 +190,7 @@ def main(argv):
     n_cold = [r[2] for r in rows]
     worst = max(range(len(rows)), key=lambda i: rows[i][1])
     by_func = collections.Counter(function_of(funcs, pc) for pc in calls[worst][:-1])
-    print(f"bench-mcu-reg: tsc_reg_step on the Cortex-M4F build ({elf}), {len(calls)} calls traced by QEMU")
+    print(f"bench-mcu-reg: {func} on the Cortex-M4F build ({elf}), {len(calls)} calls traced by QEMU")
     print(f"  instructions: min {min(n_insn)}, median {statistics.median(n_insn):.0f}, "
           f"mean {statistics.mean(n_insn):.0f}, max {max(n_insn)}")
     print(f"  estimated cycles (zero wait states): min {min(n_cyc)}, median {statistics.median(n_cyc):.0f}, "

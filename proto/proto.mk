@@ -13,7 +13,8 @@ $(PY):
 $(eval $(call unit_test,test_proto,tests/unit/test_proto.c tests/unit/vectors.c $(PROTO_SRCS)))
 $(eval $(call program,$(BUILD)/tests/codec_cli,tests/proto/codec_cli.c $(PROTO_SRCS)))
 
-## proto-doc: rewrite the generated tables in proto/README.md from the DBC
+## proto-doc: rewrite the generated tables in proto/README.md and proto/tsc_fleet.dbc from the DBC
 proto-doc:
 	$(PY) proto/dbc_doc.py proto/tsc.dbc proto/README.md
+	$(PY) proto/gen_fleet_dbc.py proto/tsc.dbc proto/tsc_fleet.dbc
 .PHONY: proto-doc

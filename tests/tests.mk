@@ -24,11 +24,12 @@ lint-c: $(PROTO_GEN_H)
 	@set -e; for f in $(LINT_C_SRCS) $(PROTO_GEN_C); do \
 	  clang $(CPPFLAGS) $(LINT_CLANG_FLAGS) $$f; done; echo "lint-c: $(words $(LINT_C_SRCS) $(PROTO_GEN_C)) files clean under clang"
 
-## lint-proto: the DBC loads strictly, the generator's rules hold, proto/README.md is fresh
+## lint-proto: the DBC loads strictly, the generator's rules hold, proto/README.md and tsc_fleet.dbc are fresh
 lint-proto: | $(PY)
 	$(PY) proto/gen_codec.py proto/tsc.dbc $(BUILD)/lint-gen
 	$(PY) proto/dbc_doc.py proto/tsc.dbc proto/README.md --check
-	@echo "lint-proto: DBC and proto/README.md consistent"
+	$(PY) proto/gen_fleet_dbc.py proto/tsc.dbc proto/tsc_fleet.dbc --check
+	@echo "lint-proto: DBC, proto/README.md and proto/tsc_fleet.dbc consistent"
 
 ## lint-py: every Python file compiles; every shell script parses
 lint-py: | $(PY)

@@ -12,6 +12,8 @@ from typing import Optional
 
 from . import names, proto
 
+# Footprint radius of a Kobuki base, used where TSC_STATUS carries no Radius_m.
+KOBUKI_RADIUS_M = 0.177
 # TSC_STATUS one-bit fault/condition signals, shown by short label when set.
 STATUS_FLAGS = {"Saturated": "sat", "Detour": "detour", "BaseFault": "base", "CanErrorPassive": "can-passive"}
 
@@ -61,6 +63,7 @@ class Robot:
     diag: Optional[dict] = None
     waypoints: dict = field(default_factory=dict)  # (epoch, seq) -> TSC_WAYPOINT values
     epoch_sent: Optional[int] = None
+    speed_sent_m_s: Optional[float] = None  # TSC_CONFIG MOTION page the host sent
     command: str = ""  # last host command addressed to this node
     answer: str = ""  # last TSC_WAYPOINT_ACK / TSC_ACK, decoded
     refused: int = 0
@@ -69,6 +72,18 @@ class Robot:
     @property
     def state_name(self):
         return None if self.state is None else names.choice_name("TSC_STATUS", "State", self.state)
+
+    @property
+    def speed_m_s(self):
+        """Cruise speed: the robot's heartbeat, else the MOTION page the host sent, else None."""
+        if self.heartbeat and self.heartbeat.get("Speed_m_s"):
+            return self.heartbeat["Speed_m_s"]
+        return self.speed_sent_m_s
+
+    @property
+    def radius_m(self):
+        """Footprint radius: TSC_STATUS.Radius_m where the DBC has it, else a Kobuki's."""
+        return (self.status or {}).get("Radius_m") or KOBUKI_RADIUS_M
 
     def flags(self):
         """Labels of the TSC_STATUS flags that are set."""
@@ -208,6 +223,10 @@ class Fleet:
         robot.command = f"wp {epoch}/{seq}{' final' if values['Final'] else ''}"
 
     def _config(self, robot, values, t):
+        if "Speed_m_s" in values:
+            targets = self.robots.values() if robot.node == 0 else [robot]
+            for r in targets:
+                r.speed_sent_m_s = values["Speed_m_s"]
         robot.command = "config " + names.choice_name("TSC_CONFIG", "Page", values["Page"])
 
     def _pose_fix(self, robot, values, t):

@@ -1,4 +1,4 @@
-"""tsc-log: record the bus to .log (candump -L), .asc or .blf; decode any log to CSV.
+"""tsc-log: record the bus to .log (candump -L), .asc or .blf; decode any log to CSV; export MCAP.
 
 Recording goes through python-can's own writers (can.Logger picks one by suffix) behind a
 can.Notifier; a stop (duration over, Ctrl-C, SIGTERM) stops the Notifier (which stops the
@@ -174,8 +174,14 @@ def main(argv=None):
     dec.add_argument("--message", type=cli.message_name, help="only this message, one column per signal")
     dec.add_argument("--choices", action="store_true", help="value-table names instead of numbers")
     dec.add_argument("--relative", action="store_true", help="t_s from the first written frame")
+    exp = sub.add_parser("export", help="write a run (bus log, summary.json) as MCAP for Foxglove")
+    exp.add_argument("file", metavar="RUN", help="a run folder (bus.log, summary.json) or a log file")
+    exp.add_argument("--mcap", required=True, metavar="OUT", help="the .mcap file to write")
+    exp.add_argument("--clients", metavar="CSV", help="clients (x,y[,w]); default: summary.json's")
     ns = parser.parse_args(argv)
 
+    if ns.command == "export":
+        return _export(ns)
     if ns.command == "record":
         stop = threading.Event()
         bus = cli.open_bus(ns)
@@ -201,6 +207,26 @@ def main(argv=None):
         if ns.output:
             out.close()
     print(f"tsc-log: {n} rows", file=sys.stderr)
+    return 0
+
+
+def _export(ns) -> int:
+    from . import coverage, mcap_export  # foxglove-sdk loads only for an export
+
+    run = Path(ns.file)
+    log_path = run / "bus.log" if run.is_dir() else run
+    summary = log_path.parent / "summary.json"
+    if not log_path.exists():
+        cli.die(f"{log_path}: no such log", 2)
+    try:
+        clients = coverage.read_clients(ns.clients) if ns.clients else None
+        counts = mcap_export.export(log_path, ns.mcap, summary if summary.exists() else None, clients)
+    except (coverage.ClientsError, LogError) as err:
+        cli.die(str(err), 2)
+    except (OSError, ValueError) as err:
+        cli.die(f"cannot write {ns.mcap}: {err}", 1)
+    print(f"tsc-log: {ns.mcap}: " + ", ".join(f"{t} {n}" for t, n in sorted(counts.items()) if "/tsc/" not in t)
+          + f", decoded {sum(n for t, n in counts.items() if '/tsc/' in t)}", file=sys.stderr)
     return 0
 
 

@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "opt/tsc_opt.h"
@@ -93,13 +94,71 @@ static int parse_args(int argc, char **argv, args_t *a, FILE *err)
 }
 
 /* Streams a file through the CSV reader in fixed chunks (the text is never held whole). */
-static int read_csv(const char *path, tsc_csv_reader_t *r, FILE *err)
+/* Progress on stderr for large inputs, only when stderr is a terminal (pipes and logs stay
+ * clean): one line redrawn in place at most every PROGRESS_PERIOD_S, erased when done. */
+#define PROGRESS_PERIOD_S 0.25
+#define PROGRESS_MIN_CLIENTS 100000u /* below this the solve takes well under a second */
+
+typedef struct {
+    bool on;
+    double start_s, last_s;
+} progress_t;
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static void progress_init(progress_t *p, FILE *err)
+{
+    p->on = isatty(fileno(err)) != 0;
+    p->start_s = now_s();
+    p->last_s = p->start_s;
+}
+
+/* Reading: done of total bytes, with elapsed time and the ETA at the rate so far. */
+static void progress_read(progress_t *p, FILE *err, const char *path, double done, double total)
+{
+    const double t = now_s();
+    if (!p->on || total <= 0.0 || t - p->last_s < PROGRESS_PERIOD_S) {
+        return;
+    }
+    p->last_s = t;
+    const double elapsed = t - p->start_s;
+    const double eta = done > 0.0 ? elapsed * (total - done) / done : 0.0;
+    fprintf(err, "\rtsc-plan: reading %s %3.0f %% (%.0f of %.0f MiB), %.1f s, ETA %.1f s\033[K", path,
+            100.0 * done / total, done / 1048576.0, total / 1048576.0, elapsed, eta);
+    fflush(err);
+}
+
+static void progress_say(const progress_t *p, FILE *err, const char *what)
+{
+    if (p->on) {
+        fprintf(err, "\rtsc-plan: %s, %.1f s\033[K", what, now_s() - p->start_s);
+        fflush(err);
+    }
+}
+
+static void progress_end(const progress_t *p, FILE *err)
+{
+    if (p->on) {
+        fputs("\r\033[K", err);
+        fflush(err);
+    }
+}
+
+static int read_csv(const char *path, tsc_csv_reader_t *r, progress_t *p, FILE *err)
 {
     FILE *f = fopen(path, "rb");
     if (f == NULL) {
         fprintf(err, "tsc-plan: cannot open %s: %s\n", path, strerror(errno));
         return -1;
     }
+    struct stat st;
+    const double total = fstat(fileno(f), &st) == 0 ? (double)st.st_size : 0.0;
+    double done = 0.0;
     char *buf = malloc(READ_CHUNK);
     int rc = buf == NULL ? TSC_CSV_ENOMEM : TSC_CSV_OK;
     while (rc == TSC_CSV_OK) {
@@ -108,7 +167,10 @@ static int read_csv(const char *path, tsc_csv_reader_t *r, FILE *err)
             break;
         }
         rc = tsc_csv_feed(r, buf, got);
+        done += (double)got;
+        progress_read(p, err, path, done, total);
     }
+    progress_end(p, err);
     const bool read_error = ferror(f) != 0;
     free(buf);
     fclose(f);
@@ -184,7 +246,7 @@ static void buffers_free(buffers_t *b)
 }
 
 static int plan(const args_t *a, const tsc_csv_clients_t *cl, const tsc_csv_robots_t *rb,
-                FILE *out, FILE *err)
+                const progress_t *p, FILE *out, FILE *err)
 {
     const size_t n = cl->n, m = rb->n;
     if (m > TSC_OPT_MAX_ROBOTS) {
@@ -209,7 +271,11 @@ static int plan(const args_t *a, const tsc_csv_clients_t *cl, const tsc_csv_robo
     const tsc_opt_robots_t r = {m, rb->x_m, rb->y_m, rb->speed_m_s};
     tsc_opt_result_t res = {b.final_x, b.final_y, b.way_x, b.way_y, b.trace, b.assign,
                             b.count, 0, 0, 0.0, 0.0, 0.0, false};
+    if (n >= PROGRESS_MIN_CLIENTS) {
+        progress_say(p, err, "solving");
+    }
     const int rc = tsc_opt_solve(&a->cfg, &c, &r, b.work, work_size, &res);
+    progress_end(p, err);
     if (rc != TSC_OPT_OK) {
         fprintf(err, "tsc-plan: optimizer refused the input (%d)\n", rc);
     } else {
@@ -246,14 +312,16 @@ int tsc_plan_main(int argc, char **argv, FILE *out, FILE *err)
     tsc_csv_clients_t cl = {0, NULL, NULL, NULL};
     tsc_csv_robots_t rb = {0, NULL, NULL, NULL, NULL, NULL};
     int status = 1;
+    progress_t p;
+    progress_init(&p, err);
     tsc_csv_init(r, TSC_CSV_ROBOTS, a.robots);
-    if (read_csv(a.robots, r, err) == 0) {
+    if (read_csv(a.robots, r, &p, err) == 0) {
         tsc_csv_take_robots(r, &rb);
         tsc_csv_free(r);
         tsc_csv_init(r, TSC_CSV_CLIENTS, a.clients);
-        if (read_csv(a.clients, r, err) == 0) {
+        if (read_csv(a.clients, r, &p, err) == 0) {
             tsc_csv_take_clients(r, &cl);
-            status = plan(&a, &cl, &rb, out, err);
+            status = plan(&a, &cl, &rb, &p, out, err);
         }
     }
     tsc_csv_free(r);

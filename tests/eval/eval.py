@@ -28,6 +28,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from tsc_tools.cli import progress  # noqa: E402
+
 FULL = dict(fig5=200, lemma=200, reg=10000, deploy=50)
 QUICK = dict(fig5=40, lemma=50, reg=400, deploy=6)
 SEED0 = 1                 # instance k of fig5, lemma1 and deploy uses seed SEED0 + k
@@ -122,8 +124,12 @@ class Runner:
                 subprocess.run(argv, stdout=fo, check=True)
             self.seconds[name] = time.monotonic() - t0
             return name
-        with ThreadPoolExecutor(max_workers=self.jobs) as ex:
-            list(ex.map(one, tasks))
+        tasks = list(tasks)
+        with ThreadPoolExecutor(max_workers=self.jobs) as ex, \
+                progress(desc="eval: batteries", total=len(tasks), unit="run") as bar:
+            for name in ex.map(one, tasks):
+                bar.set_postfix_str(name)
+                bar.update()
 
 
 def tasks(r, n):
@@ -144,8 +150,10 @@ def tasks(r, n):
 def scenarios(r):
     """tsc-sim on the demo's Fig. 4 and Fig. 6 scenarios, both modes; tsc-plot of each run."""
     runs = {}
+    bar = progress(desc="eval: scenarios", total=2 * len(SCENARIOS), unit="run")
     for name, profile in SCENARIOS:
         for mode in ("paper", "direct"):
+            bar.set_postfix_str(f"{name}-{mode}")
             d = r.out / "runs" / f"{name}-{mode}"
             d.mkdir(parents=True, exist_ok=True)
             argv = [r.build / "host/tsc-sim", "--clients", f"tests/demo/scenarios/{name}-clients.csv",
@@ -157,6 +165,8 @@ def scenarios(r):
             subprocess.run(plot, check=True, capture_output=True, env=dict(os.environ, PYTHONPATH="tools"))
             runs[key] = dict(dir=d, line=line, summary=json.loads((d / "summary.json").read_text()),
                              H=read_csv(d / "H.csv"))
+            bar.update()
+    bar.close()
     return runs
 
 

@@ -14,6 +14,7 @@ import threading
 
 import can
 import can.cli
+from tqdm import tqdm
 
 from . import proto
 
@@ -61,6 +62,14 @@ def closed_pipe_ok():
     except BrokenPipeError:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
         sys.exit(0)
+
+
+def progress(iterable=None, desc: str = "", total=None, unit: str = "step") -> tqdm:
+    """A tqdm progress bar on stderr (step, count, elapsed, ETA) for long drivers.
+
+    Drawn only when stderr is a terminal: pipes and CI logs get nothing from it."""
+    return tqdm(iterable, desc=desc, total=total, unit=unit, file=sys.stderr, disable=None, dynamic_ncols=True,
+                leave=False)
 
 
 def positive(text):

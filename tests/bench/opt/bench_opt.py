@@ -23,6 +23,8 @@ N_SPEED, M_SPEED, K1, K2 = 1_000_000, 16, 5, 25
 N_MEM, M_MEM = 10_000_000, 16
 
 
+from tsc_tools.cli import progress  # noqa: E402
+
 def run_json(cmd):
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     return [json.loads(line) for line in out.splitlines() if line.startswith("{")]
@@ -133,7 +135,10 @@ def main():
     load = os.getloadavg()[0]
     print(f"load average {load:.2f} on {os.cpu_count()} cores"
           + (" (busy machine: timings and ratios are unreliable)" if load > 1.0 else ""))
+    steps = progress(desc="bench-opt", total=3, unit="step")
+    steps.set_postfix_str("speed vs scikit-learn")
     res = {"load_average": load, "speed": speed(bench, a.out)}
+    steps.update()
     s = res["speed"]
     print(f"speed, {s['n']} clients x {s['m']} robots, ms per iteration "
           f"(sklearn threads {', '.join(s['sklearn_threads'])}):")
@@ -149,7 +154,9 @@ def main():
           f"max {s['global_200x4_ms_max']:.1f} ms"
           f"  (goal < 50 ms: {goal(s['global_200x4_ms_median'] < 50.0)})")
     sys.stdout.flush()
+    steps.set_postfix_str("tsc-plan memory, 10M clients")
     res["memory"] = memory(bench, os.path.join(a.build, "host", "tsc-plan"), a.out)
+    steps.update()
     mem = res["memory"]
     print(f"memory, tsc-plan --method {mem['method']} on {mem['n']} clients x {mem['m']} "
           f"robots: max RSS {mem['max_rss_bytes'] / 2**20:.0f} MiB, CSV {mem['csv_bytes'] / 2**20:.0f} MiB")
@@ -158,7 +165,10 @@ def main():
           f"; {mem['wall_s']:.1f} s wall, {mem['user_s']:.1f} s user; "
           f"H {mem['H_start']:.6g} -> {mem['H']:.6g}")
     sys.stdout.flush()
+    steps.set_postfix_str("quality, 200 seeds")
     res["quality"] = quality(bench)
+    steps.update()
+    steps.close()
     q = res["quality"]
     ma = q["mean_arrival_s"]
     print(f"quality, paper setting (50 clients, 4 robots), {q['seeds']} seeds, mean arrival s:")

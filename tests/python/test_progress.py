@@ -1,0 +1,59 @@
+"""Long commands show progress on a terminal and nothing in a pipe (tsc-plan, the tqdm helper)."""
+import fcntl
+import os
+import pty
+import struct
+import subprocess
+import sys
+import termios
+
+from conftest import build_tool
+
+CODE = "from tsc_tools.cli import progress\nfor _ in progress(range(3), desc='steps'): pass\n"
+
+
+def big_inputs(tmp_path, n=300_000):
+    clients = tmp_path / "clients.csv"
+    with clients.open("w") as f:
+        f.write("x,y\n")
+        f.writelines(f"{i % 997 * 0.01},{i % 991 * 0.01}\n" for i in range(n))
+    robots = tmp_path / "robots.csv"
+    robots.write_text("id,x,y,theta,speed\n1,1,2,0,0.5\n2,5,5,0,0.8\n")
+    return clients, robots
+
+
+def run_with_stderr_on_a_terminal(argv):
+    """(exit status, what reached the terminal) with stderr on a pty and stdout on a pipe."""
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # a terminal's size
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=slave)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:  # EIO: the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    return proc.wait(), b"".join(chunks).decode()
+
+
+def test_tsc_plan_progress_only_on_a_terminal(tmp_path):
+    clients, robots = big_inputs(tmp_path)
+    argv = [str(build_tool("host/tsc-plan")), "--clients", str(clients), "--robots", str(robots),
+            "--method", "exact", "--out", str(tmp_path / "plan.json")]
+    rc, tty = run_with_stderr_on_a_terminal(argv)
+    assert rc == 0
+    assert "tsc-plan: solving" in tty and tty.endswith("\r\x1b[K"), tty[-200:]  # the line is erased at the end
+    piped = subprocess.run(argv, capture_output=True, text=True)
+    assert piped.returncode == 0 and piped.stderr == ""
+
+
+def test_python_progress_only_on_a_terminal():
+    rc, tty = run_with_stderr_on_a_terminal([sys.executable, "-c", CODE])
+    assert rc == 0 and "steps: 100%" in tty and "3/3" in tty
+    piped = subprocess.run([sys.executable, "-c", CODE], capture_output=True, text=True)
+    assert piped.returncode == 0 and piped.stderr == ""

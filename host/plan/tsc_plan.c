@@ -310,7 +310,7 @@ int tsc_plan_main(int argc, char **argv, FILE *out, FILE *err)
         return 1;
     }
     tsc_csv_clients_t cl = {0, NULL, NULL, NULL};
-    tsc_csv_robots_t rb = {0, NULL, NULL, NULL, NULL, NULL};
+    tsc_csv_robots_t rb = {0, NULL, NULL, NULL, NULL, NULL, NULL};
     int status = 1;
     progress_t p;
     progress_init(&p, err);

@@ -92,17 +92,19 @@ def test_scene_and_coverage_follow_the_last_poses(exported):
     last_scene = [v for topic, _, _, v in exported["messages"] if topic == "/field/scene"][-1]
     by_id = {e.id: e for e in last_scene.entities}
     assert len(by_id["clients"].spheres) == len(clients)
-    last_pose, speed = {}, {}
+    last_pose, speed, radius = {}, {}, {}
     for _, name, node, v in exported["decoded"]:
         if name == "TSC_POSE":
             last_pose[node] = (v["X_m"], v["Y_m"])
         elif name == "TSC_ROBOT_HEARTBEAT":
             speed[node] = v["Speed_m_s"]
+        elif name == "TSC_STATUS":
+            radius[node] = v.get("Radius_m") or 0.177  # the Kobuki's where the DBC has no Radius_m
     nodes = sorted(last_pose)
     for node in nodes:
         cylinder = by_id[f"robot/{node}"].cylinders[0]
         assert (cylinder.pose.position.x, cylinder.pose.position.y) == last_pose[node]
-        assert math.isclose(cylinder.size.x, 2 * 0.177)  # the Kobuki footprint (no Radius_m in TSC_STATUS)
+        assert math.isclose(cylinder.size.x, 2 * radius[node])
     cov = [v for topic, _, _, v in exported["messages"] if topic == "/fleet/coverage"][-1]
     H = H_of(clients, [last_pose[n] for n in nodes], [speed[n] for n in nodes])
     assert math.isclose(cov["H_s"], H, rel_tol=1e-9)

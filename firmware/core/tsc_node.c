@@ -435,7 +435,8 @@ static void on_peer_frame(tsc_node_t *n, const tsc_codec_msg_t *msg, const tsc_c
     } else if (msg == &tsc_robot_heartbeat_desc) {
         tsc_robot_heartbeat_msg_t m;
         if (tsc_robot_heartbeat_unpack(f, &m, &from, NULL) == TSC_CODEC_OK) {
-            tsc_peers_on_heartbeat(&n->peers, node, m.state, m.profile, m.speed_m_s);
+            const tsc_peers_timing_t timing = peers_timing(&n->cfg);
+            tsc_peers_on_heartbeat(&n->peers, node, m.state, m.profile, m.speed_m_s, &timing);
         }
     }
 }
@@ -549,7 +550,10 @@ static float approach_speed(tsc_node_t *n, const tsc_pose_t *pose)
  * towards the target, |omega| follows the braking curve sqrt(2 eps |alpha|), so the turn
  * rate reaches 0 when alpha does instead of overshooting by omega^2/(2 eps) and settling
  * into a limit cycle around a nearby target; and the command moves at most eps dt per tick,
- * as the base will. The ideal unicycle gets the regulator's command unchanged. */
+ * as the base will. The ramp follows the node's own command before the safety filter: the
+ * filter's changes come on top and do not hold back what the robot would do without them (a
+ * filtered command as the ramp's start would hide the robot's wish to turn from the filter's
+ * tie-breaks). The ideal unicycle gets the regulator's command unchanged. */
 static float turn_rate(const tsc_node_t *n, float dt_s)
 {
     float w = n->reg_out.omega_rad_s;
@@ -562,7 +566,7 @@ static float turn_rate(const tsc_node_t *n, float dt_s)
         w = clampf(w, -braking, braking);
     }
     float step = TSC_NODE_KOBUKI_TURN_ACCEL_RAD_S2 * dt_s;
-    return clampf(w, n->last_omega_rad_s - step, n->last_omega_rad_s + step);
+    return clampf(w, n->nominal_omega_rad_s - step, n->nominal_omega_rad_s + step);
 }
 
 /* Tracking: the regulator's turn rate at constant speed; waypoints popped on arrival. */
@@ -579,7 +583,10 @@ static void track(tsc_node_t *n, float dt_s, tsc_node_out_t *out)
             start_front(n, &pose);
         }
         (void)tsc_reg_step(&n->reg, &n->cfg.reg, &pose, dt_s, &n->reg_out);
-        if (!tsc_reg_arrived(&n->cfg.reg, &n->reg_out, dt_s)) {
+        /* An intermediate waypoint only routes the robot: one its filter keeps it from (a
+         * peer stands on it) is passed as if reached. */
+        bool skip = n->blocked && !n->seq_final;
+        if (!skip && !tsc_reg_arrived(&n->cfg.reg, &n->reg_out, dt_s)) {
             watch_progress(n);
             n->saturated_since_status = n->saturated_since_status || n->reg_out.saturated;
             out->v_m_s = approach_speed(n, &pose);
@@ -589,6 +596,7 @@ static void track(tsc_node_t *n, float dt_s, tsc_node_out_t *out)
         bool final = n->seq_final;
         tsc_wpq_pop(&n->queue);
         n->tracking_target = false;
+        n->blocked = false;
         if (final) {
             n->state = TSC_NODE_HOLD;
             return;
@@ -606,15 +614,15 @@ static void avoid(tsc_node_t *n, tsc_node_out_t *out)
     if (!n->cfg.avoid || (out->v_m_s == 0.0f && out->omega_rad_s == 0.0f)) {
         return; /* standing still keeps every constraint */
     }
-    size_t k = tsc_peers_predict(&n->peers, n->now_us, &timing);
-    if (k == 0u) {
+    if (n->peers.count == 0u) {
         return;
     }
     tsc_pose_t pose = tsc_odom_pose(&n->odom);
     tsc_safety_params_t prm = safety_params(&n->cfg);
-    tsc_safety_in_t in = {pose, cosf(pose.theta_rad), sinf(pose.theta_rad), n->last_v_m_s, n->last_omega_rad_s,
-                          out->v_m_s, out->omega_rad_s};
-    (void)tsc_safety_filter(&prm, &in, n->peers.view, k, &n->safety);
+    /* tracking (the only state that moves): the regulator ran on this pose this tick */
+    tsc_safety_in_t in = {(uint32_t)n->now_us, tsc_peers_fresh_us(&timing), pose, n->reg_out.cos_heading,
+                          n->reg_out.sin_heading, n->last_v_m_s, n->last_omega_rad_s, out->v_m_s, out->omega_rad_s};
+    (void)tsc_safety_filter(&prm, &in, n->peers.view, n->peers.count, &n->safety);
     out->v_m_s = n->safety.v_m_s;
     out->omega_rad_s = n->safety.omega_rad_s;
     if (n->safety.active) {
@@ -637,6 +645,7 @@ static void control(tsc_node_t *n, uint32_t period_us, tsc_node_out_t *out)
         out->omega_rad_s = 0.0f;
         n->blocked = false;
     }
+    n->nominal_omega_rad_s = out->omega_rad_s;
     avoid(n, out);
 }
 

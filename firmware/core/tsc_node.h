@@ -27,7 +27,8 @@
  * table (tsc_peers.h), and in every state the command passes the safety filter
  * (tsc_safety.h) against it before it goes to the base, with or without a host. Blocked
  * (TSC_STATUS) is raised when, tracking, the filter has kept the robot from getting 5 cm
- * nearer its target for 2 s.
+ * nearer its target for 2 s; an intermediate waypoint it is blocked from is passed as if
+ * reached (it only routes the robot).
  *
  * Every command frame addressed to this node gets an answer: TSC_WAYPOINT -> TSC_WAYPOINT_ACK,
  * TSC_CONFIG and TSC_ESTOP -> TSC_ACK, a refused TSC_POSE_FIX -> TSC_ACK. Refusals name the
@@ -153,6 +154,7 @@ typedef struct {
     float braking_v_m_s;        /* its current speed (never rises again) */
     float last_v_m_s;           /* the last command sent to the base */
     float last_omega_rad_s;
+    float nominal_omega_rad_s;  /* the last turn rate before the safety filter */
     uint8_t seq;                /* current or last target seq */
     bool seq_final;
     bool watchdog_armed;

@@ -23,11 +23,21 @@ static size_t find(const tsc_peers_t *t, uint8_t node)
     return TSC_PEERS_MAX;
 }
 
+/* Its speed, and how far it may move unheard: at that speed through its watchdog timeout,
+ * then its braking distance. */
+static void set_speed(const tsc_peer_t *p, tsc_safety_peer_t *q, float speed_m_s, const tsc_peers_timing_t *timing)
+{
+    float brake_s = p->profile == (uint8_t)TSC_PROFILE_KOBUKI ? speed_m_s * (1.0f / TSC_PEERS_KOBUKI_BRAKE_M_S2) : 0.0f;
+    q->speed_m_s = speed_m_s;
+    q->silent_reach_m = speed_m_s * ((float)timing->watchdog_ms * 1e-3f + brake_s);
+}
+
 static void remove_at(tsc_peers_t *t, size_t i)
 {
-    t->count--;
-    t->peer[i] = t->peer[t->count];
-    t->view[i] = t->view[t->count];
+    for (t->count--; i < t->count; i++) {
+        t->peer[i] = t->peer[i + 1u];
+        t->view[i] = t->view[i + 1u];
+    }
 }
 
 static float dist2(float ax, float ay, float bx, float by)
@@ -68,7 +78,7 @@ void tsc_peers_on_pose(tsc_peers_t *t, uint8_t node, uint64_t now_us, const tsc_
         memset(&t->view[i], 0, sizeof t->view[i]);
         t->view[i].node = node;
         t->view[i].radius_m = TSC_SAFETY_DEFAULT_RADIUS_M;
-        t->peer[i].speed_m_s = TSC_PEERS_SPEED_UNKNOWN_M_S;
+        set_speed(&t->peer[i], &t->view[i], TSC_PEERS_SPEED_UNKNOWN_M_S, timing);
     } else {
         /* The sender's counter, not our receive times, says how far apart two poses are:
          * reception jitters by a loop tick, the sender's period does not. */
@@ -96,6 +106,7 @@ void tsc_peers_on_pose(tsc_peers_t *t, uint8_t node, uint64_t now_us, const tsc_
     p->theta_rad = pose->theta_rad;
     p->counter = pose->counter;
     p->pose_us = now_us;
+    q->t_us = (uint32_t)now_us;
 }
 
 void tsc_peers_on_status(tsc_peers_t *t, uint8_t node, uint8_t state, float radius_m)
@@ -108,13 +119,13 @@ void tsc_peers_on_status(tsc_peers_t *t, uint8_t node, uint8_t state, float radi
 }
 
 void tsc_peers_on_heartbeat(tsc_peers_t *t, uint8_t node, uint8_t state, uint8_t profile,
-                            float speed_m_s)
+                            float speed_m_s, const tsc_peers_timing_t *timing)
 {
     size_t i = find(t, node);
     if (i != TSC_PEERS_MAX) {
         t->peer[i].state = state;
         t->peer[i].profile = profile;
-        t->peer[i].speed_m_s = speed_m_s;
+        set_speed(&t->peer[i], &t->view[i], speed_m_s, timing);
     }
 }
 
@@ -136,25 +147,7 @@ void tsc_peers_expire(tsc_peers_t *t, uint64_t now_us, const tsc_peers_timing_t 
     }
 }
 
-/* How long a silent peer may keep moving: its watchdog, then its braking. */
-static float silent_motion_s(const tsc_peer_t *p, const tsc_peers_timing_t *timing)
+uint32_t tsc_peers_fresh_us(const tsc_peers_timing_t *timing)
 {
-    float brake_s = p->profile == (uint8_t)TSC_PROFILE_KOBUKI ? p->speed_m_s * (1.0f / TSC_PEERS_KOBUKI_BRAKE_M_S2) : 0.0f;
-    return (float)timing->watchdog_ms * 1e-3f + brake_s;
-}
-
-size_t tsc_peers_predict(tsc_peers_t *t, uint64_t now_us, const tsc_peers_timing_t *timing)
-{
-    const float fresh_s = (float)(TSC_PEERS_FRESH_PERIODS * timing->pose_period_ms) * 1e-3f;
-    for (size_t i = 0u; i < t->count; i++) {
-        const tsc_peer_t *p = &t->peer[i];
-        tsc_safety_peer_t *q = &t->view[i];
-        /* 32 bits of microseconds: ages up to 71 minutes, far beyond forget_ms */
-        float age_s = now_us > p->pose_us ? (float)(uint32_t)(now_us - p->pose_us) * 1e-6f : 0.0f;
-        q->shares = age_s <= fresh_s;
-        q->ahead_s = q->shares ? age_s : fresh_s;
-        float silent_s = tsc_min_f(age_s - q->ahead_s, silent_motion_s(p, timing));
-        q->grow_m = 0.5f * TSC_PEERS_ACCEL_MAX_M_S2 * q->ahead_s * q->ahead_s + p->speed_m_s * silent_s;
-    }
-    return t->count;
+    return TSC_PEERS_FRESH_PERIODS * timing->pose_period_ms * 1000u;
 }

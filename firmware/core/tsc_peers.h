@@ -5,17 +5,15 @@
  * and TSC_ROBOT_HEARTBEAT (state, profile, cruise speed). It holds the TSC_PEERS_MAX
  * robots nearest to this one; a farther newcomer waits until a slot frees.
  *
- * tsc_peers_predict readies the table for the safety filter at a time t, in place:
- *  - fresh (pose younger than 3 pose periods): the look-ahead point is moved on at its
- *    velocity for the pose's age and grown by a_max age^2 / 2 for what an acceleration
- *    could have changed; the peer shares the avoidance.
- *  - silent (older): the last fresh prediction grown by what the peer could have moved since
- *    at its cruise speed, up to the time it must have stopped: a robot that hears no host
- *    heartbeat stops within its watchdog timeout (the fleet's, which this robot shares)
- *    plus its braking time (cruise speed / 0.25 m/s^2 for a Kobuki, none for the ideal
- *    unicycle), and a robot that still hears the bus avoids us by itself. It does not share.
- *  - forgotten: after forget_ms of silence, or when the dispatcher reports it gone
- *    (TSC_HOST_HEARTBEAT.GoneNode).
+ * view[] is what the safety filter takes (tsc_safety_peer_t: the look-ahead point, its
+ * velocity, the time of the measurement), and the filter predicts each peer from it. A
+ * pose is fresh for 3 pose periods (tsc_peers_fresh_us). A silent peer may keep moving at
+ * its cruise speed until it must have stopped: a robot that hears no host heartbeat stops
+ * within its watchdog timeout (the fleet's, which this robot shares) plus its braking time
+ * (cruise speed / 0.25 m/s^2 for a Kobuki, none for the ideal unicycle); a robot that
+ * still hears the bus avoids us by itself. That distance is its silent_reach_m. A peer is
+ * forgotten after forget_ms of silence, or when the dispatcher reports it gone
+ * (TSC_HOST_HEARTBEAT.GoneNode).
  * Pure, float, no allocation; every function is O(TSC_PEERS_MAX).
  */
 #ifndef TSC_PEERS_H
@@ -29,7 +27,6 @@
 #include "core/tsc_types.h"
 
 #define TSC_PEERS_MAX TSC_SAFETY_PEERS_MAX
-#define TSC_PEERS_ACCEL_MAX_M_S2 3.0f      /* a Kobuki brakes at 0.6, a unicycle turns at v pi */
 #define TSC_PEERS_KOBUKI_BRAKE_M_S2 0.25f  /* the node's braking ramp (tsc_node.c) */
 #define TSC_PEERS_FRESH_PERIODS 3u
 #define TSC_PEERS_SPEED_UNKNOWN_M_S 0.7f   /* before its heartbeat: a Kobuki's wheel limit */
@@ -42,7 +39,6 @@ typedef struct {
     uint8_t counter;            /* TSC_POSE.Counter of the last pose */
     float x_m, y_m, theta_rad;  /* the last pose */
     uint64_t pose_us;           /* when it was heard */
-    float speed_m_s;            /* cruise speed, TSC_PEERS_SPEED_UNKNOWN_M_S until heard */
 } tsc_peer_t;
 
 /* peer[0..count) and view[0..count) describe the same robots, in the same order. */
@@ -79,15 +75,13 @@ void tsc_peers_on_pose(tsc_peers_t *t, uint8_t node, uint64_t now_us, const tsc_
  * for peers already in the table (a position comes first). */
 void tsc_peers_on_status(tsc_peers_t *t, uint8_t node, uint8_t state, float radius_m);
 void tsc_peers_on_heartbeat(tsc_peers_t *t, uint8_t node, uint8_t state, uint8_t profile,
-                            float speed_m_s);
+                            float speed_m_s, const tsc_peers_timing_t *timing);
 
 /* Drops node (reported gone), and every peer silent for timing->forget_ms. */
 void tsc_peers_forget(tsc_peers_t *t, uint8_t node);
 void tsc_peers_expire(tsc_peers_t *t, uint64_t now_us, const tsc_peers_timing_t *timing);
 
-/* Readies t->view[0..t->count) for the filter at now_us: for each peer the fresh part of the
- * pose's age (ahead_s), the growth and whether it shares, as above. Returns t->count.
- * Cost: a dozen flops per peer. */
-size_t tsc_peers_predict(tsc_peers_t *t, uint64_t now_us, const tsc_peers_timing_t *timing);
+/* How long a peer's pose stays fresh: 3 pose periods. */
+uint32_t tsc_peers_fresh_us(const tsc_peers_timing_t *timing);
 
 #endif

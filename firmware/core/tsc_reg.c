@@ -176,9 +176,9 @@ static void update_mode(tsc_reg_state_t *st, const tsc_reg_params_t *prm, float 
  * path falls between ticks): omega = side c omega_max moves the depth at
  * 2 v rho cos(alpha) (1 - c). */
 static float run_out_omega(const tsc_reg_state_t *st, const tsc_reg_params_t *prm, float rho,
-                           float alpha, float depth, float dt_s, bool *saturated)
+                           float cos_alpha, float depth, float dt_s, bool *saturated)
 {
-    const float fall = -4.0f * prm->speed_m_s * rho * cosf(alpha) * dt_s;
+    const float fall = -4.0f * prm->speed_m_s * rho * cos_alpha * dt_s;
     float c = -1.0f;
     if (depth < fall) {
         c = 1.0f - 2.0f * depth / fall;
@@ -199,13 +199,13 @@ static float direct_omega_mag(const tsc_reg_state_t *st, const tsc_reg_params_t 
 }
 
 static float ours_omega(tsc_reg_state_t *st, const tsc_reg_params_t *prm, float alpha,
-                        float rho, float sin_alpha, float phi, float dt_s, bool *saturated)
+                        float rho, float sin_alpha, float cos_alpha, float phi, float dt_s, bool *saturated)
 {
     const float side = alpha >= 0.0f ? 1.0f : -1.0f;
     update_mode(st, prm, rho, sin_alpha, side);
     if (st->mode == TSC_REG_MODE_RUN_OUT) {
         const float depth = inside_depth_m2(st->r_min_m, rho, sin_alpha, st->run_out_side);
-        return run_out_omega(st, prm, rho, alpha, depth, dt_s, saturated);
+        return run_out_omega(st, prm, rho, cos_alpha, depth, dt_s, saturated);
     }
     const float w = direct_omega_mag(st, prm, fabsf(alpha), side * phi, dt_s);
     *saturated = w >= st->omega_max_rad_s;
@@ -227,12 +227,25 @@ tsc_reg_result_t tsc_reg_step(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
     const float rho = sqrtf(dx * dx + dy * dy);
     const float alpha = tsc_reg_wrap_rad(atan2f(dy, dx) - pose->theta_rad);
     const float sin_alpha = sinf(alpha);
-    const float phi = prm->speed_m_s * sin_alpha / tsc_max_f(rho, RHO_FLOOR_M);
+    /* cos(alpha) from its sine, and the heading from the bearing (cos b, sin b) = (dx, dy) / rho
+     * turned back by alpha: no more trigonometry. */
+    const float cos_alpha = (fabsf(alpha) <= 0.5f * PI_F ? 1.0f : -1.0f) * sqrtf(tsc_max_f(0.0f, 1.0f - sin_alpha * sin_alpha));
+    const float inv_rho = 1.0f / tsc_max_f(rho, RHO_FLOOR_M);
+    const float phi = prm->speed_m_s * sin_alpha * inv_rho;
+    if (rho > RHO_FLOOR_M) {
+        out->cos_heading = (dx * cos_alpha + dy * sin_alpha) * inv_rho;
+        out->sin_heading = (dy * cos_alpha - dx * sin_alpha) * inv_rho;
+    } else {
+        out->cos_heading = cosf(pose->theta_rad);
+        out->sin_heading = sinf(pose->theta_rad);
+    }
     bool saturated;
     out->omega_rad_s = prm->law == TSC_REG_LAW_PAPER
                            ? paper_omega(st, prm, alpha, phi, &saturated)
-                           : ours_omega(st, prm, alpha, rho, sin_alpha, phi, dt_s, &saturated);
+                           : ours_omega(st, prm, alpha, rho, sin_alpha, cos_alpha, phi, dt_s, &saturated);
     out->alpha_rad = alpha;
+    out->sin_alpha = sin_alpha;
+    out->cos_alpha = cos_alpha;
     out->rho_m = rho;
     out->saturated = saturated;
     out->mode = st->mode;
@@ -242,8 +255,8 @@ tsc_reg_result_t tsc_reg_step(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
 bool tsc_reg_arrived(const tsc_reg_params_t *prm, const tsc_reg_out_t *out, float dt_s)
 {
     const float r = prm->arrival_radius_m;
-    const float along_m = out->rho_m * cosf(out->alpha_rad);
-    const float across_m = out->rho_m * fabsf(sinf(out->alpha_rad));
+    const float along_m = out->rho_m * out->cos_alpha;
+    const float across_m = out->rho_m * fabsf(out->sin_alpha);
     const float half_tick_m = 0.5f * prm->speed_m_s * dt_s;
     return out->rho_m <= r || (across_m <= r && fabsf(along_m) <= half_tick_m);
 }

@@ -123,7 +123,10 @@ typedef struct {
 typedef struct {
     float omega_rad_s;  /* turn-rate command, |omega| <= omega_max; 0 on error */
     float alpha_rad;    /* bearing error, (-pi, pi] */
+    float sin_alpha, cos_alpha;
     float rho_m;        /* distance to the target */
+    float cos_heading, sin_heading; /* of the pose's theta: by-products of the bearing, for the
+                                       safety filter, which would otherwise call cosf and sinf */
     bool saturated;     /* the command is at +-omega_max because the law asked for that much
                            (in RUN_OUT: every tick but the one landing on the circle) */
     tsc_reg_mode_t mode;
@@ -155,8 +158,9 @@ tsc_reg_result_t tsc_reg_start(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
  * Preconditions: st started with prm. Returns TSC_REG_ERR_DT_RANGE for dt_s outside
  * [TSC_REG_DT_MIN_S, TSC_REG_DT_MAX_S] and TSC_REG_ERR_NOT_FINITE for a non-finite pose; on
  * error out->omega_rad_s is 0 and the state is unchanged.
- * Cost: one sqrtf, atan2f, sinf and two powf (one cosf more in RUN_OUT), a few dozen flops;
- * about 780 instructions on a Cortex-M4F (firmware/core/README.md). */
+ * Cost: one sqrtf, atan2f and sinf, two powf unless the exponents are the defaults' (one
+ * cosf more in RUN_OUT, cosf and sinf more within 0.1 mm of the target), a few dozen flops
+ * (firmware/core/README.md has the Cortex-M4F figures). */
 tsc_reg_result_t tsc_reg_step(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
                               const tsc_pose_t *pose, float dt_s, tsc_reg_out_t *out);
 
@@ -166,7 +170,7 @@ tsc_reg_result_t tsc_reg_step(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
  * loop can step over the disc: 5 cm per tick at 0.5 m/s and 10 Hz). Arrival is therefore
  * declared within sqrt(r^2 + (v dt / 2)^2) of the target. The node passes through
  * intermediate waypoints (start the next one) and stops at the final one.
- * Cost: one sinf, one cosf. */
+ * Cost: a few flops. */
 bool tsc_reg_arrived(const tsc_reg_params_t *prm, const tsc_reg_out_t *out, float dt_s);
 
 #endif

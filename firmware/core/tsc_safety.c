@@ -4,15 +4,19 @@
 #include <math.h>
 
 #define EPS 1e-6f
-#define SHARE_RECIPROCAL 0.5f
+#define SHARE_RECIPROCAL 0.5f   /* of the change a pair's closing rate needs, each takes half */
+#define HALF_ACCEL (0.5f * TSC_SAFETY_ACCEL_MAX_M_S2)
 #define COS2_TIE_CONE 0.75f             /* cos^2(TSC_SAFETY_TIE_CONE_RAD) */
 #define INV_1M_COS2_TIE_CONE 4.0f       /* 1 / (1 - cos^2) */
+#define SIN2_DEAD_AHEAD 0.0076f         /* sin^2(5 degrees): closer to dead ahead, keep right */
 /* Yielding: the speed falls by this many times the breached fraction of the command, so
  * the yielding robot drops below the other's pace and falls behind it. */
 #define TSC_SAFETY_YIELD_GAIN 3.0f
 /* ... but to no less than this fraction of its speed: a robot stopped for a peer that
  * circles it would wait for ever. */
-#define TSC_SAFETY_YIELD_MAX 0.6f
+#define TSC_SAFETY_YIELD_MAX 0.9f
+/* A projection slower than this fraction of the nominal speed counts as stuck. */
+#define STUCK_FRACTION 0.2f
 
 /* One half-plane n . y >= b in body coordinates y = (v, l omega); n need not be a unit
  * vector (it is the offset between the two look-ahead points). */
@@ -80,8 +84,8 @@ static bool solve_on_line(const half_plane_t *hp, size_t k, const box_t *box, fl
 {
     const half_plane_t *c = &hp[k];
     const float inv_norm2 = 1.0f / (c->n1 * c->n1 + c->n2 * c->n2);
-    float q1 = c->b * c->n1 * inv_norm2, q2 = c->b * c->n2 * inv_norm2; /* the point nearest 0 */
-    float d1 = -c->n2, d2 = c->n1;                                       /* its direction */
+    const float q1 = c->b * c->n1 * inv_norm2, q2 = c->b * c->n2 * inv_norm2; /* the point nearest 0 */
+    const float d1 = -c->n2, d2 = c->n1;                                       /* its direction */
     float lo = -INFINITY, hi = INFINITY;
     bool ok = narrow(d1, -q1, &lo, &hi) && narrow(-d1, q1 - box->v_max, &lo, &hi) &&
               narrow(d2, -box->y2_max - q2, &lo, &hi) && narrow(-d2, q2 - box->y2_max, &lo, &hi);
@@ -97,11 +101,78 @@ static bool solve_on_line(const half_plane_t *hp, size_t k, const box_t *box, fl
     return true;
 }
 
+/* The command closest to (y01, y02) in the box and hp[0..k): the incremental 2-D algorithm
+ * (each half-plane the point so far breaks moves it onto that half-plane's line). Returns
+ * false on a numerical breakdown only: y = 0 satisfies them all. */
+static bool project(const half_plane_t *hp, size_t k, const box_t *box, float y01, float y02, float *y1, float *y2)
+{
+    *y1 = tsc_clamp_f(y01, 0.0f, box->v_max);
+    *y2 = tsc_clamp_f(y02, -box->y2_max, box->y2_max);
+    for (size_t j = 0u; j < k; j++) {
+        if (hp[j].n1 * *y1 + hp[j].n2 * *y2 < hp[j].b - EPS && !solve_on_line(hp, j, box, y01, y02, y1, y2)) {
+            return false;
+        }
+    }
+    return true;
+}
+
+/* Stuck: the projection of (y01, y02) all but stands still. Slide along the boundary of the
+ * nearest binding peer (hp[near]) instead, keeping it on the left (the right-hand rule), or
+ * on the right if that does not move: a deterministic way round a peer, which a robot can
+ * always take while one side is free. Leaves (y1, y2) as they are when neither moves. */
+static bool escape(const half_plane_t *hp, size_t k, const box_t *box, size_t near, float speed, float *y1, float *y2)
+{
+    const float n1 = hp[near].n1, n2 = hp[near].n2;
+    const float scale = speed / sqrtf(n1 * n1 + n2 * n2);
+    const float side[2] = {1.0f, -1.0f};
+    for (unsigned i = 0u; i < 2u; i++) {
+        float e1, e2;
+        const float t1 = -n2 * scale * side[i], t2 = n1 * scale * side[i]; /* the boundary's direction */
+        if (!project(hp, k, box, t1, t2, &e1, &e2)) {
+            return false;
+        }
+        if (e1 * e1 + e2 * e2 >= STUCK_FRACTION * STUCK_FRACTION * speed * speed) {
+            *y1 = e1;
+            *y2 = e2;
+            return true;
+        }
+    }
+    return true;
+}
+
 static void stop(tsc_safety_out_t *out, float v_nom, float omega_nom)
 {
     out->v_m_s = 0.0f;
     out->omega_rad_s = 0.0f;
     out->active = v_nom != 0.0f || omega_nom != 0.0f;
+}
+
+/* The tie-breaks for a peer whose constraint the nominal command y0 breaks (by breach,
+ * approaching at approach, both times |D|; (r1v, r2v): the peer's velocity in body
+ * coordinates). Right-hand rule: when the nominal motion relative to the peer's heads
+ * straight at it (a collision course no projection would turn off), turn the approach to the
+ * right, along (-n2, n1): the direction -D to the peer, rotated by -90 degrees. A peer
+ * crossing ahead makes the relative motion pass behind it, and the projection slides that
+ * way by itself. Priority: slow down for a moving peer with a lower node id. */
+static void tie_break(const tsc_safety_params_t *prm, const tsc_safety_peer_t *q, float n1, float n2, float r1v,
+                      float r2v, float d2, float approach, float breach, float y01, float y02, float *bias1,
+                      float *bias2, float *yield)
+{
+    const float r1 = y01 - r1v, r2 = y02 - r2v;
+    const float closing = -(n1 * r1 + n2 * r2), cone_den = d2 * (r1 * r1 + r2 * r2);
+    if (closing > 0.0f && closing * closing > COS2_TIE_CONE * cone_den) {
+        /* the side the relative motion already passes the peer on (r left of the line of
+         * sight -D: pass on its left), and the right-hand rule when it heads dead at it */
+        const float across = n2 * r1 - n1 * r2; /* (-D) x r */
+        const float side = across * across > SIN2_DEAD_AHEAD * cone_den && across > 0.0f ? -1.0f : 1.0f;
+        const float w = side * (closing * closing / cone_den - COS2_TIE_CONE) * INV_1M_COS2_TIE_CONE * approach / d2;
+        *bias1 -= w * n2;
+        *bias2 += w * n1;
+    }
+    if (q->moving && q->node < prm->node_id) {
+        const float w = TSC_SAFETY_YIELD_GAIN * breach / sqrtf(d2 * (y01 * y01 + y02 * y02));
+        *yield = w > *yield ? w : *yield;
+    }
 }
 
 int tsc_safety_filter(const tsc_safety_params_t *prm, const tsc_safety_in_t *in, const tsc_safety_peer_t *peers,
@@ -129,87 +200,88 @@ int tsc_safety_filter(const tsc_safety_params_t *prm, const tsc_safety_in_t *in,
     const float yc1 = in->v_m_s, yc2 = l * in->omega_rad_s; /* the current motion, body frame */
     const float px = in->pose.x_m + l * c, py = in->pose.y_m + l * s;
     const float gamma = prm->gamma_1_s;
-    /* With D = (x - x_j) in body coordinates and h = |D|^2 - sep^2, a peer's constraint is
-     * D . y >= b with b >= -(|D| speed_cap + gamma h / 2): it cannot bind while
-     * gamma h / 2 > |D| speed_cap, i.e. beyond d = (k + sqrt(k^2 + gamma^2 sep^2)) / gamma,
-     * k = speed_cap (own) or speed_cap + (|y_now| + |v_j|) / 2 (shared). */
-    const float speed_cap = box.v_max + box.y2_max;
-    const float current_cap = fabsf(yc1) + fabsf(yc2);
     const bool fixed = prm->min_separation_m > 0.0f;
     const float sep0 = (fixed ? prm->min_separation_m : prm->radius_m + prm->margin_m) + 2.0f * l;
-    const float inv_gamma = 1.0f / gamma;
     half_plane_t hp[TSC_SAFETY_PEERS_MAX];
     size_t k = 0u;
-    float bias1 = 0.0f, bias2 = 0.0f, yield = 0.0f, nearest_h2 = INFINITY, nearest_d2 = 0.0f, nearest_sep = 0.0f;
+    float bias1 = 0.0f, bias2 = 0.0f, yield = 0.0f, nearest_h2 = INFINITY;
     n = n < TSC_SAFETY_PEERS_MAX ? n : TSC_SAFETY_PEERS_MAX;
+    const float fresh_s = (float)in->fresh_us * 1e-6f;
+    const float radius_w = fixed ? 0.0f : 1.0f;
+    const float half_gamma = 0.5f * gamma;
+    size_t nearest = TSC_SAFETY_PEERS_MAX, near_binding = 0u;
+    float nearest_sep = 0.0f, near_binding_h2 = INFINITY;
     for (size_t i = 0u; i < n; i++) {
         const tsc_safety_peer_t *q = &peers[i];
-        const float sep = sep0 + (fixed ? 0.0f : q->radius_m) + q->grow_m;
-        const float dx = px - (q->x_m + q->vx_m_s * q->ahead_s), dy = py - (q->y_m + q->vy_m_s * q->ahead_s);
-        const float d2 = dx * dx + dy * dy;
-        /* a peer that does not share is taken as standing (its motion is in grow_m) */
-        const float qvx = q->shares ? q->vx_m_s : 0.0f, qvy = q->shares ? q->vy_m_s : 0.0f;
-        const float kk = q->shares ? speed_cap + 0.5f * (current_cap + fabsf(qvx) + fabsf(qvy)) : speed_cap;
-        const float reach = 2.0f * kk * inv_gamma + sep; /* >= the bound above */
-        if (d2 >= reach * reach) {
-            continue; /* no command within the box can break this constraint */
+        /* The peer now (see tsc_safety_peer_t): 32-bit ages wrap correctly. A peer that does
+         * not share is taken as standing, its motion being in the growth. */
+        const uint32_t age_us = in->now_us - q->t_us;
+        const bool shares = age_us <= in->fresh_us;
+        float ahead = fresh_s, grow, qvx = 0.0f, qvy = 0.0f;
+        if (shares) {
+            ahead = (float)age_us * 1e-6f;
+            grow = HALF_ACCEL * ahead * ahead;
+            qvx = q->vx_m_s;
+            qvy = q->vy_m_s;
+        } else {
+            const float silent = (float)(age_us - in->fresh_us) * 1e-6f;
+            grow = HALF_ACCEL * ahead * ahead + tsc_min_f(q->speed_m_s * silent, q->silent_reach_m);
         }
+        const float sep = sep0 + radius_w * q->radius_m + grow;
+        const float dx = px - (q->x_m + q->vx_m_s * ahead), dy = py - (q->y_m + q->vy_m_s * ahead);
+        const float d2 = dx * dx + dy * dy;
         const float h2 = d2 - sep * sep;
         if (h2 < nearest_h2) {
             nearest_h2 = h2;
-            nearest_d2 = d2;
             nearest_sep = sep;
-            out->nearest_node = q->node;
+            nearest = i;
         }
         const float n1 = dx * c + dy * s, n2 = dy * c - dx * s; /* D in body coordinates */
-        /* Our share of dh/dt >= -gamma h, dh/dt = 2 D . (dp/dt - dp_j/dt). A peer that runs
-         * this filter takes half of the change the pair's current rate needs (reciprocal, as
-         * with velocity obstacles); we take it all for one that does not (its motion is in
-         * grow_m). Never more than to stop closing in: standing still always satisfies it. */
-        const float gh = 0.5f * gamma * (h2 > 0.0f ? h2 : 0.0f);
-        float b = q->shares ? SHARE_RECIPROCAL * (n1 * yc1 + n2 * yc2 + dx * qvx + dy * qvy - 0.5f * gh) : -gh;
+        /* Our share of dh/dt >= -gamma h, dh/dt = 2 D . (dp/dt - dp_j/dt). With a peer that
+         * runs this filter, each takes half (s = 1/2) of the change the pair's current rate
+         * needs (reciprocal, as with velocity obstacles):
+         * D . y >= D . y_now + s (D . v_j - D . y_now - gamma h / 2). We take it all (s = 1,
+         * the peer standing) for one that does not: D . y >= -gamma h / 2. Never more than to
+         * stop closing in: standing still always satisfies it. */
+        const float gh = half_gamma * (h2 > 0.0f ? h2 : 0.0f);
+        const float now = n1 * yc1 + n2 * yc2; /* D . y_now */
+        const float share = shares ? SHARE_RECIPROCAL : 1.0f;
+        float b = now + share * (dx * qvx + dy * qvy - now - gh);
         b = b < 0.0f ? b : 0.0f;
-        hp[k++] = (half_plane_t){n1, n2, b};
+        if (b <= (n1 < 0.0f ? n1 * box.v_max : 0.0f) - fabsf(n2) * box.y2_max) {
+            continue; /* every command in the box keeps it: the projection need not know it */
+        }
         const float approach = -(n1 * y01 + n2 * y02); /* nominal speed into the peer, times |D| */
         const float breach = b + approach;              /* b - D . y0 */
-        if (!(breach > 0.0f && approach > 0.0f)) {
-            continue;
+        if (breach > 0.0f && h2 < near_binding_h2) {
+            near_binding_h2 = h2;
+            near_binding = k;
         }
-        out->binding++;
-        /* Right-hand rule: when the nominal motion relative to the peer's heads straight at
-         * it (a collision course no projection would turn off), turn the approach to the
-         * right, along (-n2, n1): the direction -D to the peer, rotated by -90 degrees. A peer
-         * crossing ahead makes the relative motion pass behind it, and the projection slides
-         * that way by itself. */
-        const float r1 = y01 - (qvx * c + qvy * s), r2 = y02 - (qvy * c - qvx * s);
-        const float closing = -(n1 * r1 + n2 * r2), cone_den = d2 * (r1 * r1 + r2 * r2);
-        if (closing > 0.0f && closing * closing > COS2_TIE_CONE * cone_den) {
-            const float w = (closing * closing / cone_den - COS2_TIE_CONE) * INV_1M_COS2_TIE_CONE * approach / d2;
-            bias1 -= w * n2;
-            bias2 += w * n1;
-        }
-        if (q->moving && q->node < prm->node_id) {
-            const float w = TSC_SAFETY_YIELD_GAIN * breach / sqrtf(d2 * (y01 * y01 + y02 * y02));
-            yield = w > yield ? w : yield;
+        hp[k++] = (half_plane_t){n1, n2, b};
+        if (breach > 0.0f && approach > 0.0f) {
+            tie_break(prm, q, n1, n2, qvx * c + qvy * s, qvy * c - qvx * s, d2, approach, breach, y01, y02,
+                      &bias1, &bias2, &yield);
+            out->binding++;
         }
     }
-    if (out->nearest_node != 0u) {
-        out->nearest_h_m = sqrtf(nearest_d2) - nearest_sep;
+    if (nearest != TSC_SAFETY_PEERS_MAX) {
+        out->nearest_node = peers[nearest].node;
+        out->nearest_h_m = sqrtf(nearest_h2 + nearest_sep * nearest_sep) - nearest_sep;
     }
     if (out->binding == 0u) {
         return TSC_SAFETY_OK;
     }
+    const float speed = sqrtf(y01 * y01 + y02 * y02);
     y01 = y01 * (1.0f - tsc_clamp_f(yield, 0.0f, TSC_SAFETY_YIELD_MAX)) + bias1;
     y02 += bias2;
-    float y1 = tsc_clamp_f(y01, 0.0f, box.v_max), y2 = tsc_clamp_f(y02, -box.y2_max, box.y2_max);
-    for (size_t j = 0u; j < k; j++) {
-        if (hp[j].n1 * y1 + hp[j].n2 * y2 >= hp[j].b - EPS) {
-            continue;
-        }
-        if (!solve_on_line(hp, j, &box, y01, y02, &y1, &y2)) {
-            stop(out, v_nom_m_s, omega_nom_rad_s);
-            return TSC_SAFETY_ESOLVE;
-        }
+    float y1, y2;
+    bool ok = project(hp, k, &box, y01, y02, &y1, &y2);
+    if (ok && yield == 0.0f && y1 * y1 + y2 * y2 < STUCK_FRACTION * STUCK_FRACTION * speed * speed) {
+        ok = escape(hp, k, &box, near_binding, speed, &y1, &y2);
+    }
+    if (!ok) {
+        stop(out, v_nom_m_s, omega_nom_rad_s);
+        return TSC_SAFETY_ESOLVE;
     }
     out->v_m_s = tsc_clamp_f(y1, 0.0f, box.v_max);
     out->omega_rad_s = tsc_clamp_f(y2, -box.y2_max, box.y2_max) / l;

@@ -36,7 +36,7 @@
  *    turns across the other's wake.
  *
  * Pure, float only, no allocation, bounded: O(n) plus an incremental 2-D projection of at
- * most O(k^2) for k binding peers (k <= n <= TSC_SAFETY_PEERS_MAX).
+ * most O(k^2) for k peers within reach (k <= n <= TSC_SAFETY_PEERS_MAX).
  */
 #ifndef TSC_SAFETY_H
 #define TSC_SAFETY_H
@@ -57,6 +57,7 @@
 #define TSC_SAFETY_SEPARATION_MAX_M 10.0f
 #define TSC_SAFETY_TIE_CONE_RAD 0.5236f       /* 30 degrees either side of head-on */
 #define TSC_SAFETY_MOVING_M_S 0.02f
+#define TSC_SAFETY_ACCEL_MAX_M_S2 3.0f        /* a Kobuki brakes at 0.6, a unicycle turns at v pi */
 
 typedef enum {
     TSC_SAFETY_OK = 0,
@@ -75,14 +76,21 @@ typedef struct {
     float omega_max_rad_s;    /* output turn-rate bound, > 0 */
 } tsc_safety_params_t;
 
-/* A peer as the filter sees it (tsc_peers.h keeps a table of them up to date). */
+/* A peer as last measured (tsc_peers.h keeps a table of them up to date). The filter
+ * predicts it to the time of the step:
+ *  - fresh (measured within fresh_us): moved on at its velocity for its age, grown by
+ *    a_max age^2 / 2 (TSC_SAFETY_ACCEL_MAX_M_S2) for what an acceleration could change, and
+ *    it shares the avoidance;
+ *  - silent (older): where the fresh prediction ends, grown by speed_m_s for every second
+ *    beyond fresh_us, up to silent_reach_m (where it must have stopped); it does not share
+ *    and is taken as standing, its motion being in the growth. */
 typedef struct {
     float x_m, y_m;           /* its look-ahead point, l ahead of its centre, when measured */
     float vx_m_s, vy_m_s;     /* that point's velocity */
-    float ahead_s;            /* move it on at that velocity for this long: now */
+    uint32_t t_us;            /* when measured: the low 32 bits of the caller's clock */
     float radius_m;           /* footprint */
-    float grow_m;             /* uncertainty of the position, >= 0 */
-    bool shares;              /* runs this filter and takes half of the avoidance */
+    float speed_m_s;          /* how fast it may move unheard */
+    float silent_reach_m;     /* how far it may move unheard before it must have stopped */
     bool moving;              /* drives (speed above TSC_SAFETY_MOVING_M_S) */
     uint8_t node;             /* lower ids have priority */
 } tsc_safety_peer_t;
@@ -107,6 +115,8 @@ float tsc_safety_separation_m(const tsc_safety_params_t *prm, float peer_radius_
 
 /* The robot's side of one filter step. */
 typedef struct {
+    uint32_t now_us;            /* the low 32 bits of the clock the peers' t_us come from */
+    uint32_t fresh_us;          /* a measurement this young is fresh */
     tsc_pose_t pose;
     float cos_theta, sin_theta; /* of pose.theta_rad, as the caller usually has them */
     float v_m_s, omega_rad_s;   /* its current motion (the command it drives now) */

@@ -257,6 +257,35 @@ static void on_pose(tsc_dsp_t *d, tsc_dsp_robot_t *r, const tsc_pose_msg_t *m, u
     announce(d, r, now_us, out);
 }
 
+/* A robot whose filter holds it from its target: re-planned if a robot stands on its target
+ * (one out of the plan, or one stopped short of its own); else its filter and the others'
+ * traffic are left to sort it out, and it is only reported. */
+static void on_blocked(tsc_dsp_t *d, tsc_dsp_robot_t *r, uint64_t now_us, tsc_dsp_out_t *out)
+{
+    for (unsigned i = TSC_NODE_ID_MIN; i < TSC_DSP_NODES; i++) {
+        const tsc_dsp_robot_t *o = &d->robots[i];
+        if (o == r || !o->known || !o->have_pose || o->gone) {
+            continue;
+        }
+        double clear = tsc_traffic_separation_m(&(tsc_traffic_config_t){.margin_m = d->cfg.margin_m,
+                                                                          .separation_m = d->cfg.separation_m > 0.0
+                                                                                              ? d->cfg.separation_m
+                                                                                              : 0.0},
+                                                 r->radius_m, o->radius_m);
+        if (hypot(o->x_m - r->target_x_m, o->y_m - r->target_y_m) < clear) {
+            char why[64];
+            snprintf(why, sizeof why, "robot %u's target is blocked by robot %u", r->node, o->node);
+            tsc_dsp_event(d, out, now_us, TSC_DSP_EV_BLOCKED, r->node,
+                          "robot %u reports Blocked: robot %u stands on its target; re-planning", r->node, o->node);
+            tsc_dsp_request_plan(d, now_us, out, why);
+            return;
+        }
+    }
+    tsc_dsp_event(d, out, now_us, TSC_DSP_EV_BLOCKED, r->node,
+                  "robot %u reports Blocked (its filter has kept it from its target for 2 s): its way is crowded",
+                  r->node);
+}
+
 static void on_status(tsc_dsp_t *d, tsc_dsp_robot_t *r, const tsc_status_msg_t *m, uint64_t now_us,
                       tsc_dsp_out_t *out)
 {
@@ -276,14 +305,9 @@ static void on_status(tsc_dsp_t *d, tsc_dsp_robot_t *r, const tsc_status_msg_t *
     r->blocked = m->blocked;
     r->blocked_periods += m->blocked ? 1u : 0u;
     if (m->blocked && r->member && r->adopted && !d->stopping && !(r->have_blocked && r->blocked_epoch == d->epoch)) {
-        char why[64];
         r->have_blocked = true;
         r->blocked_epoch = d->epoch;
-        snprintf(why, sizeof why, "robot %u is blocked", r->node);
-        tsc_dsp_event(d, out, now_us, TSC_DSP_EV_BLOCKED, r->node,
-                      "robot %u reports Blocked (its filter has kept it from its target for 2 s): re-planning from "
-                      "where the fleet stands", r->node);
-        tsc_dsp_request_plan(d, now_us, out, why);
+        on_blocked(d, r, now_us, out);
     }
     r->rho_m = (double)m->rho_m;
     r->alpha_rad = (double)m->alpha_rad;

@@ -105,7 +105,7 @@ static uint64_t step_wait_us(const tsc_dsp_t *d)
 static bool arrived(const tsc_dsp_robot_t *r)
 {
     const tsc_dsp_link_t *l = &r->link;
-    if (!tsc_dsp_link_all_acked(l) || !r->st_current) {
+    if (r->held || !tsc_dsp_link_all_acked(l) || !r->st_current) {
         return false;
     }
     uint8_t last = l->wp[l->n_wp - 1u].seq;
@@ -185,35 +185,55 @@ static size_t traffic_view(const tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_jo
     return n;
 }
 
-static void traffic_event(tsc_dsp_t *d, uint64_t now_us, const tsc_traffic_intervention_t *e, tsc_dsp_out_t *out)
+/* What the planner changed, one event per change: a moved target, a detour, a conflict left
+ * to the filters, and per robot the whole hold of its start (the planner lengthens it in
+ * steps, against one robot at a time). */
+static void traffic_events(tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_job_t *job, const tsc_traffic_plan_t *plans,
+                           const tsc_traffic_intervention_t *iv, size_t n_iv, tsc_dsp_out_t *out)
 {
-    tsc_dsp_robot_t *r = &d->robots[e->node];
-    d->interventions[e->kind]++;
-    switch (e->kind) {
-    case TSC_TRAFFIC_TARGET:
-        r->targets_moved++;
-        tsc_dsp_event(d, out, now_us, TSC_DSP_EV_TRAFFIC, e->node,
-                      "robot %u: target moved %.3f m to (%.3f, %.3f), clear of the other robots", e->node, e->value,
-                      e->x_m, e->y_m);
-        break;
-    case TSC_TRAFFIC_DELAY:
+    for (size_t k = 0; k < n_iv; k++) {
+        const tsc_traffic_intervention_t *e = &iv[k];
+        tsc_dsp_robot_t *r = &d->robots[e->node];
+        if (e->kind == TSC_TRAFFIC_TARGET) {
+            r->targets_moved++;
+            tsc_dsp_event(d, out, now_us, TSC_DSP_EV_TRAFFIC, e->node,
+                          "robot %u: target moved %.3f m to (%.3f, %.3f), clear of the other robots", e->node, e->value,
+                          e->x_m, e->y_m);
+        } else if (e->kind == TSC_TRAFFIC_DETOUR) {
+            r->detours++;
+            tsc_dsp_event(d, out, now_us, TSC_DSP_EV_TRAFFIC, e->node,
+                          "robot %u: detour through (%.3f, %.3f) around robot %u (their paths would meet %.1f s from now)",
+                          e->node, e->x_m, e->y_m, e->other, e->t_s);
+        } else if (e->kind == TSC_TRAFFIC_UNRESOLVED) {
+            tsc_dsp_event(d, out, now_us, TSC_DSP_EV_TRAFFIC, e->node,
+                          "robots %u and %u: predicted to meet %.1f s from now at (%.3f, %.3f); left to their filters",
+                          e->node, e->other, e->t_s, e->x_m, e->y_m);
+        } else {
+            continue;
+        }
+        d->interventions[e->kind]++;
+    }
+    for (size_t i = 0; i < job->m; i++) {
+        if (plans[i].delay_s <= 0.0) {
+            continue;
+        }
+        tsc_dsp_robot_t *r = &d->robots[job->node[i]];
+        char others[64] = "";
+        size_t used = 0u;
+        bool named[TSC_DSP_NODES] = {false};
+        for (size_t k = 0; k < n_iv; k++) {
+            uint8_t o = iv[k].other;
+            if (iv[k].kind == TSC_TRAFFIC_DELAY && iv[k].node == r->node && !named[o] && used + 6u < sizeof others) {
+                named[o] = true;
+                used += (size_t)snprintf(others + used, sizeof others - used, "%s%u", used > 0u ? ", " : "", o);
+            }
+        }
         r->delays++;
-        r->delay_s += e->value;
-        tsc_dsp_event(d, out, now_us, TSC_DSP_EV_TRAFFIC, e->node,
-                      "robot %u: start held %.1f s more for robot %u (their paths would meet %.1f s from now)",
-                      e->node, e->value, e->other, e->t_s);
-        break;
-    case TSC_TRAFFIC_DETOUR:
-        r->detours++;
-        tsc_dsp_event(d, out, now_us, TSC_DSP_EV_TRAFFIC, e->node,
-                      "robot %u: detour through (%.3f, %.3f) around robot %u (their paths would meet %.1f s from now)",
-                      e->node, e->x_m, e->y_m, e->other, e->t_s);
-        break;
-    default:
-        tsc_dsp_event(d, out, now_us, TSC_DSP_EV_TRAFFIC, e->node,
-                      "robots %u and %u: predicted to meet %.1f s from now at (%.3f, %.3f); left to their filters",
-                      e->node, e->other, e->t_s, e->x_m, e->y_m);
-        break;
+        r->delay_s += plans[i].delay_s;
+        d->interventions[TSC_TRAFFIC_DELAY]++;
+        tsc_dsp_event(d, out, now_us, TSC_DSP_EV_TRAFFIC, r->node,
+                      "robot %u: start held %.1f s, so that its path does not meet robot(s) %s", r->node,
+                      plans[i].delay_s, others);
     }
 }
 
@@ -241,9 +261,7 @@ static void plan_traffic(tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_job_t *job
         return;
     }
     memcpy(plans, all, job->m * sizeof plans[0]);
-    for (size_t k = 0; k < n_iv && k < TSC_DSP_NODES; k++) {
-        traffic_event(d, now_us, &iv[k], out);
-    }
+    traffic_events(d, now_us, job, plans, iv, n_iv < TSC_DSP_NODES ? n_iv : TSC_DSP_NODES, out);
 }
 
 /* The verify optimum, with its targets separated as a plan's would be (so that a target
@@ -298,11 +316,16 @@ static void push_all(tsc_dsp_t *d, const tsc_dsp_job_t *job, const tsc_traffic_p
         r->target_x_m = plans[i].tx_m;
         r->target_y_m = plans[i].ty_m;
         if (plans[i].delay_s > 0.0) {
+            /* Held where it stands (a waypoint there, not final, so the plan can go on in
+             * this epoch): in a re-plan it may still be driving its previous epoch's plan. */
             r->held = true;
             r->release_us = now_us + (uint64_t)(plans[i].delay_s * 1e6);
             r->held_plan = plans[i];
             r->held_final = final;
             hold_s = plans[i].delay_s > hold_s ? plans[i].delay_s : hold_s;
+            if (tsc_dsp_link_push(&r->link, false, r->x_m, r->y_m) >= 0) {
+                tsc_dsp_poll_link(d, r, now_us, out);
+            }
         } else {
             push_plan(d, r, &plans[i], final, now_us, out);
         }

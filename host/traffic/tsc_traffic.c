@@ -307,6 +307,24 @@ static remedy_t try_delay(const tsc_traffic_config_t *c, const tsc_traffic_robot
     return best;
 }
 
+/* A via point robot i can reach: clear of where every other robot ends (its target, or
+ * where it stays). */
+static bool via_clear(const tsc_traffic_config_t *c, const tsc_traffic_robot_t *r, const tsc_traffic_plan_t *plans,
+                      size_t m, size_t i, double vx, double vy)
+{
+    for (size_t j = 0; j < m; j++) {
+        if (j == i) {
+            continue;
+        }
+        double ex = r[j].moves ? plans[j].tx_m : r[j].x_m, ey = r[j].moves ? plans[j].ty_m : r[j].y_m;
+        double req = tsc_traffic_separation_m(c, r[i].radius_m, r[j].radius_m) + c->target_clearance_m + r[j].grow_m;
+        if (hypot(vx - ex, vy - ey) < req) {
+            return false;
+        }
+    }
+    return true;
+}
+
 /* A via point that passes robot j (where it is at the conflict) on the side robot i is on. */
 static remedy_t try_detour(const tsc_traffic_config_t *c, const tsc_traffic_robot_t *r,
                            const tsc_traffic_plan_t *plans, paths_t *P, size_t m, size_t i, size_t j, size_t k)
@@ -331,6 +349,9 @@ static remedy_t try_detour(const tsc_traffic_config_t *c, const tsc_traffic_robo
     double off = tsc_traffic_separation_m(c, r[i].radius_m, r[j].radius_m) + c->path_clearance_m + r[j].grow_m +
                  VIA_EXTRA_M;
     remedy_t best = {false, false, TSC_TRAFFIC_DETOUR, i, 0u, qx - uy * off * sign, qy + ux * off * sign, 0.0};
+    if (!via_clear(c, r, plans, m, i, best.vx, best.vy)) {
+        return none;
+    }
     P->via[i] = true;
     P->vx[i] = best.vx;
     P->vy[i] = best.vy;

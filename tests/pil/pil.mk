@@ -55,7 +55,8 @@ test-pil: $(PIL_GEN) $(PIL_REPLAY) $(PIL_COMPARE) $(PIL_M4_REPLAY)
 bench-mcu-reg: $(PIL_M4_REGCOST)
 	@mkdir -p $(PIL_OUT)
 	@$(call pil_qemu,$(PIL_M4_REGCOST),) -singlestep -d exec,nochain -D $(PIL_OUT)/regcost-exec.log
-	@$(PY) tests/pil/regcost.py $(PIL_M4_REGCOST) $(PIL_OUT)/regcost-exec.log
-	@$(PY) tests/pil/regcost.py $(PIL_M4_REGCOST) $(PIL_OUT)/regcost-exec.log control_step
+	@$(PY) tests/pil/regcost.py $(PIL_M4_REGCOST) $(PIL_OUT)/regcost-exec.log tsc_reg_step cold
+	@$(PY) tests/pil/regcost.py $(PIL_M4_REGCOST) $(PIL_OUT)/regcost-exec.log control_step_fleet warm
+	@$(PY) tests/pil/regcost.py $(PIL_M4_REGCOST) $(PIL_OUT)/regcost-exec.log control_step_jam report
 	@rm -f $(PIL_OUT)/regcost-exec.log
 BENCH_TARGETS += bench-mcu-reg

@@ -29,7 +29,7 @@
 /* A host frame at a time. Waypoints and pose fixes can be placed relative to the robot's
  * true pose when they are sent (as a host seeing the robot would), so the scenario keeps its
  * shape whatever path the regulator takes. */
-typedef enum { EV_FRAME, EV_AHEAD, EV_POSE_FIX } event_kind_t;
+typedef enum { EV_FRAME, EV_AHEAD, EV_POSE_FIX, EV_PEER_POSE } event_kind_t;
 
 typedef struct {
     uint32_t t_ms;
@@ -38,7 +38,7 @@ typedef struct {
     uint16_t epoch;               /* EV_AHEAD: waypoint in the robot's frame at send time */
     uint8_t seq;
     bool final;
-    float ahead_m;
+    float ahead_m;                /* EV_AHEAD, EV_PEER_POSE: where, in the robot's frame */
     float left_m;
 } event_t;
 
@@ -74,6 +74,12 @@ static void ahead(uint32_t t_ms, uint16_t epoch, uint8_t seq, bool final, float 
 {
     add((event_t){.t_ms = t_ms, .kind = EV_AHEAD, .epoch = epoch, .seq = seq, .final = final,
                   .ahead_m = ahead_m, .left_m = left_m});
+}
+
+/* Another robot's pose, in the robot's frame at send time, heading across its path. */
+static void peer_pose(uint32_t t_ms, uint8_t counter, float ahead_m, float left_m)
+{
+    add((event_t){.t_ms = t_ms, .kind = EV_PEER_POSE, .seq = counter, .ahead_m = ahead_m, .left_m = left_m});
 }
 
 static void packed(int rc)
@@ -149,6 +155,24 @@ static tsc_can_frame_t frame_of(const event_t *ev, const tsc_plant_pose_t *truth
                         (float)(truth->y_m + ev->ahead_m * s + ev->left_m * c));
     case EV_POSE_FIX:
         return pose_fix((float)truth->x_m, (float)truth->y_m, (float)truth->theta_rad, 0.5f);
+    case EV_PEER_POSE: {
+        /* in the frame of the robot's pose at the first of these: the peer keeps to its own
+         * line across the robot's path whatever the robot does */
+        static bool have_origin;
+        static tsc_plant_pose_t origin;
+        if (!have_origin) {
+            have_origin = true;
+            origin = *truth;
+        }
+        double oc = cos(origin.theta_rad), os = sin(origin.theta_rad);
+        tsc_pose_msg_t m = {.x_m = (float)(origin.x_m + ev->ahead_m * oc - ev->left_m * os),
+                            .y_m = (float)(origin.y_m + ev->ahead_m * os + ev->left_m * oc),
+                            .theta_rad = (float)remainder(origin.theta_rad - 1.5707963, 6.283185307),
+                            .counter = ev->seq};
+        tsc_can_frame_t f;
+        packed(tsc_pose_pack(&m, OTHER_NODE_ID, &f, NULL));
+        return f;
+    }
     default:
         return ev->frame;
     }
@@ -194,6 +218,25 @@ static void first_plan(void)
     at(700u, waypoint(OTHER_NODE_ID, 1u, 0u, true, 5.0f, 5.0f)); /* another robot's: ignored */
 }
 
+/* Node 4 crosses in front of the robot, left to right, 0.9 m ahead of where the robot is when
+ * it first appears, at 0.3 m/s, while the robot tracks the first plan, and falls silent 1.2 m
+ * to the right: the safety filter acts (the peer's status and heartbeat give its footprint
+ * and speed). */
+static void crossing_peer(void)
+{
+    tsc_status_msg_t st = {.state = TSC_WIRE_STATE_TRACKING, .queue_depth = 1u, .radius_m = 0.18f};
+    tsc_robot_heartbeat_msg_t hb = {.state = TSC_WIRE_STATE_TRACKING, .profile = TSC_WIRE_PROFILE_KOBUKI,
+                                    .fw_major = 1u, .speed_m_s = 0.2f, .plan_epoch = 1u};
+    tsc_can_frame_t f;
+    packed(tsc_status_pack(&st, OTHER_NODE_ID, &f, NULL));
+    at(1150u, f);
+    packed(tsc_robot_heartbeat_pack(&hb, OTHER_NODE_ID, &f, NULL));
+    at(1160u, f);
+    for (uint8_t k = 0u; k < 60u; k++) {
+        peer_pose(1100u + 100u * k, k, 0.9f, 0.6f - 0.03f * (float)k);
+    }
+}
+
 static void later_plans(void)
 {
     add((event_t){.t_ms = 7500u, .kind = EV_POSE_FIX});
@@ -221,6 +264,7 @@ static void build_script(void)
     heartbeats(16000u, END_MS, &counter);
     configuration_pages();
     first_plan();
+    crossing_peer();
     later_plans();
 }
 
@@ -291,7 +335,7 @@ static int gen_base_write(void *ctx, const uint8_t *buf, size_t n)
 
 /* What the run covered, from the node's view and its answers. */
 typedef struct {
-    unsigned tracking_steps, arrivals, nacks, estops, watchdog_trips, steps;
+    unsigned tracking_steps, arrivals, nacks, estops, watchdog_trips, avoid_steps, steps;
     unsigned long frames_in, frames_out;
 } coverage_t;
 
@@ -313,6 +357,7 @@ static void cover(coverage_t *c, tsc_node_state_t before, const tsc_robot_t *r, 
     c->arrivals += (before == TSC_NODE_TRACKING && now == TSC_NODE_HOLD) ? 1u : 0u;
     c->estops += (before == TSC_NODE_TRACKING && now == TSC_NODE_ESTOP) ? 1u : 0u;
     c->watchdog_trips += (before == TSC_NODE_TRACKING && now == TSC_NODE_SAFE_STOP) ? 1u : 0u;
+    c->avoid_steps += r->node.safety.active ? 1u : 0u;
     c->frames_out += (unsigned long)o->n_tx;
     for (size_t i = 0u; i < o->n_tx; i++) {
         c->nacks += is_nack(&o->tx[i]) ? 1u : 0u;
@@ -384,13 +429,14 @@ int main(int argc, char **argv)
         die("scenario frames left undelivered");
     }
     printf("pil-gen: %u steps, %lu frames in, %lu frames out; covered: %u tracking steps, %u arrivals, "
-           "%u nacks, %u estops and %u watchdog trips while tracking\n",
+           "%u nacks, %u estops and %u watchdog trips while tracking, %u steps the safety filter changed\n",
            cov.steps, cov.frames_in, cov.frames_out, cov.tracking_steps, cov.arrivals, cov.nacks, cov.estops,
-           cov.watchdog_trips);
-    if (cov.tracking_steps < 100u || cov.arrivals < 3u || cov.nacks < 8u || cov.estops < 1u ||
-        cov.watchdog_trips < 1u) {
-        fputs("pil-gen: the scenario no longer covers tracking, three arrivals, eight nacks, an estop "
-              "and a watchdog trip\n", stderr);
+           cov.watchdog_trips, cov.avoid_steps);
+    /* (the peer crossing the first plan delays it past the second: two arrivals, not three) */
+    if (cov.tracking_steps < 100u || cov.arrivals < 2u || cov.nacks < 8u || cov.estops < 1u ||
+        cov.watchdog_trips < 1u || cov.avoid_steps < 20u) {
+        fputs("pil-gen: the scenario no longer covers tracking, two arrivals, eight nacks, an estop, "
+              "a watchdog trip and 20 filtered steps\n", stderr);
         return 1;
     }
     return 0;

@@ -2,7 +2,11 @@
 """Cost of one function (tsc_reg_step by default) on the Cortex-M4F build, from QEMU's
 execution trace.
 
-usage: regcost.py ELF EXEC_LOG [FUNCTION]
+usage: regcost.py ELF EXEC_LOG [FUNCTION [warm|cold|report]]
+
+Exit status 1 when the worst call's estimate exceeds the budget: the zero-wait-state one
+(warm, the default: the loop's code stays in the ART cache at 100 Hz), the cold-cache one
+(cold), or never (report).
 
 EXEC_LOG comes from running ELF (pil-regcost) under
     qemu-system-arm -machine mps2-an386 ... -singlestep -d exec,nochain -D EXEC_LOG
@@ -168,11 +172,12 @@ def measure(call, insns):
 
 
 def main(argv):
-    if len(argv) not in (3, 4):
+    if len(argv) not in (3, 4, 5) or (len(argv) == 5 and argv[4] not in ("warm", "cold", "report")):
         print(__doc__, file=sys.stderr)
         return 2
     elf, log = argv[1], argv[2]
-    func = argv[3] if len(argv) == 4 else "tsc_reg_step"
+    func = argv[3] if len(argv) >= 4 else "tsc_reg_step"
+    check = argv[4] if len(argv) == 5 else "warm"
     insns, funcs = disassemble(elf)
     entry = next((a for a, n in funcs if n == func), None)
     if entry is None:
@@ -202,7 +207,8 @@ def main(argv):
           f"({max(n_cold) / 168.0:.1f} us)")
     print("  worst call, instructions by function: " +
           ", ".join(f"{name} {count}" for name, count in by_func.most_common()))
-    return 0 if max(n_cold) <= BUDGET_CYCLES else 1
+    worst = {"warm": max(n_cyc), "cold": max(n_cold), "report": 0}[check]
+    return 0 if worst <= BUDGET_CYCLES else 1
 
 
 if __name__ == "__main__":

@@ -1063,8 +1063,14 @@ START_TEST(test_sil_direct_deploys_to_the_optimum)
     ck_assert_uint_eq(counts[1] + counts[2] + counts[3] + counts[4], 60u);
     for (uint8_t n = 1u; n <= 4u; n++) {
         const tsc_dsp_robot_t *r = &sim_g.d->robots[n];
-        ck_assert_uint_eq(r->n_wps, 1u); /* one final waypoint each, no re-plan needed */
-        ck_assert(r->wps[0].final);
+        /* one final waypoint each, no re-plan needed; a start held by the traffic planning
+         * comes first as a waypoint where the robot stands, and a detour as one more */
+        size_t expect = 1u + (r->delays > 0u ? 1u : 0u) + (r->detours > 0u ? 1u : 0u);
+        ck_assert_uint_eq(r->n_wps, expect);
+        ck_assert(r->wps[r->n_wps - 1u].final);
+        for (size_t k = 0; k + 1u < r->n_wps; k++) {
+            ck_assert(!r->wps[k].final && r->wps[k].epoch == r->wps[r->n_wps - 1u].epoch);
+        }
         ck_assert_uint_eq(tsc_node_view(&sim_g.r[n - 1u].robot.node).state, TSC_NODE_HOLD);
         ck_assert_uint_eq(r->link.retransmissions, 0u);
     }

@@ -397,21 +397,29 @@ START_TEST(test_reachable_after_pose_jump)
 }
 END_TEST
 
+/* What tsc_reg_step reports at distance rho and bearing error alpha. */
+static tsc_reg_out_t at(float rho_m, float alpha_rad)
+{
+    tsc_reg_out_t o = {.rho_m = rho_m, .alpha_rad = alpha_rad, .sin_alpha = sinf(alpha_rad),
+                       .cos_alpha = cosf(alpha_rad)};
+    return o;
+}
+
 START_TEST(test_arrived)
 {
     const tsc_reg_params_t prm = kobuki(0.5f);
-    const tsc_reg_out_t in = {.rho_m = 0.02f, .alpha_rad = 2.0f};
-    const tsc_reg_out_t out = {.rho_m = 0.0201f, .alpha_rad = 2.0f};
+    const tsc_reg_out_t in = at(0.02f, 2.0f);
+    const tsc_reg_out_t out = at(0.0201f, 2.0f);
     ck_assert(tsc_reg_arrived(&prm, &in, 0.01f));
     ck_assert(!tsc_reg_arrived(&prm, &out, 0.01f));
     /* 10 Hz at 0.5 m/s: 5 cm per tick. Straight at a target 1.022 m ahead, the ticks see
      * rho 0.022 m and then -0.028 m: neither inside the 0.02 m disc. The first is within
      * half a tick of abeam and 0 m off the track: arrived. */
-    const tsc_reg_out_t before = {.rho_m = 0.022f, .alpha_rad = 0.0f};
+    const tsc_reg_out_t before = at(0.022f, 0.0f);
     ck_assert(tsc_reg_arrived(&prm, &before, 0.1f));
     ck_assert(!tsc_reg_arrived(&prm, &before, 0.01f));
     /* Off the track by more than the radius: not arrived. */
-    const tsc_reg_out_t beside = {.rho_m = 0.03f, .alpha_rad = 1.0f};
+    const tsc_reg_out_t beside = at(0.03f, 1.0f);
     ck_assert(!tsc_reg_arrived(&prm, &beside, 0.1f));
 }
 END_TEST

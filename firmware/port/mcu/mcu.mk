@@ -17,6 +17,9 @@ MCU_RAM_BUDGET   := 8192
 
 MCU_OBJ := $(BUILD)/mcu/obj
 mcu_objs = $(patsubst %.c,$(MCU_OBJ)/%.o,$(1))
+# The loop's hot path (regulator, safety filter) is compiled for speed, the rest for size.
+MCU_HOT_SRCS := firmware/core/tsc_safety.c
+$(call mcu_objs,$(MCU_HOT_SRCS)): MCU_XCFLAGS += -O2
 
 $(MCU_OBJ)/%.o: %.c | $(GEN_HEADERS)
 	@mkdir -p $(@D)

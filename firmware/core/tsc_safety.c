@@ -6,8 +6,8 @@
 #define EPS 1e-6f
 #define SHARE_RECIPROCAL 0.5f   /* of the change a pair's closing rate needs, each takes half */
 #define HALF_ACCEL (0.5f * TSC_SAFETY_ACCEL_MAX_M_S2)
-#define COS2_TIE_CONE 0.75f             /* cos^2(TSC_SAFETY_TIE_CONE_RAD) */
-#define INV_1M_COS2_TIE_CONE 4.0f       /* 1 / (1 - cos^2) */
+#define COS2_TIE_CONE 0.25f             /* cos^2(TSC_SAFETY_TIE_CONE_RAD) */
+#define INV_1M_COS2_TIE_CONE 1.3333333f /* 1 / (1 - cos^2) */
 #define SIN2_DEAD_AHEAD 0.0076f         /* sin^2(5 degrees): closer to dead ahead, keep right */
 /* Yielding: the speed falls by this many times the breached fraction of the command, so
  * the yielding robot drops below the other's pace and falls behind it. */

@@ -55,7 +55,7 @@
 #define TSC_SAFETY_RADIUS_MAX_M 2.5f
 #define TSC_SAFETY_MARGIN_MAX_M 1.0f
 #define TSC_SAFETY_SEPARATION_MAX_M 10.0f
-#define TSC_SAFETY_TIE_CONE_RAD 0.5236f       /* 30 degrees either side of head-on */
+#define TSC_SAFETY_TIE_CONE_RAD 1.0472f       /* 60 degrees either side of head-on */
 #define TSC_SAFETY_MOVING_M_S 0.02f
 #define TSC_SAFETY_ACCEL_MAX_M_S2 3.0f        /* a Kobuki brakes at 0.6, a unicycle turns at v pi */
 

@@ -12,7 +12,11 @@
 
 struct tsc_sim {
     tsc_sim_config_t cfg;
-    tsc_dsp_t *dsp;
+    tsc_dsp_clients_t clients;
+    tsc_dsp_t *dsp;               /* NULL in scripted mode */
+    uint8_t script_hb_counter;
+    bool script_sent;
+    uint64_t loss_rng;
     tsc_dsp_out_t out;
     size_t m;
     tsc_sim_robot_t robots[TSC_SIM_ROBOTS_MAX];
@@ -71,6 +75,9 @@ static const char *check(const tsc_sim_config_t *cfg, const tsc_sim_robot_t *rob
     if (cfg->profile != TSC_PROFILE_KOBUKI && cfg->profile != TSC_PROFILE_UNICYCLE) {
         return "profile must be kobuki or unicycle";
     }
+    if (!(cfg->pose_loss >= 0.0 && cfg->pose_loss <= 1.0)) {
+        return "the pose loss must be a fraction in [0, 1]";
+    }
     if (!(cfg->plan_latency_s >= 0.0 && cfg->plan_latency_s <= 3600.0) ||
         !(cfg->sample_period_s >= 0.001 && cfg->sample_period_s <= 3600.0) ||
         !(cfg->settle_s >= 0.0 && cfg->settle_s <= 3600.0) ||
@@ -123,6 +130,7 @@ tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *cli
         return NULL;
     }
     s->cfg = *cfg;
+    s->loss_rng = 0x9E3779B97F4A7C15ull ^ cfg->plant_seed;
     s->m = m;
     s->rigs = rigs;
     memcpy(s->robots, robots, m * sizeof robots[0]);
@@ -142,10 +150,17 @@ tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *cli
     if (s->cfg.dsp.expected_robots == 0u) {
         s->cfg.dsp.expected_robots = (uint32_t)m;
     }
-    s->dsp = tsc_dsp_new(&s->cfg.dsp, clients, err, err_size);
-    if (s->dsp == NULL) {
+    if (clients->n == 0u || tsc_dsp_clients_copy(&s->clients, clients) != 0) {
+        snprintf(err, err_size, clients->n == 0u ? "no clients" : "out of memory");
         tsc_sim_free(s);
         return NULL;
+    }
+    if (!s->cfg.scripted) {
+        s->dsp = tsc_dsp_new(&s->cfg.dsp, clients, err, err_size);
+        if (s->dsp == NULL) {
+            tsc_sim_free(s);
+            return NULL;
+        }
     }
     s->stats.first_wp_s = (double)NAN;
     s->stats.deployed_s = (double)NAN;
@@ -161,6 +176,7 @@ void tsc_sim_free(tsc_sim_t *s)
         tsc_dsp_job_free(s->job);
     }
     tsc_dsp_free(s->dsp);
+    tsc_dsp_clients_free(&s->clients);
     free(s->rigs);
     free(s->samples);
     free(s->poses);
@@ -224,9 +240,70 @@ static void handle(tsc_sim_t *s, uint64_t now_us)
     }
 }
 
+/* ---- the scripted host ---------------------------------------------------------------- */
+
+static void script_send(tsc_sim_t *s, uint64_t now_us, int rc, const tsc_can_frame_t *f)
+{
+    if (rc != TSC_CODEC_OK) {
+        return;
+    }
+    s->stats.host_frames++;
+    if (s->cfg.tap != NULL) {
+        s->cfg.tap(s->cfg.tap_ctx, now_us, f, true);
+    }
+    for (size_t i = 0; i < s->m; i++) {
+        (void)tsc_sim_rig_deliver(&s->rigs[i], f);
+    }
+}
+
+static bool alive(const tsc_sim_t *s, size_t i, uint64_t now_us)
+{
+    return !s->robots[i].dies || (double)now_us * 1e-6 < s->robots[i].dies_s;
+}
+
+static void script_tick(tsc_sim_t *s, uint64_t now_us)
+{
+    tsc_can_frame_t f;
+    const double t_s = (double)now_us * 1e-6;
+    if (!s->cfg.host_lost || t_s < s->cfg.host_lost_s) {
+        tsc_host_heartbeat_msg_t hb = {.plan_epoch = 1u, .counter = s->script_hb_counter++,
+                                       .host_state = TSC_WIRE_HOST_STATE_DEPLOYING};
+        script_send(s, now_us, tsc_host_heartbeat_pack(&hb, &f, NULL), &f);
+    }
+    if (!s->script_sent && t_s >= s->cfg.script_start_s) {
+        s->script_sent = true;
+        s->stats.first_wp_s = t_s;
+        for (size_t i = 0; i < s->m; i++) {
+            if (s->cfg.dsp.separation_m == 0.0) {
+                tsc_config_msg_t off = {.page = TSC_WIRE_PAGE_SAFETY, .avoid = false,
+                                        .margin_m = (float)s->cfg.dsp.margin_m};
+                script_send(s, now_us, tsc_config_pack(&off, s->robots[i].node_id, &f, NULL), &f);
+            }
+            tsc_waypoint_msg_t wp = {.plan_epoch = 1u, .seq = 0u, .final = true,
+                                     .x_m = (float)s->robots[i].tx_m, .y_m = (float)s->robots[i].ty_m};
+            script_send(s, now_us, tsc_waypoint_pack(&wp, s->robots[i].node_id, &f, NULL), &f);
+        }
+    }
+    bool all = s->script_sent && !s->deployed;
+    for (size_t i = 0; i < s->m && all; i++) {
+        const tsc_node_t *n = &s->rigs[i].robot.node;
+        all = !alive(s, i, now_us) || (n->state == TSC_NODE_HOLD && n->have_target);
+    }
+    if (all && (double)now_us * 1e-6 > s->cfg.script_start_s + 0.2) {
+        s->deployed = true;
+        s->stats.deployed_s = t_s;
+        s->settle_until_us = now_us + (uint64_t)(s->cfg.settle_s * 1e6);
+    }
+    s->host_due_us = now_us + HOST_PERIOD_US;
+}
+
 static void host_tick(tsc_sim_t *s, uint64_t now_us)
 {
     s->last_tick_us = now_us;
+    if (s->cfg.scripted) {
+        script_tick(s, now_us);
+        return;
+    }
     tsc_dsp_tick(s->dsp, now_us, &s->out);
     handle(s, now_us);
 }
@@ -239,25 +316,45 @@ static void job_done(tsc_sim_t *s, uint64_t now_us)
     handle(s, now_us);
 }
 
+/* Uniform in [0, 1): a 64-bit LCG's top 53 bits. */
+static double lost_draw(tsc_sim_t *s)
+{
+    s->loss_rng = s->loss_rng * 6364136223846793005ull + 1442695040888963407ull;
+    return (double)(s->loss_rng >> 11) * (1.0 / 9007199254740992.0);
+}
+
 static void robot_tick(tsc_sim_t *s, size_t i, uint64_t now_us)
 {
     tsc_sim_rig_t *rig = &s->rigs[i];
+    const tsc_sim_robot_t *r = &s->robots[i];
+    if (!alive(s, i, now_us)) {
+        tsc_sim_rig_idle(rig); /* a dead controller: the base runs on, to its command timeout */
+        return;
+    }
     tsc_sim_rig_tick(rig);
     s->stats.robot_ticks++;
     tsc_can_frame_t f[TSC_SIM_OUTBOX_MAX];
     const size_t n = tsc_sim_rig_take(rig, f, TSC_SIM_OUTBOX_MAX);
+    const double t_s = (double)now_us * 1e-6;
+    if (r->mute && t_s >= r->mute_from_s && t_s < r->mute_to_s) {
+        return; /* its frames reach nobody */
+    }
     for (size_t k = 0; k < n; k++) {
         s->stats.robot_frames++;
         if (s->cfg.tap != NULL) {
             s->cfg.tap(s->cfg.tap_ctx, now_us, &f[k], false);
         }
-        for (size_t j = 0; j < s->m; j++) {
+        const bool lost = s->cfg.pose_loss > 0.0 && tsc_proto_find(f[k].id, f[k].flags) == &tsc_pose_desc &&
+                          lost_draw(s) < s->cfg.pose_loss;
+        for (size_t j = 0; j < s->m && !lost; j++) {
             if (j != i) {
                 (void)tsc_sim_rig_deliver(&s->rigs[j], &f[k]);
             }
         }
-        tsc_dsp_on_frame(s->dsp, now_us, &f[k], &s->out);
-        handle(s, now_us);
+        if (s->dsp != NULL) {
+            tsc_dsp_on_frame(s->dsp, now_us, &f[k], &s->out);
+            handle(s, now_us);
+        }
     }
 }
 
@@ -266,7 +363,7 @@ static void robot_tick(tsc_sim_t *s, size_t i, uint64_t now_us)
 static double true_H(const tsc_sim_t *s, const double *px, const double *py, uint32_t *assign,
                      size_t *count)
 {
-    const tsc_dsp_clients_t *c = &s->dsp->clients;
+    const tsc_dsp_clients_t *c = &s->clients;
     const tsc_opt_clients_t oc = {c->n, c->x_m, c->y_m, c->w};
     const tsc_opt_robots_t r = {s->m, px, py, s->speed_m_s};
     return tsc_opt_cost(&oc, &r, px, py, assign, count);
@@ -379,7 +476,7 @@ static void settle_check(tsc_sim_t *s, uint64_t now_us)
     if (!s->deployed || s->stopping || now_us < s->settle_until_us) {
         return;
     }
-    if (!s->cfg.stop) {
+    if (!s->cfg.stop || s->cfg.scripted) {
         s->done = true;
         return;
     }
@@ -424,11 +521,13 @@ int tsc_sim_run(tsc_sim_t *s)
     }
     const tsc_dsp_t *d = s->dsp;
     s->stats.deployed = s->deployed;
-    s->stats.finished = d->finished;
-    s->stats.exit_code = d->exit_code;
-    s->stats.first_wp_s = d->have_first_wp ? (double)d->first_wp_us * 1e-6 : (double)NAN;
-    s->stats.deployed_s = s->deployed ? (double)d->deployed_us * 1e-6 : (double)NAN;
     s->stats.end_s = (double)now_us * 1e-6;
+    if (d != NULL) {
+        s->stats.finished = d->finished;
+        s->stats.exit_code = d->exit_code;
+        s->stats.first_wp_s = d->have_first_wp ? (double)d->first_wp_us * 1e-6 : (double)NAN;
+        s->stats.deployed_s = s->deployed ? (double)d->deployed_us * 1e-6 : (double)NAN;
+    }
     for (size_t i = 0; i < s->m; i++) {
         s->stats.inbox_dropped += s->rigs[i].inbox_dropped;
         s->stats.outbox_dropped += s->rigs[i].outbox_dropped;
@@ -436,7 +535,7 @@ int tsc_sim_run(tsc_sim_t *s)
     if (s->oom) {
         return -1;
     }
-    const bool stopped = !s->cfg.stop || (d->finished && d->exit_code == TSC_DSP_EXIT_OK);
+    const bool stopped = !s->cfg.stop || d == NULL || (d->finished && d->exit_code == TSC_DSP_EXIT_OK);
     return s->deployed && stopped ? 0 : 1;
 }
 

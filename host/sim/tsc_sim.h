@@ -49,6 +49,13 @@ typedef struct {
     double x_m, y_m, theta_rad;
     double speed_m_s;
     double radius_m;        /* footprint; 0: a Kobuki's (TSC_SAFETY_DEFAULT_RADIUS_M) */
+    double tx_m, ty_m;      /* scripted mode: its target */
+    /* faults: its frames reach nobody in [mute_from_s, mute_to_s) (a stale peer); it dies at
+     * dies_s (its controller stops, its base stops on the command timeout: a dead peer) */
+    bool mute;
+    double mute_from_s, mute_to_s;
+    bool dies;
+    double dies_s;
 } tsc_sim_robot_t;
 
 typedef struct {
@@ -64,6 +71,17 @@ typedef struct {
     double max_time_s;              /* give up when not finished by then */
     tsc_sim_tap_fn tap;             /* NULL: none */
     void *tap_ctx;
+    /* scripted mode, instead of the dispatcher: a host that sends heartbeats every
+     * TSC_HOST_HEARTBEAT_PERIOD_MS (until host_lost_s, if host_lost) and at script_start_s
+     * each robot its target as one final waypoint (and, with dsp.separation_m 0, the
+     * TSC_CONFIG SAFETY page that turns avoidance off). Deployed: every robot alive holds. */
+    bool scripted;
+    double script_start_s;
+    bool host_lost;
+    double host_lost_s;
+    /* the fraction of TSC_POSE frames that reach no other robot (seeded by plant_seed), as a
+     * lossy bridge between them would drop them */
+    double pose_loss;
 } tsc_sim_config_t;
 
 /* One ground-truth sample. */
@@ -95,7 +113,8 @@ typedef struct tsc_sim tsc_sim_t;
  * max 600 s, no tap. */
 void tsc_sim_config_default(tsc_sim_config_t *cfg);
 
-/* A simulator for the clients (n >= 1; copied) and m robots (1..TSC_SIM_ROBOTS_MAX; copied).
+/* A simulator for the clients (n >= 1; copied; H is measured with them) and m robots
+ * (1..TSC_SIM_ROBOTS_MAX; copied).
  * When cfg->dsp.expected_robots is 0 it is set to m. NULL with the reason in err when a
  * setting, a robot or the dispatcher refuses, or memory is short. */
 tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *clients,
@@ -112,7 +131,8 @@ int tsc_sim_run(tsc_sim_t *s);
 
 tsc_sim_stats_t tsc_sim_stats(const tsc_sim_t *s);
 
-/* The dispatcher core, for its record (events, H samples, waypoints, summary logs). */
+/* The dispatcher core, for its record (events, H samples, waypoints, summary logs); NULL in
+ * scripted mode. */
 const tsc_dsp_t *tsc_sim_dsp(const tsc_sim_t *s);
 
 size_t tsc_sim_robots(const tsc_sim_t *s);

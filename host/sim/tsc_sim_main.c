@@ -257,8 +257,9 @@ static int load(const options_t *o, tsc_dsp_clients_t *clients, tsc_sim_robot_t 
         if (rb.id[i] < TSC_NODE_ID_MIN || rb.id[i] > TSC_NODE_ID_MAX) {
             rc = -1;
         }
-        robots[i] = (tsc_sim_robot_t){(uint8_t)rb.id[i], rb.x_m[i], rb.y_m[i], rb.theta_rad[i],
-                                      rb.speed_m_s[i], rb.radius_m != NULL ? rb.radius_m[i] : 0.0};
+        robots[i] = (tsc_sim_robot_t){.node_id = (uint8_t)rb.id[i], .x_m = rb.x_m[i], .y_m = rb.y_m[i],
+                                      .theta_rad = rb.theta_rad[i], .speed_m_s = rb.speed_m_s[i],
+                                      .radius_m = rb.radius_m != NULL ? rb.radius_m[i] : 0.0};
     }
     if (rc != 0) {
         fprintf(stderr, PROG ": %s: at most 127 robots, ids 1..127\n", o->robots);

@@ -73,9 +73,8 @@ bool tsc_sim_rig_deliver(tsc_sim_rig_t *r, const tsc_can_frame_t *f)
     return true;
 }
 
-void tsc_sim_rig_tick(tsc_sim_rig_t *r)
+static void advance(tsc_sim_rig_t *r)
 {
-    tsc_robot_step(&r->robot, &r->port, r->now_us);
     const uint32_t period_us = tsc_node_loop_period_us(&r->robot.node);
     const tsc_plant_pose_t before = tsc_plant_pose(&r->plant);
     tsc_plant_step(&r->plant, (double)period_us * 1e-6);
@@ -83,6 +82,19 @@ void tsc_sim_rig_tick(tsc_sim_rig_t *r)
     r->path_m += hypot(after.x_m - before.x_m, after.y_m - before.y_m);
     r->now_us += period_us;
     r->ticks++;
+}
+
+void tsc_sim_rig_tick(tsc_sim_rig_t *r)
+{
+    tsc_robot_step(&r->robot, &r->port, r->now_us);
+    advance(r);
+}
+
+void tsc_sim_rig_idle(tsc_sim_rig_t *r)
+{
+    uint8_t sink[TSC_PLANT_TX_CAP];
+    (void)tsc_plant_tx(&r->plant, sink, sizeof sink); /* nobody reads the base's stream */
+    advance(r);
 }
 
 size_t tsc_sim_rig_take(tsc_sim_rig_t *r, tsc_can_frame_t *buf, size_t cap)

@@ -54,6 +54,10 @@ bool tsc_sim_rig_deliver(tsc_sim_rig_t *r, const tsc_can_frame_t *f);
  * Cost: one robot step plus period / substep plant sub-steps. */
 void tsc_sim_rig_tick(tsc_sim_rig_t *r);
 
+/* One loop period of the base alone: the controller does nothing (it is dead), the base runs
+ * on its last command until its command timeout. */
+void tsc_sim_rig_idle(tsc_sim_rig_t *r);
+
 /* Moves up to cap of the frames the robot sent into buf (oldest first); returns the count. */
 size_t tsc_sim_rig_take(tsc_sim_rig_t *r, tsc_can_frame_t *buf, size_t cap);
 

@@ -62,7 +62,8 @@ static run_t run(const setting_t *st, tsc_dsp_mode_t mode, const tsc_dsp_clients
     cfg.dsp.opt.seed = seed;
     tsc_sim_robot_t robots[MAX_M];
     for (size_t i = 0; i < st->m; i++) {
-        robots[i] = (tsc_sim_robot_t){(uint8_t)(i + 1u), st->x[i], st->y[i], HEADING_RAD, st->v[i], 0.0};
+        robots[i] = (tsc_sim_robot_t){.node_id = (uint8_t)(i + 1u), .x_m = st->x[i], .y_m = st->y[i],
+                                      .theta_rad = HEADING_RAD, .speed_m_s = st->v[i]};
     }
     char err[256];
     tsc_sim_t *s = tsc_sim_new(&cfg, c, robots, st->m, err, sizeof err);

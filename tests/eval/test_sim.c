@@ -100,7 +100,9 @@ END_TEST
 
 #define N_CLIENTS 30u
 static double cx[N_CLIENTS], cy[N_CLIENTS], cw[N_CLIENTS];
-static const tsc_sim_robot_t ROBOTS[2] = {{1u, 0.15, 0.75, 0.785398, 0.15, 0.0}, {2u, 0.36, 0.05, 0.785398, 0.2, 0.0}};
+static const tsc_sim_robot_t ROBOTS[2] = {
+    {.node_id = 1u, .x_m = 0.15, .y_m = 0.75, .theta_rad = 0.785398, .speed_m_s = 0.15},
+    {.node_id = 2u, .x_m = 0.36, .y_m = 0.05, .theta_rad = 0.785398, .speed_m_s = 0.2}};
 
 static tsc_dsp_clients_t clients(void)
 {

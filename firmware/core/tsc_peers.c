@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "core/tsc_reg.h"
+#include "tsc_proto.h"
 
 #define POSE_GAP_MAX 3u        /* poses further apart (counter steps) give no velocity */
 
@@ -114,6 +115,7 @@ void tsc_peers_on_status(tsc_peers_t *t, uint8_t node, uint8_t state, float radi
     size_t i = find(t, node);
     if (i != TSC_PEERS_MAX) {
         t->peer[i].state = state;
+        t->view[i].en_route = state == TSC_WIRE_STATE_TRACKING;
         t->view[i].radius_m = radius_m;
     }
 }
@@ -124,6 +126,7 @@ void tsc_peers_on_heartbeat(tsc_peers_t *t, uint8_t node, uint8_t state, uint8_t
     size_t i = find(t, node);
     if (i != TSC_PEERS_MAX) {
         t->peer[i].state = state;
+        t->view[i].en_route = state == TSC_WIRE_STATE_TRACKING;
         t->peer[i].profile = profile;
         set_speed(&t->peer[i], &t->view[i], speed_m_s, timing);
     }

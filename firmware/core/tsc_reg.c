@@ -95,8 +95,9 @@ static bool pose_finite(const tsc_pose_t *pose)
     return tsc_finite_f(pose->x_m) && tsc_finite_f(pose->y_m) && tsc_finite_f(pose->theta_rad);
 }
 
-/* x^e for x >= 0: exact without powf for the exponents of the defaults (2p - 1 = 1/2 at
- * p = 3/4, 2q - 1 = 3 at q = 2), which is most of the step's cost on a Cortex-M4F. */
+/* x^e for x >= 0, e > 0: exact without a library call for the exponents of the defaults
+ * (2p - 1 = 1/2 at p = 3/4, 2q - 1 = 3 at q = 2), which is most of the step's cost on a
+ * Cortex-M4F; otherwise exp(e ln x), which links to half the flash of newlib's powf. */
 static float power(float x, float e)
 {
     if (e == 0.5f) {
@@ -105,7 +106,7 @@ static float power(float x, float e)
     if (e == 3.0f) {
         return x * x * x;
     }
-    return powf(x, e);
+    return x > 0.0f ? expf(e * logf(x)) : 0.0f;
 }
 
 tsc_reg_result_t tsc_reg_start(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
@@ -120,8 +121,8 @@ tsc_reg_result_t tsc_reg_start(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
     st->rho_k_m = sqrtf(dx * dx + dy * dy);
     /* A waypoint inside the arrival radius is already reached: no faster schedule needed. */
     st->delta_k_s = prm->eta * fmaxf(st->rho_k_m, prm->arrival_radius_m) / prm->speed_m_s;
-    st->gain_p = 2.0f / (st->delta_k_s * (1.0f - prm->p)) * powf(0.5f, prm->p);
-    st->gain_q = 2.0f / (st->delta_k_s * (prm->q - 1.0f)) * powf(0.5f, prm->q);
+    st->gain_p = 2.0f / (st->delta_k_s * (1.0f - prm->p)) * power(0.5f, prm->p);
+    st->gain_q = 2.0f / (st->delta_k_s * (prm->q - 1.0f)) * power(0.5f, prm->q);
     st->omega_max_rad_s = tsc_reg_omega_max_rad_s(prm->profile, prm->speed_m_s,
                                                   prm->omega_max_rad_s);
     st->r_min_m = prm->speed_m_s / st->omega_max_rad_s;
@@ -130,12 +131,27 @@ tsc_reg_result_t tsc_reg_start(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
     return TSC_REG_OK;
 }
 
-/* Eq. 16 as printed: alpha^(2p-1) via powf, NaN for alpha < 0; fmaxf drops the NaN. */
+/* x^e as powf defines it for any real x: for x < 0, real only for an integer e (odd: the
+ * sign of x), NaN otherwise. */
+static float signed_power(float x, float e)
+{
+    if (x >= 0.0f) {
+        return power(x, e);
+    }
+    if (floorf(e) != e) {
+        return NAN;
+    }
+    const float m = power(-x, e);
+    return fmodf(e, 2.0f) != 0.0f ? -m : m;
+}
+
+/* Eq. 16 as printed: alpha^(2p-1) as powf computes it, NaN for alpha < 0 (2p - 1 is not an
+ * integer); fmaxf drops the NaN. */
 static float paper_omega(const tsc_reg_state_t *st, const tsc_reg_params_t *prm, float alpha,
                          float phi, bool *saturated)
 {
-    const float w = phi + st->gain_p * powf(alpha, 2.0f * prm->p - 1.0f) +
-                    st->gain_q * powf(alpha, 2.0f * prm->q - 1.0f) + prm->k * alpha;
+    const float w = phi + st->gain_p * signed_power(alpha, 2.0f * prm->p - 1.0f) +
+                    st->gain_q * signed_power(alpha, 2.0f * prm->q - 1.0f) + prm->k * alpha;
     *saturated = !(fabsf(w) < st->omega_max_rad_s);
     return fminf(fmaxf(w, -st->omega_max_rad_s), st->omega_max_rad_s);
 }

@@ -92,6 +92,7 @@ typedef struct {
     float speed_m_s;          /* how fast it may move unheard */
     float silent_reach_m;     /* how far it may move unheard before it must have stopped */
     bool moving;              /* drives (speed above TSC_SAFETY_MOVING_M_S) */
+    bool en_route;            /* on its way to a target (TRACKING), even if held up */
     uint8_t node;             /* lower ids have priority */
 } tsc_safety_peer_t;
 
@@ -99,6 +100,7 @@ typedef struct {
     float v_m_s;              /* the command to drive */
     float omega_rad_s;
     bool active;              /* the command differs from the nominal one */
+    bool giving_way;          /* stuck, backing off for a peer with priority */
     uint8_t binding;          /* peers within reach whose constraint the nominal command broke */
     uint8_t nearest_node;     /* the peer with the lowest barrier value h; 0: none within reach */
     float nearest_h_m;        /* its h (look-ahead distance minus the grown separation) */

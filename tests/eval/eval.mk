@@ -20,4 +20,5 @@ bench-eval: $(EVAL_BINS)
 
 # Check tests of host/sim and of the baselines (run by make test-unit, plain and sanitized).
 $(eval $(call unit_test,test_sim,$(sort tests/eval/test_sim.c $(REG_SIM_SRCS) $(TSC_SIM_SRCS))))
+$(eval $(call unit_test,test_fleet_safety,tests/eval/test_fleet_safety.c $(TSC_SIM_SRCS)))
 $(eval $(call unit_test,test_eval_base,tests/eval/test_eval_base.c $(EVAL_BASE_SRCS) $(TSC_OPT_SRCS)))

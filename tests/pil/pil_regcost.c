@@ -50,12 +50,14 @@ static void add_peer(const tsc_pose_t *pose, unsigned k, float r, float a)
                            &timing_g);
 }
 
-/* The densest crowd a full table can be, the worst case: the 16 nearest sites of a hexagonal
- * lattice with 0.45 m spacing (Kobukis 2.3 cm apart) around the robot, rotated by phase:
- * 6 at 0.45 m, 6 at 0.78 m, 4 at 0.9 m, every one within the filter's reach. */
+/* The densest crowd the filter lets form, the worst case: the 16 nearest sites of a
+ * hexagonal lattice around the robot with the spacing of the separation it keeps between
+ * look-ahead points (0.52 m: Kobukis 17 cm apart), rotated by phase: 6 at 0.52 m, 6 at
+ * 0.90 m, 4 at 1.04 m, every one within the filter's reach (a closer packing puts them all
+ * inside the separation, which only a disturbance does). */
 static void fill_jam(const tsc_pose_t *pose, float phase_rad)
 {
-    static const float ring_m[3] = {0.45f, 0.7794f, 0.9f};
+    static const float ring_m[3] = {0.52f, 0.9007f, 1.04f};
     static const float offset_rad[3] = {0.0f, 0.5236f, 0.0f};
     tsc_peers_init(&peers_g);
     for (unsigned k = 0u; k < TSC_PEERS_MAX; k++) {

@@ -17,7 +17,7 @@ MCU_RAM_BUDGET   := 8192
 
 MCU_OBJ := $(BUILD)/mcu/obj
 mcu_objs = $(patsubst %.c,$(MCU_OBJ)/%.o,$(1))
-# The loop's hot path (regulator, safety filter) is compiled for speed, the rest for size.
+# The loop's hot path (the safety filter's per-peer loop) is compiled for speed, the rest for size.
 MCU_HOT_SRCS := firmware/core/tsc_safety.c
 $(call mcu_objs,$(MCU_HOT_SRCS)): MCU_XCFLAGS += -O2
 

@@ -16,6 +16,7 @@ $(eval $(call program,$(TSC_DISPATCH),$(TSC_DISPATCH_SRCS),-pthread))
 # loop, Kobuki driver) on the simulated base, frames passed in memory, no bus.
 DSP_TEST_ROBOT_SRCS := $(FW_CORE_SRCS) $(KOBUKI_SRCS) firmware/robot/tsc_robot.c firmware/sil/tsc_plant.c
 $(eval $(call unit_test,test_dispatch,tests/unit/test_dispatch.c $(TSC_DSP_SRCS) $(DSP_TEST_ROBOT_SRCS)))
+$(eval $(call unit_test,test_traffic,tests/unit/test_traffic.c host/traffic/tsc_traffic.c))
 
 ## test-dispatch: tsc-dispatch with SIL robots on a real vcan bus (tools/vcan-run)
 test-dispatch: $(TSC_DISPATCH) $(BUILD)/firmware/tsc-robot-sil $(BUILD)/host/tsc-plan

@@ -14,6 +14,7 @@
 
 #include "port/linux/tsc_can_linux.h"
 #include "port/linux/tsc_serial.h"
+#include "core/tsc_safety.h"
 #include "robot/tsc_robot.h"
 #include "sil/tsc_plant.h"
 #include "tsc_proto.h"
@@ -40,6 +41,7 @@ typedef struct {
     double noise;
     double slip;
     double gyro_noise;
+    double radius_m;
     int quiet;
 } options_t;
 
@@ -59,6 +61,9 @@ static void usage(FILE *out)
             "  --node N             node id, 1..127 (must be unique on the bus)\n"
             "  --pose X,Y,THETA     start pose in m, m, rad (default 0,0,0)\n"
             "  --speed V            cruise speed in m/s (default 0.2)\n"
+            "  --radius-m R         footprint radius in m, 0.05..2.5, that the peers and the\n"
+            "                       dispatcher keep clear of (TSC_STATUS.Radius_m; default 0.177,\n"
+            "                       a Kobuki)\n"
             "  --profile P          kobuki | unicycle (default kobuki)\n"
             "  --omega-max W        unicycle turn-rate limit in rad/s (default pi)\n"
             "  --loop-hz N          control loop rate, 10..1000 (default 100)\n"
@@ -132,9 +137,11 @@ static int parse_options(int argc, char **argv, options_t *o)
         {"seed", required_argument, NULL, 'S'},      {"noise", required_argument, NULL, 'N'},
         {"slip", required_argument, NULL, 'L'},      {"gyro-noise", required_argument, NULL, 'G'},
         {"quiet", no_argument, NULL, 'q'},           {"help", no_argument, NULL, 'h'},
+        {"radius-m", required_argument, NULL, 'r'},
         {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
     o->speed = 0.2;
+    o->radius_m = TSC_SAFETY_DEFAULT_RADIUS_M;
     o->profile = TSC_PROFILE_KOBUKI;
     o->omega_max = 3.14159265358979;
     o->loop_hz = 100u;
@@ -152,6 +159,11 @@ static int parse_options(int argc, char **argv, options_t *o)
             break;
         case 'p': if (parse_pose(optarg, o)) return 2; break;
         case 'v': if (parse_double("--speed", optarg, 0.001, 2.0, &o->speed)) return 2; break;
+        case 'r':
+            if (parse_double("--radius-m", optarg, TSC_SAFETY_RADIUS_MIN_M, TSC_SAFETY_RADIUS_MAX_M, &o->radius_m)) {
+                return 2;
+            }
+            break;
         case 'P':
             if (strcmp(optarg, "kobuki") == 0) {
                 o->profile = TSC_PROFILE_KOBUKI;
@@ -316,6 +328,7 @@ static void node_config(const options_t *o, tsc_node_config_t *cfg)
     cfg->reg.profile = o->profile;
     cfg->reg.omega_max_rad_s = (float)o->omega_max;
     cfg->loop_rate_hz = (uint16_t)o->loop_hz;
+    cfg->radius_m = (float)o->radius_m;
 }
 
 static int plant_setup(const options_t *o, tsc_plant_t *plant)

@@ -31,6 +31,10 @@ static const char USAGE[] =
     "  --gains P,Q,K           fixed-time exponents and linear gain (default 0.75,2,2)\n"
     "  --eta E                 settling fraction of eq. 22 (default 0.5)\n"
     "  --arrival M             arrival radius, metres (default 0.05)\n"
+    "  --separation-m M        keep M metres between robot centres (robots and plans); 0: no\n"
+    "                          avoidance at all (the paper's behaviour); default: each pair's\n"
+    "                          footprint radii (TSC_STATUS.Radius_m) plus the margin\n"
+    "  --margin-m M            added to the footprints for the default separation (default 0.05)\n"
     "  --watchdog-ms MS        robots' host-heartbeat timeout (default 1000)\n"
     "  --lost-timeout S        a robot silent this long is lost (default 1.5)\n"
     "  --rto-ms MIN[,MAX]      retransmission timeout and its cap (default 200,3200; MAX 16 x MIN)\n"
@@ -120,7 +124,8 @@ static int parse_rto(const char *s, tsc_dsp_config_t *c)
 enum {
     O_CAN = 1, O_CLIENTS, O_ROBOTS, O_ROBOTS_FILE, O_DISCOVER, O_MODE, O_METHOD, O_RESTARTS, O_SEED,
     O_MAX_ITER, O_TOL, O_SPEEDUP, O_PROFILE, O_OMEGA, O_LOOP, O_GAINS, O_ETA, O_ARRIVAL, O_WATCHDOG,
-    O_LOST, O_RTO, O_CLEAR, O_UNTIL, O_TIMEOUT, O_LOG, O_SCENARIO, O_PROGRESS, O_QUIET, O_HELP
+    O_LOST, O_RTO, O_CLEAR, O_UNTIL, O_TIMEOUT, O_LOG, O_SCENARIO, O_PROGRESS, O_QUIET, O_SEPARATION, O_MARGIN,
+    O_HELP
 };
 
 static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
@@ -176,6 +181,8 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
     case O_GAINS: return parse_gains(v, cfg);
     case O_ETA: return parse_num("--eta", v, 1e-6, 0.999999, &cfg->eta);
     case O_ARRIVAL: return parse_num("--arrival", v, 0.001, 1.0, &cfg->arrival_radius_m);
+    case O_SEPARATION: return parse_num("--separation-m", v, 0.0, 10.0, &cfg->separation_m);
+    case O_MARGIN: return parse_num("--margin-m", v, 0.0, 1.0, &cfg->margin_m);
     case O_WATCHDOG:
         if (parse_u32("--watchdog-ms", v, 50.0, 60000.0, &u) != 0) return -1;
         cfg->watchdog_ms = (uint16_t)u;
@@ -204,6 +211,7 @@ int tsc_dispatch_parse(int argc, char **argv, tsc_dispatch_opts_t *o)
         {"profile", required_argument, NULL, O_PROFILE},   {"omega-max", required_argument, NULL, O_OMEGA},
         {"loop-hz", required_argument, NULL, O_LOOP},      {"gains", required_argument, NULL, O_GAINS},
         {"eta", required_argument, NULL, O_ETA},           {"arrival", required_argument, NULL, O_ARRIVAL},
+        {"separation-m", required_argument, NULL, O_SEPARATION}, {"margin-m", required_argument, NULL, O_MARGIN},
         {"watchdog-ms", required_argument, NULL, O_WATCHDOG}, {"lost-timeout", required_argument, NULL, O_LOST},
         {"rto-ms", required_argument, NULL, O_RTO},        {"clear-estop", no_argument, NULL, O_CLEAR},
         {"until-deployed", no_argument, NULL, O_UNTIL},    {"timeout", required_argument, NULL, O_TIMEOUT},

@@ -284,8 +284,9 @@ static void judge(const tsc_traffic_config_t *c, const tsc_traffic_robot_t *r, c
     rem->cost_s = makespan_s(c, r, P, m);
 }
 
-/* The shortest hold of robot i (up to delay_max) that clears the pair, else the shortest
- * that puts the conflict later. */
+/* The shortest hold of robot i (up to delay_max) that clears the pair. One that only puts
+ * the conflict later is no remedy: two robots whose paths overlap (a swap) would take turns
+ * holding each other back without end. */
 static remedy_t try_delay(const tsc_traffic_config_t *c, const tsc_traffic_robot_t *r, paths_t *P, size_t m,
                           size_t i, size_t j, size_t k)
 {
@@ -301,7 +302,6 @@ static remedy_t try_delay(const tsc_traffic_config_t *c, const tsc_traffic_robot
             best = now;
             break;
         }
-        best = now.ok && !best.ok ? now : best;
     }
     P->delay[i] = was;
     return best;
@@ -395,7 +395,8 @@ static void repair(const tsc_traffic_config_t *c, const tsc_traffic_robot_t *r, 
                    size_t m, tsc_traffic_intervention_t *iv, size_t iv_cap, size_t *n_iv)
 {
     size_t i, j, k;
-    for (unsigned n = 0; n < c->max_repairs && earliest(c, r, P, m, &i, &j, &k); n++) {
+    unsigned n = 0;
+    for (; n < c->max_repairs && earliest(c, r, P, m, &i, &j, &k); n++) {
         remedy_t best = {false, false, TSC_TRAFFIC_DELAY, i, 0u, 0.0, 0.0, 0.0};
         const size_t pair[2] = {i, j};
         for (unsigned e = 0; e < 2u; e++) {
@@ -430,6 +431,14 @@ static void repair(const tsc_traffic_config_t *c, const tsc_traffic_robot_t *r, 
             note(iv, iv_cap, n_iv, (tsc_traffic_intervention_t){TSC_TRAFFIC_DETOUR, r[a].node, r[other].node,
                                                                  (double)k * c->dt_s, best.vx, best.vy, 0.0});
         }
+    }
+    /* out of repairs: what is left goes to the filters, reported (at most one per pair) */
+    while (n == c->max_repairs && earliest(c, r, P, m, &i, &j, &k)) {
+        double cx, cy;
+        position(P, r, i, k, &cx, &cy);
+        P->skip[i * m + j] = true;
+        note(iv, iv_cap, n_iv, (tsc_traffic_intervention_t){TSC_TRAFFIC_UNRESOLVED, r[i].node, r[j].node,
+                                                             (double)k * c->dt_s, cx, cy, 0.0});
     }
 }
 

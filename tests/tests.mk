@@ -8,7 +8,8 @@ TEST_TARGETS += test-python
 ## test-sil: four SIL robots and a scripted python-can host on a real vcan bus (tools/vcan-run)
 test-sil: $(BUILD)/firmware/tsc-robot-sil
 	@mkdir -p $(OUT)/test-sil
-	tools/vcan-run --rw $(OUT)/test-sil -- $(PY) -m pytest -q -p no:cacheprovider tests/sil/test_sil_fleet.py tests/sil/test_sil_robot.py tests/sil/test_tools_sil.py
+	tools/vcan-run --rw $(OUT)/test-sil -- $(PY) -m pytest -q -p no:cacheprovider tests/sil/test_sil_fleet.py tests/sil/test_sil_robot.py tests/sil/test_tools_sil.py \
+	    tests/sil/test_sil_safety.py
 TEST_TARGETS += test-sil
 .PHONY: test-python test-sil
 

@@ -43,6 +43,8 @@ typedef struct {
     const char *summary_json;
     bool quiet;
     uint32_t junk_dump;  /* > 0: print this many junk frames per side and exit */
+    bool only_set;       /* faults for the messages in only[] alone; the rest crosses unharmed */
+    bool only[TSC_PROTO_MESSAGE_COUNT]; /* by index in tsc_proto_messages */
 } options_t;
 
 typedef struct {
@@ -110,6 +112,9 @@ static void usage(FILE *out)
             "                           fewer wake-ups, the same rate)\n"
             "  --junk-dump N            print the first N junk frames of each junk side (candump -L,\n"
             "                           schedule times from 0) and exit, opening no bus\n"
+            "  --only NAME[,NAME...]    loss, delay, duplicates and reordering for these messages of\n"
+            "                           proto/tsc.dbc only (e.g. TSC_POSE); every other frame crosses\n"
+            "                           at once, unharmed (default: faults for every frame)\n"
             "Run:\n"
             "  --duration S             stop after S s (default: run until SIGINT or SIGTERM)\n"
             "  --summary-json FILE      write the counters as JSON at exit\n"
@@ -155,7 +160,7 @@ static const dir_option_t dir_options[] = {
 enum {
     OPT_HOST = 1000, OPT_ROBOT, OPT_SEED, OPT_JUNK_RATE, OPT_JUNK_SIDE, OPT_JUNK_OURS, OPT_JUNK_NODES,
     OPT_JUNK_EXT, OPT_JUNK_RTR, OPT_JUNK_LATE, OPT_JUNK_BATCH, OPT_JUNK_ON, OPT_JUNK_OFF, OPT_JUNK_DUMP, OPT_DURATION,
-    OPT_JSON, OPT_QUIET, OPT_HELP, OPT_DIR_BASE
+    OPT_JSON, OPT_QUIET, OPT_ONLY, OPT_HELP, OPT_DIR_BASE
 };
 
 static int bad_value(const char *opt, const char *text, const char *what)
@@ -229,6 +234,26 @@ static int parse_side(const char *text, options_t *o)
     return 0;
 }
 
+static int parse_only(const char *text, options_t *o)
+{
+    const char *p = text;
+    do {
+        size_t len = strcspn(p, ",");
+        size_t k = 0;
+        while (k < TSC_PROTO_MESSAGE_COUNT &&
+               (strlen(tsc_proto_messages[k]->name) != len || strncmp(tsc_proto_messages[k]->name, p, len) != 0)) {
+            k++;
+        }
+        if (k == TSC_PROTO_MESSAGE_COUNT) {
+            return bad_value("only", text, "a comma-separated list of messages of proto/tsc.dbc");
+        }
+        o->only[k] = true;
+        p += len;
+    } while (*p++ == ',');
+    o->only_set = true;
+    return 0;
+}
+
 static void set_defaults(options_t *o)
 {
     memset(o, 0, sizeof *o);
@@ -287,6 +312,7 @@ static int parse_other(options_t *o, int c, const char *arg)
         return 0;
     case OPT_DURATION: return parse_number("duration", arg, 0.0, 1e7, "a time in [0, 10000000] s", &o->duration_s);
     case OPT_JSON: o->summary_json = arg; return 0;
+    case OPT_ONLY: return parse_only(arg, o);
     case OPT_QUIET: o->quiet = true; return 0;
     default: usage(stdout); exit(0);
     }
@@ -305,7 +331,8 @@ static int parse_options(int argc, char **argv, options_t *o)
         {"junk-dump", required_argument, NULL, OPT_JUNK_DUMP}, {"junk-on-ms", required_argument, NULL, OPT_JUNK_ON},
         {"junk-off-ms", required_argument, NULL, OPT_JUNK_OFF},
         {"duration", required_argument, NULL, OPT_DURATION},   {"summary-json", required_argument, NULL, OPT_JSON},
-        {"quiet", no_argument, NULL, OPT_QUIET},               {"help", no_argument, NULL, OPT_HELP}};
+        {"quiet", no_argument, NULL, OPT_QUIET},               {"help", no_argument, NULL, OPT_HELP},
+        {"only", required_argument, NULL, OPT_ONLY}};
     enum { N_FIXED = sizeof fixed / sizeof fixed[0] };
     struct option longs[N_FIXED + N_DIR_OPTIONS + 1];
     memcpy(longs, fixed, sizeof fixed);
@@ -402,8 +429,24 @@ static void send_junk(junk_side_t *j, side_t *dest, uint64_t now_us, uint32_t ma
     }
 }
 
-/* Returns -1 on a socket error (the bus went away). */
-static int receive(side_t *s, tsc_fault_dir_t *d, uint64_t now_us)
+/* Whether a frame gets the faults (--only). */
+static bool faulted(const options_t *o, const tsc_can_frame_t *f)
+{
+    if (!o->only_set) {
+        return true;
+    }
+    const tsc_codec_msg_t *m = tsc_proto_find(f->id, f->flags);
+    for (size_t k = 0; m != NULL && k < TSC_PROTO_MESSAGE_COUNT; k++) {
+        if (tsc_proto_messages[k] == m) {
+            return o->only[k];
+        }
+    }
+    return false;
+}
+
+/* Returns -1 on a socket error (the bus went away). Frames go into d, or into the unharmed
+ * pass line when --only leaves them out. */
+static int receive(const options_t *o, side_t *s, tsc_fault_dir_t *d, tsc_fault_dir_t *pass, uint64_t now_us)
 {
     for (int i = 0; i < RX_BURST; i++) {
         tsc_can_frame_t f;
@@ -414,7 +457,7 @@ static int receive(side_t *s, tsc_fault_dir_t *d, uint64_t now_us)
         if (rc == 0) {
             return 0;
         }
-        tsc_fault_dir_input(d, now_us, &f);
+        tsc_fault_dir_input(faulted(o, &f) ? d : pass, now_us, &f);
     }
     return 0;
 }
@@ -435,12 +478,12 @@ static void print_summary(FILE *out, const options_t *o, double elapsed_s, uint6
     for (int i = 0; i < N_DIRS; i++) {
         const tsc_fault_dir_stats_t *s = &dirs[i].stats;
         fprintf(out, PROG ":   %-8s received %llu, lost %llu, duplicated %llu, held back %llu, sent %llu, "
-                     "overflow %llu, send errors %llu, max pending %u\n",
+                     "overflow %llu, send errors %llu, max pending %u; %llu crossed unharmed (--only)\n",
                 dir_name[i], (unsigned long long)s->received, (unsigned long long)s->lost,
                 (unsigned long long)s->duplicated, (unsigned long long)s->reordered, (unsigned long long)s->released,
                 (unsigned long long)s->overflow,
                 (unsigned long long)sides[i == TO_ROBOT ? SIDE_ROBOT : SIDE_HOST].send_errors,
-                s->max_pending);
+                s->max_pending, (unsigned long long)dirs[N_DIRS + i].stats.received);
     }
     for (int i = 0; i < N_SIDES; i++) {
         if (!o->junk_on[i] || o->junk.rate_hz <= 0.0) {
@@ -456,7 +499,8 @@ static void print_summary(FILE *out, const options_t *o, double elapsed_s, uint6
     }
 }
 
-static void json_dir(FILE *f, const char *name, const tsc_fault_dir_t *d, const side_t *dest, bool last)
+static void json_dir(FILE *f, const char *name, const tsc_fault_dir_t *d, const tsc_fault_dir_t *pass,
+                     const side_t *dest, bool last)
 {
     const tsc_fault_dir_stats_t *s = &d->stats;
     const tsc_fault_dir_config_t *c = &d->cfg;
@@ -464,12 +508,13 @@ static void json_dir(FILE *f, const char *name, const tsc_fault_dir_t *d, const 
                "\"reorder_max_ms\": %g, \"delay_ms\": %g, \"jitter_ms\": %g,\n"
                "    \"received\": %llu, \"lost\": %llu, \"duplicated\": %llu, \"held_back\": %llu, \"sent\": %llu, "
                "\"overflow\": %llu, \"send_errors\": %llu, \"send_blocked\": %llu, \"max_pending\": %u, "
-               "\"pending_at_exit\": %u}%s\n",
+               "\"pending_at_exit\": %u, \"unfaulted\": %llu}%s\n",
             name, c->loss, c->dup, c->dup_gap_us / 1e3, c->reorder, c->reorder_frames, c->reorder_max_us / 1e3,
             c->delay_us / 1e3, c->jitter_us / 1e3, (unsigned long long)s->received, (unsigned long long)s->lost,
             (unsigned long long)s->duplicated, (unsigned long long)s->reordered, (unsigned long long)s->released,
             (unsigned long long)s->overflow, (unsigned long long)dest->send_errors,
-            (unsigned long long)dest->send_blocked, s->max_pending, tsc_fault_dir_pending(d), last ? "" : ",");
+            (unsigned long long)dest->send_blocked, s->max_pending, tsc_fault_dir_pending(d),
+            (unsigned long long)pass->stats.received, last ? "" : ",");
 }
 
 static int write_json(const options_t *o, double start_unix_s, double elapsed_s, uint64_t now_us,
@@ -489,8 +534,8 @@ static int write_json(const options_t *o, double start_unix_s, double elapsed_s,
                "\"robot\": \"%s\",\n  \"junk_on_ms\": %g, \"junk_off_ms\": %g,\n",
             (unsigned long long)o->seed, start_unix_s, elapsed_s, o->iface[SIDE_HOST], o->iface[SIDE_ROBOT],
             o->junk.on_us / 1e3, o->junk.off_us / 1e3);
-    json_dir(f, dir_name[TO_ROBOT], &dirs[TO_ROBOT], &sides[SIDE_ROBOT], false);
-    json_dir(f, dir_name[TO_HOST], &dirs[TO_HOST], &sides[SIDE_HOST], false);
+    json_dir(f, dir_name[TO_ROBOT], &dirs[TO_ROBOT], &dirs[N_DIRS + TO_ROBOT], &sides[SIDE_ROBOT], false);
+    json_dir(f, dir_name[TO_HOST], &dirs[TO_HOST], &dirs[N_DIRS + TO_HOST], &sides[SIDE_HOST], false);
     fprintf(f, "  \"junk\": {");
     for (int i = 0; i < N_SIDES; i++) {
         const tsc_fault_junk_stats_t *s = &junk[i].gen.stats;
@@ -557,7 +602,7 @@ static uint64_t next_wake_us(const tsc_fault_dir_t *dirs, const junk_side_t *jun
                              uint64_t now_us)
 {
     uint64_t wake = now_us + IDLE_WAKE_US;
-    for (int i = 0; i < N_DIRS; i++) {
+    for (int i = 0; i < 2 * N_DIRS; i++) {
         uint64_t t = tsc_fault_dir_next_due_us(&dirs[i]);
         wake = t < wake ? t : wake;
     }
@@ -581,8 +626,9 @@ static int run(const options_t *o, side_t *sides, tsc_fault_dir_t *dirs, junk_si
         if (now >= end_us) {
             break;
         }
-        release_due(&dirs[TO_ROBOT], &sides[SIDE_ROBOT], now);
-        release_due(&dirs[TO_HOST], &sides[SIDE_HOST], now);
+        for (int i = 0; i < 2 * N_DIRS; i++) {
+            release_due(&dirs[i], &sides[i % N_DIRS == TO_ROBOT ? SIDE_ROBOT : SIDE_HOST], now);
+        }
         for (int i = 0; i < N_SIDES; i++) {
             if (o->junk_on[i]) {
                 send_junk(&junk[i], &sides[i], now, o->junk_max_late_us);
@@ -611,7 +657,8 @@ static int run(const options_t *o, side_t *sides, tsc_fault_dir_t *dirs, junk_si
             if (p[i].revents & POLLOUT) {
                 sides[i].blocked = false;
             }
-            if ((p[i].revents & POLLIN) && receive(&sides[i], &dirs[i == SIDE_HOST ? TO_ROBOT : TO_HOST], now) < 0) {
+            const int d = i == SIDE_HOST ? TO_ROBOT : TO_HOST;
+            if ((p[i].revents & POLLIN) && receive(o, &sides[i], &dirs[d], &dirs[N_DIRS + d], now) < 0) {
                 fprintf(stderr, PROG ": %s bus %s: %s\n", side_name[i], o->iface[i], strerror(errno));
                 return 1;
             }
@@ -643,7 +690,8 @@ int main(int argc, char **argv)
     if (rc != 0) {
         return rc;
     }
-    static tsc_fault_dir_t dirs[N_DIRS]; /* 2 x 50 KB: static, not on the stack */
+    /* per direction, the faulted line, then the unharmed one (--only): 4 x 50 KB, static */
+    static tsc_fault_dir_t dirs[2 * N_DIRS];
     static side_t sides[N_SIDES];
     static junk_side_t junk[N_SIDES];
     for (int i = 0; i < N_DIRS; i++) {
@@ -653,6 +701,8 @@ int main(int argc, char **argv)
             return 2;
         }
         tsc_fault_dir_init(&dirs[i], &o.dir[i], o.seed, (uint64_t)i);
+        const tsc_fault_dir_config_t clean = {.reorder_frames = 1u, .reorder_max_us = 0u};
+        tsc_fault_dir_init(&dirs[N_DIRS + i], &clean, o.seed, (uint64_t)(N_DIRS + i));
     }
     const char *why = tsc_fault_junk_config_check(&o.junk);
     if (why != NULL) {

@@ -193,7 +193,7 @@ BRIDGE_BASE = [BRIDGE, "--host", "vcan0", "--robot", "vcan1"]
     ("--junk-rate", "-5"), ("--junk-rate", "200000"), ("--junk-side", "left"), ("--junk-ours", "3"),
     ("--junk-nodes", "5-2"), ("--junk-nodes", "1-200"), ("--junk-ext", "-1"), ("--junk-rtr", "9"),
     ("--junk-on-ms", "0"), ("--junk-off-ms", "-1"), ("--junk-max-late-ms", "x"), ("--junk-batch-ms", "101"), ("--junk-dump", "0"),
-    ("--duration", "-1"),
+    ("--duration", "-1"), ("--only", "TSC_NOPE"), ("--only", "TSC_POSE,"), ("--only", ""),
 ])
 def test_bridge_refuses_every_bad_option_value(option, value):
     refused(BRIDGE_BASE + [option, value], option, f"'{value}'")

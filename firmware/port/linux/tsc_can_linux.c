@@ -32,6 +32,14 @@ static void add_filter(struct can_filter *f, size_t *n, uint32_t id)
     (*n)++;
 }
 
+/* One message from every node: ids base..base+127 (bits 10..7 name the message). */
+static void add_range(struct can_filter *f, size_t *n, uint32_t base)
+{
+    f[*n].can_id = base;
+    f[*n].can_mask = 0x780u | CAN_EFF_FLAG | CAN_RTR_FLAG;
+    (*n)++;
+}
+
 int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
                        tsc_can_linux_filter_t filter, char *err, size_t err_len)
 {
@@ -54,7 +62,7 @@ int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
         close(fd);
         return -1;
     }
-    struct can_filter filters[8];
+    struct can_filter filters[12];
     size_t n = 0;
     if (filter == TSC_CAN_LINUX_ROBOT) {
         add_filter(filters, &n, TSC_ESTOP_ID);
@@ -63,7 +71,11 @@ int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
         add_filter(filters, &n, TSC_WAYPOINT_ID + node_id);
         add_filter(filters, &n, TSC_CONFIG_ID + node_id);
         add_filter(filters, &n, TSC_CONFIG_ID + TSC_NODE_BROADCAST);
-        add_filter(filters, &n, TSC_ROBOT_HEARTBEAT_ID + node_id);
+        /* the peers' telemetry, for the safety filter's neighbour table (and a robot with
+         * our id among the heartbeats) */
+        add_range(filters, &n, TSC_ROBOT_HEARTBEAT_ID);
+        add_range(filters, &n, TSC_POSE_ID);
+        add_range(filters, &n, TSC_STATUS_ID);
         if (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters, (socklen_t)(n * sizeof filters[0])) < 0) {
             snprintf(err, err_len, "CAN interface '%s': filters: %s", ifname, strerror(errno));
             close(fd);

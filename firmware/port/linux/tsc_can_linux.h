@@ -4,7 +4,8 @@
  *
  * Opens a CAN_RAW socket on an interface, non-blocking. TSC_CAN_LINUX_ROBOT sets kernel id
  * filters that pass only the frames a robot with this node id must see (standard data
- * frames only); the other modes pass every frame. Error frames are consumed here: they keep
+ * frames only): its commands, and every robot's TSC_POSE, TSC_STATUS and heartbeat (the
+ * safety filter's neighbour table); the other modes pass every frame. Error frames are consumed here: they keep
  * the controller's error state, counters and bus-off count. TSC_CAN_LINUX_MONITOR also
  * delivers the socket's own transmissions (flagged) with the kernel's receive timestamps,
  * so a bus log holds exactly what went over the wire, in bus order.

@@ -19,7 +19,11 @@
 #define MODE_POLLS 100000u  /* init mode within 11 recessive bits: 22 us at 500 kbit/s */
 #define MAILBOXES 3u
 #define FILTER_IDS 7u
-#define FILTER_BANKS 2u      /* four 16-bit ids per bank */
+#define FILTER_BANKS 2u      /* identifier list: four 16-bit ids per bank */
+#define RANGE_BANKS 2u       /* mask mode: two 16-bit id/mask pairs per bank, after the list */
+/* One message from every node: every message id is a multiple of 128 plus the node id, so
+ * id bits 10..7 name the message; RTR and IDE must be 0 (standard data frames). */
+#define RANGE_MASK16 (TSC_F4_CAN_FILTER16_STD(0x780u) | 0x18u)
 
 typedef char tsc_bxcan_timing_gives_bitrate[
     (TSC_MCU_APB1_HZ / (BIT_PRESCALER * (1u + BIT_TS1 + BIT_TS2)) == TSC_BXCAN_BITRATE) ? 1 : -1];
@@ -64,6 +68,12 @@ static void filter_ids(uint8_t node_id, uint32_t *ids)
     ids[6] = TSC_ROBOT_HEARTBEAT_ID + node_id;  /* another robot with this id: see the MCU main */
 }
 
+/* The peers' telemetry the safety filter needs (core/tsc_peers.h), from every node. */
+static const uint32_t peer_ranges[RANGE_BANKS * 2u] = {TSC_POSE_ID, TSC_STATUS_ID, TSC_ROBOT_HEARTBEAT_ID,
+                                                       TSC_ROBOT_HEARTBEAT_ID};
+typedef char tsc_bxcan_ranges_are_messages[((TSC_POSE_ID | TSC_STATUS_ID | TSC_ROBOT_HEARTBEAT_ID) & 0x7Fu) == 0u
+                                           ? 1 : -1];
+
 static void filters_init(uint8_t node_id)
 {
     tsc_f4_can_t *can = TSC_F4_CAN1;
@@ -72,16 +82,21 @@ static void filters_init(uint8_t node_id)
     for (size_t i = FILTER_IDS; i < FILTER_BANKS * 4u; i++) {
         ids[i] = ids[0];  /* unused slots repeat an id: list mode has no "empty" entry */
     }
-    uint32_t banks = (1u << FILTER_BANKS) - 1u;
+    const uint32_t list = (1u << FILTER_BANKS) - 1u;
+    const uint32_t banks = (1u << (FILTER_BANKS + RANGE_BANKS)) - 1u;
     can->FMR |= TSC_F4_CAN_FMR_FINIT;
     can->FA1R &= ~banks;
-    can->FM1R |= banks;   /* identifier list */
+    can->FM1R = (can->FM1R & ~banks) | list; /* identifier list, then mask mode */
     can->FS1R &= ~banks;  /* 16-bit scale */
     can->FFA1R &= ~banks; /* FIFO 0 */
     for (uint32_t b = 0u; b < FILTER_BANKS; b++) {
         const uint32_t *id = &ids[4u * b];
         can->FB[b].FR1 = TSC_F4_CAN_FILTER16_STD(id[0]) | (TSC_F4_CAN_FILTER16_STD(id[1]) << 16);
         can->FB[b].FR2 = TSC_F4_CAN_FILTER16_STD(id[2]) | (TSC_F4_CAN_FILTER16_STD(id[3]) << 16);
+    }
+    for (uint32_t b = 0u; b < RANGE_BANKS; b++) {
+        can->FB[FILTER_BANKS + b].FR1 = TSC_F4_CAN_FILTER16_STD(peer_ranges[2u * b]) | (RANGE_MASK16 << 16);
+        can->FB[FILTER_BANKS + b].FR2 = TSC_F4_CAN_FILTER16_STD(peer_ranges[2u * b + 1u]) | (RANGE_MASK16 << 16);
     }
     can->FA1R |= banks;
     can->FMR &= ~TSC_F4_CAN_FMR_FINIT;

@@ -90,34 +90,60 @@ START_TEST(can_init_fails_without_initialisation_mode)
 }
 END_TEST
 
+/* Whether the bank b of r accepts the standard data frame id (the bxCAN's 16-bit rules). */
+static bool bank_accepts(const tsc_f4_can_t *r, unsigned b, uint32_t id)
+{
+    const uint32_t f = TSC_F4_CAN_FILTER16_STD(id); /* RTR = 0, IDE = 0 */
+    const uint32_t regs[2] = {r->FB[b].FR1, r->FB[b].FR2};
+    for (unsigned k = 0u; k < 2u; k++) {
+        const uint32_t lo = regs[k] & 0xFFFFu, hi = regs[k] >> 16;
+        if ((r->FM1R >> b) & 1u ? (f == lo || f == hi) : ((f ^ lo) & hi) == 0u) {
+            return true;
+        }
+    }
+    return false;
+}
+
 START_TEST(can_filters_pass_exactly_the_robot_ids)
 {
     can_setup();
     const tsc_f4_can_t *r = &tsc_f4_fake.can1;
     ck_assert_uint_eq(r->FMR & TSC_F4_CAN_FMR_FINIT, 0u);
-    ck_assert_uint_eq(r->FM1R & 3u, 3u);  /* banks 0, 1: identifier list */
-    ck_assert_uint_eq(r->FS1R & 3u, 0u);  /* 16-bit */
-    ck_assert_uint_eq(r->FFA1R & 3u, 0u); /* FIFO 0 */
-    ck_assert_uint_eq(r->FA1R, 3u);       /* only banks 0 and 1 active */
-    uint32_t want[7] = {TSC_ESTOP_ID, TSC_HOST_HEARTBEAT_ID, TSC_POSE_FIX_ID + 3u, TSC_WAYPOINT_ID + 3u,
-                        TSC_CONFIG_ID + 3u, TSC_CONFIG_ID, TSC_ROBOT_HEARTBEAT_ID + 3u};
-    uint32_t slots[8] = {r->FB[0].FR1 & 0xFFFFu, r->FB[0].FR1 >> 16, r->FB[0].FR2 & 0xFFFFu, r->FB[0].FR2 >> 16,
-                         r->FB[1].FR1 & 0xFFFFu, r->FB[1].FR1 >> 16, r->FB[1].FR2 & 0xFFFFu, r->FB[1].FR2 >> 16};
-    for (unsigned i = 0u; i < 8u; i++) {
-        ck_assert_uint_eq(slots[i] & 0x1Fu, 0u); /* RTR = 0, IDE = 0, EXID = 0: standard data frames */
-        bool known = false;
-        for (unsigned k = 0u; k < 7u; k++) {
-            known = known || (slots[i] >> 5) == want[k];
+    ck_assert_uint_eq(r->FM1R & 0xFu, 3u);  /* banks 0, 1: identifier list; 2, 3: mask */
+    ck_assert_uint_eq(r->FS1R & 0xFu, 0u);  /* 16-bit */
+    ck_assert_uint_eq(r->FFA1R & 0xFu, 0u); /* FIFO 0 */
+    ck_assert_uint_eq(r->FA1R, 0xFu);       /* only banks 0..3 active */
+    for (unsigned b = 0u; b < 4u; b++) {    /* every slot and mask demands a standard data frame */
+        const uint32_t regs[2] = {r->FB[b].FR1, r->FB[b].FR2};
+        for (unsigned k = 0u; k < 2u; k++) {
+            ck_assert_uint_eq(regs[k] & 0x1Fu, 0u);
+            if (b >= 2u) {
+                ck_assert_uint_eq((regs[k] >> 16) & 0x18u, 0x18u);
+            }
         }
-        ck_assert_msg(known, "filter slot %u passes id 0x%x", i, (unsigned)(slots[i] >> 5));
     }
-    for (unsigned k = 0u; k < 7u; k++) {
-        bool present = false;
-        for (unsigned i = 0u; i < 8u; i++) {
-            present = present || (slots[i] >> 5) == want[k];
+    /* every standard id: accepted exactly if it is one of this robot's commands (node 3) or a
+     * peer's TSC_POSE, TSC_STATUS or heartbeat (any node) */
+    const uint32_t own[6] = {TSC_ESTOP_ID, TSC_HOST_HEARTBEAT_ID, TSC_POSE_FIX_ID + 3u, TSC_WAYPOINT_ID + 3u,
+                             TSC_CONFIG_ID + 3u, TSC_CONFIG_ID};
+    const uint32_t peers[3] = {TSC_POSE_ID, TSC_STATUS_ID, TSC_ROBOT_HEARTBEAT_ID};
+    unsigned accepted = 0u;
+    for (uint32_t id = 0u; id <= 0x7FFu; id++) {
+        bool want = false;
+        for (unsigned k = 0u; k < 6u; k++) {
+            want = want || id == own[k];
         }
-        ck_assert_msg(present, "id 0x%x has no filter slot", (unsigned)want[k]);
+        for (unsigned k = 0u; k < 3u; k++) {
+            want = want || (id >= peers[k] && id <= peers[k] + 127u);
+        }
+        bool got = false;
+        for (unsigned b = 0u; b < 4u; b++) {
+            got = got || bank_accepts(r, b, id);
+        }
+        ck_assert_msg(got == want, "id 0x%x: %s", (unsigned)id, got ? "accepted" : "refused");
+        accepted += got ? 1u : 0u;
     }
+    ck_assert_uint_eq(accepted, 6u + 3u * 128u);
 }
 END_TEST
 

@@ -2,9 +2,15 @@
 
 # Reusable source lists (the dispatcher links TSC_OPT_SRCS and TSC_CSV_SRCS).
 TSC_OPT_SRCS := host/opt/tsc_opt.c host/opt/tsc_opt_assign.c host/opt/tsc_opt_median.c \
-                host/opt/tsc_opt_local.c host/opt/tsc_opt_global.c
+                host/opt/tsc_opt_local.c host/opt/tsc_opt_global.c host/opt/tsc_opt_par.c \
+                host/opt/tsc_opt_cert.c host/opt/tsc_opt_cert_price.c
 TSC_CSV_SRCS := host/plan/tsc_csv.c
 TSC_PLAN_SRCS := $(TSC_OPT_SRCS) $(TSC_CSV_SRCS) host/plan/tsc_plan_json.c host/plan/tsc_plan.c
+
+# The optimizer's certificate solves its LPs with GLPK and prices on pthreads; every host
+# program links the optimizer (the dispatcher, the simulator, the tests), so the shared
+# library list carries them.
+LDLIBS += $(shell pkg-config --libs cbc 2>/dev/null) -pthread
 
 # sqrt inlines without errno; no fused multiply-add, so every kernel gives the same bits.
 $(call objs,$(TSC_OPT_SRCS)) $(call san_objs,$(TSC_OPT_SRCS)): XCFLAGS += -fno-math-errno -ffp-contract=off

@@ -7,6 +7,7 @@ cd "$(dirname "$0")/.."
 # Debian packages, by what needs them.
 pkgs=(
   build-essential pkg-config check          # C build and the Check unit-test framework
+  coinor-libclp-dev coinor-libcbc-dev       # the LP and MIP solvers of the plan certificate
   clang libclang-rt-14-dev llvm             # libFuzzer and sanitizers
   gcc-arm-none-eabi libnewlib-arm-none-eabi # Cortex-M4F cross build
   binutils-arm-none-eabi

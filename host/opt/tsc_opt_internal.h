@@ -5,6 +5,7 @@
 #include <math.h>
 
 #include "opt/tsc_opt.h"
+#include "opt/tsc_opt_cert.h"
 
 /* Clients handled per assignment block (stack buffers of this length). */
 #define TSC_OPT_BLOCK 256u
@@ -142,5 +143,45 @@ static inline size_t tsc_opt_align(size_t bytes)
     const size_t a = sizeof(double) * 2u;
     return (bytes + a - 1u) / a * a;
 }
+
+/* ---- the certificate's pricing (tsc_opt_cert_price.c) ---------------------------------- */
+
+/* One square of the branch and bound: center, half side, bound, value at the center, and
+ * its clients (those whose cone meets it) at [off, off + len) of the arena. */
+typedef struct {
+    double cx, cy, h, ub, val;
+    size_t off, len;
+} tsc_opt_box_t;
+
+/* Reusable pricing scratch (one per thread). */
+typedef struct {
+    size_t n_cap;
+    size_t n_act;                /* clients with pi > 0 in the last run */
+    double *x, *y, *a, *pi, *r2; /* the clients with pi > 0: position, w / speed, pi, radius^2 */
+    double *sx, *sy, *sw;        /* an active set, for the median polish */
+    tsc_opt_box_t *heap;
+    size_t heap_n, heap_cap;
+    uint32_t *arena;
+    size_t arena_n, arena_cap;
+} tsc_opt_pricer_t;
+
+/* Where a pricing stops early (its bound stays valid). */
+typedef struct {
+    double (*clock)(void *ctx); /* NULL: no deadline */
+    void *clock_ctx;
+    double deadline_s;
+    uint64_t max_boxes;
+} tsc_opt_price_limits_t;
+
+int tsc_opt_pricer_init(tsc_opt_pricer_t *p, size_t n);
+void tsc_opt_pricer_free(tsc_opt_pricer_t *p);
+/* tsc_opt_cert_price with scratch p (n <= p->n_cap), limits, and n_start points whose g seeds
+ * the incumbent (e.g. the previous round's maximisers). */
+int tsc_opt_pricer_run(tsc_opt_pricer_t *p, const tsc_opt_clients_t *c, double speed_m_s,
+                       const double *pi, double tol_abs, const double *start_x,
+                       const double *start_y, size_t n_start, const tsc_opt_price_limits_t *lim,
+                       tsc_opt_cert_price_t *out);
+/* g at a point for the duals of the last tsc_opt_pricer_run. Cost O(n). */
+double tsc_opt_pricer_g(const tsc_opt_pricer_t *p, double x_m, double y_m);
 
 #endif

@@ -3,6 +3,7 @@
 #include <string.h>
 
 #include "opt/tsc_opt_internal.h"
+#include "opt/tsc_opt_par.h"
 
 static const char *const METHOD_NAMES[] = {"paper", "exact", "global"};
 
@@ -15,13 +16,15 @@ void tsc_opt_config_default(tsc_opt_config_t *cfg, tsc_opt_method_t method)
     cfg->median_tol = 1e-7;
     cfg->median_steps = 2;
     cfg->sample_cap = 2000;
+    cfg->threads = 1;
 }
 
 static bool config_ok(const tsc_opt_config_t *cfg)
 {
     return cfg != NULL && (unsigned)cfg->method <= (unsigned)TSC_OPT_GLOBAL &&
            cfg->max_iter >= 1u && cfg->restarts >= 1u && cfg->median_steps >= 1u &&
-           cfg->sample_cap >= 1u && cfg->median_tol > 0.0 && cfg->median_tol < 1.0;
+           cfg->sample_cap >= 1u && cfg->median_tol > 0.0 && cfg->median_tol < 1.0 &&
+           cfg->threads >= 1u && cfg->threads <= TSC_OPT_PAR_MAX_THREADS;
 }
 
 size_t tsc_opt_rows(const tsc_opt_config_t *cfg)

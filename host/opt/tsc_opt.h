@@ -15,8 +15,9 @@
  * A robot with no clients does not move and is reported with count 0.
  *
  * Pure API: the caller owns every array; the library keeps no state between calls and uses
- * only the work buffer it is given (tsc_opt_work_size). Single-threaded. Results are
- * bit-identical across runs for the same inputs and seed. */
+ * only the work buffer it is given (tsc_opt_work_size). With cfg->threads > 1 a call starts
+ * helper threads (pthreads) and joins them before it returns. Results are bit-identical
+ * across runs and thread counts for the same inputs and seed. */
 #ifndef TSC_OPT_H
 #define TSC_OPT_H
 
@@ -65,6 +66,8 @@ typedef struct {
     double median_tol;     /* certified relative gap of each median, in (0, 1) */
     uint32_t median_steps; /* Weiszfeld steps per update while clusters still change (>= 1) */
     uint32_t sample_cap;   /* global: search on at most this many clients, then refine on all */
+    uint32_t threads;      /* 1..64: global's starts and the passes over >= 2^16 clients are
+                              shared out; the results are the same for any count */
 } tsc_opt_config_t;
 
 /* Outputs, all caller-owned. rows = tsc_opt_rows(cfg).
@@ -89,7 +92,7 @@ typedef struct {
 } tsc_opt_result_t;
 
 /* Defaults for a method: max_iter 100, restarts 32, seed 1, median_tol 1e-7,
- * median_steps 2, sample_cap 2000. */
+ * median_steps 2, sample_cap 2000, threads 1. */
 void tsc_opt_config_default(tsc_opt_config_t *cfg, tsc_opt_method_t method);
 
 /* Rows needed in trace_s and per robot in way_x_m/way_y_m: max_iter for paper/exact,
@@ -97,7 +100,8 @@ void tsc_opt_config_default(tsc_opt_config_t *cfg, tsc_opt_method_t method);
 size_t tsc_opt_rows(const tsc_opt_config_t *cfg);
 
 /* Bytes of work buffer tsc_opt_solve needs for n clients and m robots (0 if cfg invalid).
- * O(m) for paper/exact; O(m + min(n, sample_cap)) for global. Independent of the data. */
+ * O(m) for paper/exact; O(threads (m + min(n, sample_cap)) + sample_cap * 256) for global.
+ * Independent of the data. */
 size_t tsc_opt_work_size(const tsc_opt_config_t *cfg, size_t n, size_t m);
 
 /* Run cfg->method from the robots' positions.

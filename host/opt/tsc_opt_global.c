@@ -7,28 +7,43 @@
 #include <string.h>
 
 #include "opt/tsc_opt_internal.h"
+#include "opt/tsc_opt_par.h"
 
 #define CAND_MAX 256u         /* relocation targets: all clients up to this, else a sample */
 #define MOVES_MAX 64u         /* relocation moves accepted per start */
 #define SWAPS_MAX 64u         /* exchanges in the seed-to-robot search */
 #define IMPROVE_REL 1e-9      /* a move must lower H by this fraction */
+#define BATCH 64u             /* starts seeded (in order, one random stream) before running */
 
+/* One worker's scratch for a start. */
 typedef struct {
     tsc_opt_lwork_t lw;
-    double *sx, *sy;       /* [S] the sample when n > cap */
-    double *sw;            /* [S] its weights */
     uint32_t *sassign;     /* [S] */
     size_t *scount;        /* [m] */
     double *b1, *b2;       /* [S] best and second-best time */
     uint32_t *a1;          /* [S] best robot */
-    double *dist;          /* [C * S] candidate-to-client distances */
-    size_t *cand;          /* [C] candidate client indices */
     double *px, *py;       /* [m] positions being searched */
-    double *bx, *by;       /* [m] best so far */
     double *qx, *qy;       /* [m] seeds, then scratch for exchanges */
     double *wt;            /* [m] seed cluster weights */
     size_t *rank_r, *rank_t; /* [m] robots by speed, seeds by weight */
 } gwork_t;
+
+/* Shared by the workers: the sample, the candidates, one batch of starts. */
+typedef struct {
+    double *sx, *sy;       /* [S] the sample when n > cap */
+    double *sw;            /* [S] its weights */
+    double *dist;          /* [C * S] candidate-to-client distances */
+    size_t *cand;          /* [C] candidate client indices */
+    double *seed_x, *seed_y; /* [BATCH * m] each start's seeds */
+    double *end_x, *end_y;   /* [BATCH * m] each start's result */
+    double *end_H;           /* [BATCH] */
+    gwork_t w[TSC_OPT_PAR_MAX_THREADS];
+} gshared_t;
+
+static size_t threads_of(const tsc_opt_config_t *cfg)
+{
+    return cfg->threads < cfg->restarts ? cfg->threads : cfg->restarts;
+}
 
 static size_t sample_size(const tsc_opt_config_t *cfg, size_t n)
 {
@@ -36,7 +51,7 @@ static size_t sample_size(const tsc_opt_config_t *cfg, size_t n)
 }
 
 /* Lays the work out from base (NULL: sizes only); returns the bytes used. */
-static size_t layout(const tsc_opt_config_t *cfg, size_t n, size_t m, gwork_t *g,
+static size_t layout(const tsc_opt_config_t *cfg, size_t n, size_t m, gshared_t *g,
                      unsigned char *base)
 {
     const size_t S = sample_size(cfg, n);
@@ -49,31 +64,41 @@ static size_t layout(const tsc_opt_config_t *cfg, size_t n, size_t m, gwork_t *g
         }                                                                                     \
         off += tsc_opt_align((count) * sizeof(type));                                         \
     } while (0)
-    if (base != NULL) {
-        tsc_opt_lwork_carve(&g->lw, base, m);
-    }
-    off += tsc_opt_lwork_size(m);
     if (n > S) {
         TAKE(g->sx, double, S);
         TAKE(g->sy, double, S);
     }
     TAKE(g->sw, double, S);
-    TAKE(g->sassign, uint32_t, S);
-    TAKE(g->scount, size_t, m);
-    TAKE(g->b1, double, S);
-    TAKE(g->b2, double, S);
-    TAKE(g->a1, uint32_t, S);
     TAKE(g->dist, double, C * S);
     TAKE(g->cand, size_t, C);
-    TAKE(g->px, double, m);
-    TAKE(g->py, double, m);
-    TAKE(g->bx, double, m);
-    TAKE(g->by, double, m);
-    TAKE(g->qx, double, m);
-    TAKE(g->qy, double, m);
-    TAKE(g->wt, double, m);
-    TAKE(g->rank_r, size_t, m);
-    TAKE(g->rank_t, size_t, m);
+    TAKE(g->seed_x, double, BATCH * m);
+    TAKE(g->seed_y, double, BATCH * m);
+    TAKE(g->end_x, double, BATCH * m);
+    TAKE(g->end_y, double, BATCH * m);
+    TAKE(g->end_H, double, BATCH);
+    for (size_t t = 0; t < threads_of(cfg); t++) {
+        gwork_t *w = base != NULL ? &g->w[t] : NULL;
+        if (w != NULL) {
+            tsc_opt_lwork_carve(&w->lw, base + off, m);
+        }
+        off += tsc_opt_lwork_size(m);
+        gwork_t dummy;
+        if (w == NULL) {
+            w = &dummy;
+        }
+        TAKE(w->sassign, uint32_t, S);
+        TAKE(w->scount, size_t, m);
+        TAKE(w->b1, double, S);
+        TAKE(w->b2, double, S);
+        TAKE(w->a1, uint32_t, S);
+        TAKE(w->px, double, m);
+        TAKE(w->py, double, m);
+        TAKE(w->qx, double, m);
+        TAKE(w->qy, double, m);
+        TAKE(w->wt, double, m);
+        TAKE(w->rank_r, size_t, m);
+        TAKE(w->rank_t, size_t, m);
+    }
 #undef TAKE
     return off;
 }
@@ -278,10 +303,10 @@ static inline double moved_time(const gwork_t *g, const double *w, size_t k, uin
 
 /* H after moving robot i onto candidate c, everything else fixed. Four partial sums break
  * the add latency chain (the order is fixed, so the result is deterministic). */
-static double move_cost(const tsc_opt_clients_t *s, const gwork_t *g, size_t c, uint32_t i,
-                        double inv_speed)
+static double move_cost(const tsc_opt_clients_t *s, const gwork_t *g, const double *dist,
+                        size_t c, uint32_t i, double inv_speed)
 {
-    const double *d = g->dist + c * s->n;
+    const double *d = dist + c * s->n;
     const double *w = s->w; /* never NULL in the search: see make_sample */
     double h0 = 0.0, h1 = 0.0, h2 = 0.0, h3 = 0.0;
     size_t k = 0;
@@ -310,7 +335,8 @@ static double refine(const tsc_opt_config_t *cfg, const tsc_opt_clients_t *s,
  * else the best exchange of two robots, each followed by exact refinement, until neither
  * improves. Returns the final H. */
 static double local_search(const tsc_opt_config_t *cfg, const tsc_opt_clients_t *s,
-                           const tsc_opt_robots_t *r, gwork_t *g, size_t C, double H)
+                           const tsc_opt_robots_t *r, const gshared_t *sh, gwork_t *g, size_t C,
+                           double H)
 {
     for (uint32_t moves = 0; moves < MOVES_MAX; moves++) {
         const double H0 = best_two(s, r, g);
@@ -319,7 +345,7 @@ static double local_search(const tsc_opt_config_t *cfg, const tsc_opt_clients_t 
         uint32_t bi = 0;
         for (size_t c = 0; c < C; c++) {
             for (uint32_t i = 0; i < (uint32_t)r->m; i++) {
-                const double h = move_cost(s, g, c, i, 1.0 / r->speed_m_s[i]);
+                const double h = move_cost(s, g, sh->dist, c, i, 1.0 / r->speed_m_s[i]);
                 if (h < best) {
                     best = h;
                     bc = c;
@@ -328,8 +354,8 @@ static double local_search(const tsc_opt_config_t *cfg, const tsc_opt_clients_t 
             }
         }
         if (bc < C) {
-            g->px[bi] = s->x_m[g->cand[bc]];
-            g->py[bi] = s->y_m[g->cand[bc]];
+            g->px[bi] = s->x_m[sh->cand[bc]];
+            g->py[bi] = s->y_m[sh->cand[bc]];
         } else if (exchange(s, r, g, H) == H) {
             break;
         }
@@ -341,7 +367,7 @@ static double local_search(const tsc_opt_config_t *cfg, const tsc_opt_clients_t 
 /* The clients the search runs on: all of them, or a uniform sample with weights scaled to
  * the same total (so H on the sample estimates H on all). Weights are always explicit. */
 static tsc_opt_clients_t make_sample(const tsc_opt_config_t *cfg, const tsc_opt_clients_t *c,
-                                     gwork_t *g, uint64_t *rng)
+                                     gshared_t *g, uint64_t *rng)
 {
     const size_t S = sample_size(cfg, c->n);
     if (S == c->n) {
@@ -370,7 +396,7 @@ static tsc_opt_clients_t make_sample(const tsc_opt_config_t *cfg, const tsc_opt_
     return s;
 }
 
-static void make_candidates(const tsc_opt_clients_t *s, gwork_t *g, uint64_t *rng, size_t C)
+static void make_candidates(const tsc_opt_clients_t *s, gshared_t *g, uint64_t *rng, size_t C)
 {
     if (C == s->n) {
         for (size_t k = 0; k < C; k++) {
@@ -387,10 +413,43 @@ static void make_candidates(const tsc_opt_clients_t *s, gwork_t *g, uint64_t *rn
     }
 }
 
+typedef struct {
+    const tsc_opt_config_t *cfg;
+    const tsc_opt_clients_t *s;
+    const tsc_opt_robots_t *r;
+    gshared_t *g;
+    size_t C;
+    uint32_t first; /* start number of the batch's task 0 */
+} batch_t;
+
+/* One start: the robots' own positions (start 0) or its seeds matched to the robots, then
+ * exact refinement and local search; the result goes to the start's batch slot. */
+static void run_start(void *ctx, size_t task, unsigned worker)
+{
+    const batch_t *b = ctx;
+    gwork_t *w = &b->g->w[worker];
+    const size_t m = b->r->m;
+    tsc_opt_config_t cfg = *b->cfg;
+    cfg.threads = 1u; /* the starts are what runs in parallel */
+    if (b->first + task == 0u) {
+        memcpy(w->px, b->r->x_m, m * sizeof *w->px);
+        memcpy(w->py, b->r->y_m, m * sizeof *w->py);
+    } else {
+        memcpy(w->qx, b->g->seed_x + task * m, m * sizeof *w->qx);
+        memcpy(w->qy, b->g->seed_y + task * m, m * sizeof *w->qy);
+        match_seeds(b->s, b->r, w);
+    }
+    double H = refine(&cfg, b->s, b->r, w);
+    H = local_search(&cfg, b->s, b->r, b->g, w, b->C, H);
+    b->g->end_H[task] = H;
+    memcpy(b->g->end_x + task * m, w->px, m * sizeof *w->px);
+    memcpy(b->g->end_y + task * m, w->py, m * sizeof *w->py);
+}
+
 void tsc_opt_global(const tsc_opt_config_t *cfg, const tsc_opt_clients_t *c,
                     const tsc_opt_robots_t *r, void *work, tsc_opt_result_t *res)
 {
-    gwork_t g;
+    gshared_t g;
     const size_t m = r->m;
     (void)layout(cfg, c->n, m, &g, work);
     uint64_t rng = cfg->seed;
@@ -398,33 +457,40 @@ void tsc_opt_global(const tsc_opt_config_t *cfg, const tsc_opt_clients_t *c,
     const size_t C = s.n < CAND_MAX ? s.n : CAND_MAX;
     make_candidates(&s, &g, &rng, C);
     double bestH = HUGE_VAL;
-    for (uint32_t start = 0; start < cfg->restarts; start++) {
-        if (start == 0) {
-            memcpy(g.px, r->x_m, m * sizeof *g.px);
-            memcpy(g.py, r->y_m, m * sizeof *g.py);
-        } else {
-            seed_kmedpp(&s, m, &rng, g.b1, g.b2, g.qx, g.qy);
-            match_seeds(&s, r, &g);
+    double *bx = g.w[0].qx, *by = g.w[0].qy; /* the best, once the batches are done */
+    double *best_x = res->final_x_m, *best_y = res->final_y_m;
+    for (uint32_t first = 0; first < cfg->restarts; first += BATCH) {
+        const uint32_t len = cfg->restarts - first < BATCH ? cfg->restarts - first : BATCH;
+        /* Seeds drawn in start order from the one stream: the same whatever the threads. */
+        for (uint32_t t = 0; t < len; t++) {
+            if (first + t > 0u) {
+                seed_kmedpp(&s, m, &rng, g.w[0].b1, g.w[0].b2, g.seed_x + (size_t)t * m,
+                            g.seed_y + (size_t)t * m);
+            }
         }
-        double H = refine(cfg, &s, r, &g);
-        H = local_search(cfg, &s, r, &g, C, H);
-        if (H < bestH) {
-            bestH = H;
-            memcpy(g.bx, g.px, m * sizeof *g.px);
-            memcpy(g.by, g.py, m * sizeof *g.py);
-        }
-        if (res->trace_s != NULL) {
-            res->trace_s[start] = bestH;
+        batch_t b = {cfg, &s, r, &g, C, first};
+        tsc_opt_par_run(cfg->threads, len, run_start, &b);
+        for (uint32_t t = 0; t < len; t++) {
+            if (g.end_H[t] < bestH) {
+                bestH = g.end_H[t];
+                memcpy(best_x, g.end_x + (size_t)t * m, m * sizeof *best_x);
+                memcpy(best_y, g.end_y + (size_t)t * m, m * sizeof *best_y);
+            }
+            if (res->trace_s != NULL) {
+                res->trace_s[first + t] = bestH;
+            }
         }
     }
+    memcpy(bx, best_x, m * sizeof *bx);
+    memcpy(by, best_y, m * sizeof *by);
     /* Idle robots go back to their start (they do not move), then refine on all clients. */
-    tsc_opt_cost(c, r, g.bx, g.by, NULL, res->count);
+    tsc_opt_cost(c, r, bx, by, NULL, res->count);
     for (size_t i = 0; i < m; i++) {
-        res->final_x_m[i] = res->count[i] > 0 ? g.bx[i] : r->x_m[i];
-        res->final_y_m[i] = res->count[i] > 0 ? g.by[i] : r->y_m[i];
+        res->final_x_m[i] = res->count[i] > 0 ? bx[i] : r->x_m[i];
+        res->final_y_m[i] = res->count[i] > 0 ? by[i] : r->y_m[i];
     }
     tsc_opt_lstats_t st;
-    tsc_opt_local(cfg, true, c, r, res->final_x_m, res->final_y_m, &g.lw, res->assign,
+    tsc_opt_local(cfg, true, c, r, res->final_x_m, res->final_y_m, &g.w[0].lw, res->assign,
                   res->count, NULL, NULL, NULL, &st);
     res->iterations = cfg->restarts;
     res->H_s = st.H_s;

@@ -43,11 +43,19 @@ static inline void tsc_opt_wz_clear(tsc_opt_wz_t *a, size_t m)
     }
 }
 
+/* Passes over the clients are cut into at most this many lanes, contiguous ranges of
+ * blocks, each with its own sums, combined in lane order; the lane count depends on n alone
+ * (one lane below TSC_OPT_LANE_MIN clients), so the results do not depend on the threads. */
+#define TSC_OPT_LANES 8u
+#define TSC_OPT_LANE_MIN 65536u
+
 /* Work of a paper/exact run: per-robot arrays, carved from the caller's buffer. */
 typedef struct {
     double *is2;       /* [m] */
     tsc_opt_wz_t *acc; /* [m] */
     uint8_t *active;   /* [m] */
+    tsc_opt_wz_t *lane_acc; /* [TSC_OPT_LANES * m] */
+    size_t *lane_count;     /* [TSC_OPT_LANES * m] */
 } tsc_opt_lwork_t;
 
 /* One local (paper/exact) run: positions in/out, optional iterates and trace. */

@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "opt/tsc_opt_internal.h"
+#include "opt/tsc_opt_par.h"
 
 /* Weiszfeld passes allowed for one median once the assignment has stopped changing. */
 #define MEDIAN_STEPS_STABLE 1000u
@@ -12,7 +13,8 @@
 size_t tsc_opt_lwork_size(size_t m)
 {
     return tsc_opt_align(m * sizeof(double)) + tsc_opt_align(m * sizeof(tsc_opt_wz_t)) +
-           tsc_opt_align(m);
+           tsc_opt_align(m) + tsc_opt_align(TSC_OPT_LANES * m * sizeof(tsc_opt_wz_t)) +
+           tsc_opt_align(TSC_OPT_LANES * m * sizeof(size_t));
 }
 
 void tsc_opt_lwork_carve(tsc_opt_lwork_t *lw, void *work, size_t m)
@@ -23,23 +25,82 @@ void tsc_opt_lwork_carve(tsc_opt_lwork_t *lw, void *work, size_t m)
     lw->acc = (tsc_opt_wz_t *)(void *)p;
     p += tsc_opt_align(m * sizeof(tsc_opt_wz_t));
     lw->active = p;
+    p += tsc_opt_align(m);
+    lw->lane_acc = (tsc_opt_wz_t *)(void *)p;
+    p += tsc_opt_align(TSC_OPT_LANES * m * sizeof(tsc_opt_wz_t));
+    lw->lane_count = (size_t *)(void *)p;
 }
 
-/* One pass: assignment at the current centers, H, changes against the previous assignment
- * (when `first` is false) and the per-cluster sums (mean sums in acc->s0/rx/ry for paper,
- * Weiszfeld sums at the centers for exact). */
-static double assign_pass(const tsc_opt_clients_t *c, const tsc_opt_fleet_t *f, bool median,
-                          bool first, tsc_opt_wz_t *acc, uint32_t *assign, size_t *count,
-                          size_t *changes)
+static size_t lanes_of(size_t n)
 {
+    const size_t l = n / TSC_OPT_LANE_MIN;
+    return l < 1u ? 1u : (l > TSC_OPT_LANES ? TSC_OPT_LANES : l);
+}
+
+/* Blocks [first, end) of lane k of l over n clients. */
+static void lane_range(size_t n, size_t k, size_t l, size_t *j0, size_t *j1)
+{
+    const size_t blocks = (n + TSC_OPT_BLOCK - 1u) / TSC_OPT_BLOCK;
+    *j0 = blocks * k / l * TSC_OPT_BLOCK;
+    const size_t e = blocks * (k + 1u) / l * TSC_OPT_BLOCK;
+    *j1 = e < n ? e : n;
+}
+
+/* Adds lane b's sums to a (lanes combine in order; the nearest client of the first lane to
+ * have it wins a tie). */
+static void wz_merge(tsc_opt_wz_t *a, const tsc_opt_wz_t *b)
+{
+    a->s0 += b->s0;
+    a->rx += b->rx;
+    a->ry += b->ry;
+    a->f += b->f;
+    a->eta += b->eta;
+    if (b->dmax > a->dmax) {
+        a->dmax = b->dmax;
+    }
+    if (b->dmin < a->dmin) {
+        a->dmin = b->dmin;
+        a->nx = b->nx;
+        a->ny = b->ny;
+        a->nw = b->nw;
+    }
+}
+
+typedef struct {
+    const tsc_opt_clients_t *c;
+    const tsc_opt_fleet_t *f;
+    bool median;
+    const uint8_t *active; /* median_pass: the clusters still moving */
+    const uint32_t *assign_in;
+    uint32_t *assign;
+    size_t *count;
+    tsc_opt_wz_t *acc;     /* lane sums, [lanes * m] */
+    size_t *lane_count;
+    tsc_opt_ksum_t H[TSC_OPT_LANES];
+    size_t changed[TSC_OPT_LANES];
+    size_t lanes;
+} pass_t;
+
+/* Lane k of the assignment pass: assignment at the current centers, H, changes against the
+ * previous assignment and the per-cluster sums (mean sums in s0/rx/ry for paper, Weiszfeld
+ * sums at the centers for exact). */
+static void assign_lane(void *ctx, size_t k, unsigned worker)
+{
+    (void)worker;
+    pass_t *ps = ctx;
+    const tsc_opt_clients_t *c = ps->c;
+    const tsc_opt_fleet_t *f = ps->f;
     uint32_t idx[TSC_OPT_BLOCK];
     double t[TSC_OPT_BLOCK];
     tsc_opt_ksum_t H = {0.0, 0.0};
-    size_t changed = 0;
+    size_t changed = 0, lo, hi;
+    tsc_opt_wz_t *acc = ps->acc + k * f->m;
+    size_t *count = ps->lane_count + k * f->m;
     tsc_opt_wz_clear(acc, f->m);
     memset(count, 0, f->m * sizeof *count);
-    for (size_t j0 = 0; j0 < c->n; j0 += TSC_OPT_BLOCK) {
-        const size_t len = c->n - j0 < TSC_OPT_BLOCK ? c->n - j0 : TSC_OPT_BLOCK;
+    lane_range(c->n, k, ps->lanes, &lo, &hi);
+    for (size_t j0 = lo; j0 < hi; j0 += TSC_OPT_BLOCK) {
+        const size_t len = hi - j0 < TSC_OPT_BLOCK ? hi - j0 : TSC_OPT_BLOCK;
         const double *x = c->x_m + j0;
         const double *y = c->y_m + j0;
         tsc_opt_assign_block(f, x, y, len, idx, t);
@@ -48,11 +109,11 @@ static double assign_pass(const tsc_opt_clients_t *c, const tsc_opt_fleet_t *f, 
             const uint32_t i = idx[j];
             const double w = tsc_opt_weight(c, j0 + j);
             h += w * t[j];
-            changed += assign[j0 + j] != i;
-            assign[j0 + j] = i;
+            changed += ps->assign[j0 + j] != i;
+            ps->assign[j0 + j] = i;
             count[i]++;
             tsc_opt_wz_t *a = &acc[i];
-            if (median) {
+            if (ps->median) {
                 const double d = t[j] * f->speed[i];
                 tsc_opt_wz_add(a, w, x[j] - f->px[i], y[j] - f->py[i], d, 1.0 / d);
             } else {
@@ -63,20 +124,65 @@ static double assign_pass(const tsc_opt_clients_t *c, const tsc_opt_fleet_t *f, 
         }
         tsc_opt_ksum_add(&H, h);
     }
-    *changes = first ? c->n : changed;
+    ps->H[k] = H;
+    ps->changed[k] = changed;
+}
+
+/* The lanes' sums into acc (and count), in lane order; returns H. */
+static double combine(pass_t *ps, tsc_opt_wz_t *acc, size_t *count)
+{
+    const size_t m = ps->f->m;
+    memcpy(acc, ps->acc, m * sizeof *acc);
+    if (count != NULL) {
+        memcpy(count, ps->lane_count, m * sizeof *count);
+    }
+    tsc_opt_ksum_t H = ps->H[0];
+    for (size_t k = 1; k < ps->lanes; k++) {
+        for (size_t i = 0; i < m; i++) {
+            wz_merge(&acc[i], &ps->acc[k * m + i]);
+            if (count != NULL) {
+                count[i] += ps->lane_count[k * m + i];
+            }
+        }
+        tsc_opt_ksum_add(&H, ps->H[k].s);
+        tsc_opt_ksum_add(&H, ps->H[k].c);
+    }
     return H.s + H.c;
 }
 
-/* Weiszfeld sums of the active clusters at their current centers. Blocked so the distance
- * loop (sqrt) vectorizes and the scatter loop only adds. */
-static void median_pass(const tsc_opt_clients_t *c, const tsc_opt_fleet_t *f,
-                        const uint8_t *active, const uint32_t *assign, tsc_opt_wz_t *acc)
+/* One assignment pass over all clients (lanes shared out over threads). */
+static double assign_pass(const tsc_opt_clients_t *c, const tsc_opt_fleet_t *f, bool median,
+                          bool first, tsc_opt_lwork_t *lw, unsigned threads, uint32_t *assign,
+                          size_t *count, size_t *changes)
 {
+    pass_t ps = {c, f, median, NULL, NULL, assign, count, lw->lane_acc, lw->lane_count,
+                 {{0.0, 0.0}}, {0u}, lanes_of(c->n)};
+    tsc_opt_par_run(threads, ps.lanes, assign_lane, &ps);
+    const double H = combine(&ps, lw->acc, count);
+    size_t changed = 0;
+    for (size_t k = 0; k < ps.lanes; k++) {
+        changed += ps.changed[k];
+    }
+    *changes = first ? c->n : changed;
+    return H;
+}
+
+/* Lane k of a Weiszfeld pass over the active clusters at their current centers. Blocked so
+ * the distance loop (sqrt) vectorizes and the scatter loop only adds. */
+static void median_lane(void *ctx, size_t k, unsigned worker)
+{
+    (void)worker;
+    pass_t *ps = ctx;
+    const tsc_opt_clients_t *c = ps->c;
+    const tsc_opt_fleet_t *f = ps->f;
     double dx[TSC_OPT_BLOCK], dy[TSC_OPT_BLOCK], d[TSC_OPT_BLOCK], inv[TSC_OPT_BLOCK];
+    tsc_opt_wz_t *acc = ps->acc + k * f->m;
+    size_t lo, hi;
     tsc_opt_wz_clear(acc, f->m);
-    for (size_t j0 = 0; j0 < c->n; j0 += TSC_OPT_BLOCK) {
-        const size_t len = c->n - j0 < TSC_OPT_BLOCK ? c->n - j0 : TSC_OPT_BLOCK;
-        const uint32_t *a = assign + j0;
+    lane_range(c->n, k, ps->lanes, &lo, &hi);
+    for (size_t j0 = lo; j0 < hi; j0 += TSC_OPT_BLOCK) {
+        const size_t len = hi - j0 < TSC_OPT_BLOCK ? hi - j0 : TSC_OPT_BLOCK;
+        const uint32_t *a = ps->assign_in + j0;
         for (size_t j = 0; j < len; j++) {
             dx[j] = c->x_m[j0 + j] - f->px[a[j]];
             dy[j] = c->y_m[j0 + j] - f->py[a[j]];
@@ -84,19 +190,29 @@ static void median_pass(const tsc_opt_clients_t *c, const tsc_opt_fleet_t *f,
         }
         tsc_opt_sqrt_inv(d, len, d, inv);
         for (size_t j = 0; j < len; j++) {
-            if (active[a[j]]) {
+            if (ps->active[a[j]]) {
                 tsc_opt_wz_add(&acc[a[j]], tsc_opt_weight(c, j0 + j), dx[j], dy[j], d[j],
                                inv[j]);
             }
         }
     }
+    ps->H[k] = (tsc_opt_ksum_t){0.0, 0.0};
+}
+
+static void median_pass(const tsc_opt_clients_t *c, const tsc_opt_fleet_t *f,
+                        tsc_opt_lwork_t *lw, unsigned threads, const uint32_t *assign)
+{
+    pass_t ps = {c, f, true, lw->active, assign, NULL, NULL, lw->lane_acc, lw->lane_count,
+                 {{0.0, 0.0}}, {0u}, lanes_of(c->n)};
+    tsc_opt_par_run(threads, ps.lanes, median_lane, &ps);
+    (void)combine(&ps, lw->acc, NULL);
 }
 
 /* Median update from the sums of the assignment pass; returns true if every cluster was
  * already certified at its center (nothing moved). */
 static bool median_update(const tsc_opt_clients_t *c, const tsc_opt_fleet_t *f, double *px,
-                          double *py, tsc_opt_lwork_t *lw, const uint32_t *assign, double tol,
-                          uint32_t steps)
+                          double *py, tsc_opt_lwork_t *lw, unsigned threads,
+                          const uint32_t *assign, double tol, uint32_t steps)
 {
     size_t active = 0;
     double gap;
@@ -106,7 +222,7 @@ static bool median_update(const tsc_opt_clients_t *c, const tsc_opt_fleet_t *f, 
     }
     const bool still = active == 0;
     for (uint32_t s = 1; s < steps && active > 0; s++) {
-        median_pass(c, f, lw->active, assign, lw->acc);
+        median_pass(c, f, lw, threads, assign);
         active = 0;
         for (size_t i = 0; i < f->m; i++) {
             if (lw->active[i]) {
@@ -153,7 +269,8 @@ void tsc_opt_local(const tsc_opt_config_t *cfg, bool use_median, const tsc_opt_c
     bool converged = false;
     for (;;) {
         size_t changes;
-        const double H = assign_pass(c, &f, use_median, k == 0, lw->acc, assign, count, &changes);
+        const double H = assign_pass(c, &f, use_median, k == 0, lw, cfg->threads, assign, count,
+                                     &changes);
         if (k == 0) {
             st->H_start_s = H;
         } else if (trace != NULL) {
@@ -168,7 +285,8 @@ void tsc_opt_local(const tsc_opt_config_t *cfg, bool use_median, const tsc_opt_c
         }
         if (use_median) {
             const uint32_t steps = changes == 0 ? MEDIAN_STEPS_STABLE : cfg->median_steps;
-            still = median_update(c, &f, px, py, lw, assign, cfg->median_tol, steps);
+            still = median_update(c, &f, px, py, lw, cfg->threads, assign, cfg->median_tol,
+                                  steps);
         } else {
             mean_update(&f, lw->acc, px, py);
             still = true; /* the means of an unchanged assignment are the same points */

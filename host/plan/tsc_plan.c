@@ -2,30 +2,40 @@
 #include "plan/tsc_plan.h"
 
 #include <errno.h>
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "opt/tsc_opt.h"
+#include "opt/tsc_opt_cert.h"
 #include "plan/tsc_csv.h"
 #include "plan/tsc_plan_json.h"
 
 #define READ_CHUNK (1u << 20)
 #define COUNT_MAX 1000000u
+#define CERT_SECONDS_MAX 1e6
+#define THREADS_MAX 64u
 
 static const char USAGE[] =
     "usage: tsc-plan --clients CLIENTS.csv --robots ROBOTS.csv [--method paper|exact|global]\n"
-    "                [--restarts N] [--seed S] [--max-iter N] [--out FILE]\n"
+    "                [--restarts N] [--seed S] [--max-iter N] [--threads N]\n"
+    "                [--certify] [--certify-seconds S] [--out FILE]\n"
     "  clients: header x,y or x,y,w (metres, weight); robots: header id,x,y,theta,speed\n"
     "  (metres, radians, m/s). The plan is JSON on stdout, or written atomically to FILE.\n"
-    "  Defaults: --method global --restarts 32 --seed 1 --max-iter 100.\n";
+    "  --certify: prove a lower bound on H within S seconds (a summary line on stderr).\n"
+    "  Defaults: --method global --restarts 32 --seed 1 --max-iter 100, --threads the\n"
+    "  online processors, --certify-seconds 2.\n";
 
 typedef struct {
     const char *clients;
     const char *robots;
     const char *out;
     tsc_opt_config_t cfg;
+    bool certify;
+    double certify_s;
 } args_t;
 
 static int parse_count(const char *s, uint64_t max, uint64_t *v)
@@ -43,15 +53,40 @@ static int parse_count(const char *s, uint64_t max, uint64_t *v)
     return 0;
 }
 
+/* A number of seconds in (0, max]. */
+static int parse_seconds(const char *s, double max, double *v)
+{
+    char *end = NULL;
+    errno = 0;
+    const double x = s != NULL ? strtod(s, &end) : (double)NAN;
+    if (s == NULL || end == s || *end != '\0' || errno != 0 || !(x > 0.0) || !(x <= max)) {
+        return -1;
+    }
+    *v = x;
+    return 0;
+}
+
+static unsigned online_cpus(void)
+{
+    const long n = sysconf(_SC_NPROCESSORS_ONLN);
+    return n < 1 ? 1u : (n > (long)THREADS_MAX ? THREADS_MAX : (unsigned)n);
+}
+
 /* Returns 0 to run, 2 on a usage error, 3 for --help. */
 static int parse_args(int argc, char **argv, args_t *a, FILE *err)
 {
     memset(a, 0, sizeof *a);
     tsc_opt_config_default(&a->cfg, TSC_OPT_GLOBAL);
+    a->cfg.threads = online_cpus();
+    a->certify_s = 2.0;
     for (int k = 1; k < argc; k++) {
         const char *opt = argv[k];
         if (strcmp(opt, "--help") == 0 || strcmp(opt, "-h") == 0) {
             return 3;
+        }
+        if (strcmp(opt, "--certify") == 0) {
+            a->certify = true;
+            continue;
         }
         if (k + 1 >= argc) {
             fprintf(err, "tsc-plan: %s needs a value\n%s", opt, USAGE);
@@ -76,6 +111,12 @@ static int parse_args(int argc, char **argv, args_t *a, FILE *err)
             a->cfg.max_iter = (uint32_t)v;
         } else if (strcmp(opt, "--seed") == 0) {
             bad = parse_count(val, UINT64_MAX, &a->cfg.seed);
+        } else if (strcmp(opt, "--threads") == 0) {
+            bad = parse_count(val, THREADS_MAX, &v) != 0 || v == 0;
+            a->cfg.threads = (uint32_t)v;
+        } else if (strcmp(opt, "--certify-seconds") == 0) {
+            bad = parse_seconds(val, CERT_SECONDS_MAX, &a->certify_s);
+            a->certify = true;
         } else {
             fprintf(err, "tsc-plan: unknown option %s\n%s", opt, USAGE);
             return 2;
@@ -183,6 +224,59 @@ static void buffers_free(buffers_t *b)
     free(b->work);
 }
 
+static double mono_s(void *ctx)
+{
+    (void)ctx;
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* The certificate of res's plan; a better plan it finds replaces res's (global only: paper
+ * and exact are reported as they ran). Prints the summary line. */
+static int certify(const args_t *a, const tsc_opt_clients_t *c, const tsc_opt_robots_t *r,
+                   tsc_opt_result_t *res, tsc_opt_cert_result_t *cert, FILE *err)
+{
+    if (c->n > TSC_OPT_CERT_MAX_CLIENTS) {
+        fprintf(err, "tsc-plan: --certify: %zu clients, at most %u supported\n", c->n,
+                TSC_OPT_CERT_MAX_CLIENTS);
+        return -1;
+    }
+    tsc_opt_cert_config_t cc;
+    tsc_opt_cert_config_default(&cc);
+    cc.budget_s = a->certify_s;
+    cc.clock = mono_s;
+    cc.threads = a->cfg.threads;
+    cc.improve = a->cfg.method == TSC_OPT_GLOBAL;
+    const int rc = tsc_opt_cert_run(&cc, c, r, res->final_x_m, res->final_y_m, NULL, NULL, cert);
+    if (rc != TSC_OPT_CERT_OK) {
+        fprintf(err, "tsc-plan: --certify: %s\n",
+                rc == TSC_OPT_CERT_ENOMEM ? "out of memory" : "the certificate refused the input");
+        return -1;
+    }
+    if (cert->improved) { /* the better plan: its assignment, H and single waypoint */
+        res->H_s = tsc_opt_cost(c, r, res->final_x_m, res->final_y_m, res->assign, res->count);
+        if (res->way_x_m != NULL && res->way_y_m != NULL) {
+            memcpy(res->way_x_m, res->final_x_m, r->m * sizeof *res->way_x_m);
+            memcpy(res->way_y_m, res->final_y_m, r->m * sizeof *res->way_y_m);
+        }
+    }
+    char verdict[48];
+    if (cert->proven_optimal) {
+        snprintf(verdict, sizeof verdict, "optimal");
+    } else if (isfinite(cert->gap)) {
+        snprintf(verdict, sizeof verdict, "within %.4g %%", 100.0 * cert->gap);
+    } else {
+        snprintf(verdict, sizeof verdict, "no bound above 0 yet");
+    }
+    fprintf(err, "tsc-plan: H %.6g s, %s (lower bound %.6g s%s; %u iterations, %zu columns, "
+                 "%.2f s)\n",
+            res->H_s, verdict, cert->lower_bound_s,
+            cert->improved ? "; the certificate found this better plan" : "", cert->iterations,
+            cert->columns, cert->time_s);
+    return 0;
+}
+
 static int plan(const args_t *a, const tsc_csv_clients_t *cl, const tsc_csv_robots_t *rb,
                 FILE *out, FILE *err)
 {
@@ -210,11 +304,14 @@ static int plan(const args_t *a, const tsc_csv_clients_t *cl, const tsc_csv_robo
     tsc_opt_result_t res = {b.final_x, b.final_y, b.way_x, b.way_y, b.trace, b.assign,
                             b.count, 0, 0, 0.0, 0.0, 0.0, false};
     const int rc = tsc_opt_solve(&a->cfg, &c, &r, b.work, work_size, &res);
+    tsc_opt_cert_result_t cert;
     if (rc != TSC_OPT_OK) {
         fprintf(err, "tsc-plan: optimizer refused the input (%d)\n", rc);
+    } else if (a->certify && certify(a, &c, &r, &res, &cert, err) != 0) {
+        status = 1;
     } else {
         const tsc_plan_json_t pj = {a->cfg.method, &res, n, m, rb->id, rb->speed_m_s,
-                                    rb->x_m, rb->y_m};
+                                    rb->x_m, rb->y_m, a->certify ? &cert : NULL};
         if (a->out != NULL) {
             status = write_atomic(a->out, &pj, err) == 0 ? 0 : 1;
         } else if (tsc_plan_json_write(out, &pj) == 0 && fflush(out) == 0) {

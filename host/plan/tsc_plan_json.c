@@ -1,6 +1,7 @@
 /* JSON writer for a plan. */
 #include "plan/tsc_plan_json.h"
 
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -63,6 +64,25 @@ static void put_robot(FILE *f, const tsc_plan_json_t *p, size_t i)
     fprintf(f, ", \"clients\": %zu}", r->count[i]);
 }
 
+static void put_cert(FILE *f, const tsc_opt_cert_result_t *c)
+{
+    fputs("  \"lower_bound\": ", f);
+    put_num(f, c->lower_bound_s);
+    fputs(",\n  \"gap\": ", f);
+    if (isfinite(c->gap)) {
+        put_num(f, c->gap);
+    } else {
+        fputs("null", f);
+    }
+    fprintf(f, ",\n  \"proven_optimal\": %s,\n  \"certificate\": {\"iterations\": %u, "
+               "\"lp_solves\": %u, \"columns\": %zu, \"boxes\": %llu, \"time_s\": ",
+            c->proven_optimal ? "true" : "false", (unsigned)c->iterations, (unsigned)c->lp_solves,
+            c->columns, (unsigned long long)c->boxes);
+    put_num(f, c->time_s);
+    fprintf(f, ", \"improved\": %s, \"lp_converged\": %s},\n", c->improved ? "true" : "false",
+            c->lp_converged ? "true" : "false");
+}
+
 int tsc_plan_json_write(FILE *f, const tsc_plan_json_t *p)
 {
     const tsc_opt_result_t *r = p->res;
@@ -80,7 +100,11 @@ int tsc_plan_json_write(FILE *f, const tsc_plan_json_t *p)
         }
         put_num(f, r->trace_s[k]);
     }
-    fputs("],\n  \"robots\": [\n", f);
+    fputs("],\n", f);
+    if (p->cert != NULL) {
+        put_cert(f, p->cert);
+    }
+    fputs("  \"robots\": [\n", f);
     for (size_t i = 0; i < p->m; i++) {
         put_robot(f, p, i);
         fputs(i + 1u < p->m ? ",\n" : "\n", f);

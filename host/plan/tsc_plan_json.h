@@ -5,6 +5,10 @@
  *  iteration]: paper/exact per center update, global the best H after each start),
  *  "robots": [{"id", "speed", "start": [x, y], "waypoints": [[x, y], ...], "final": [x, y],
  *              "clients"}], "assignment": [robot id of each client, in input order]}
+ * With a certificate (tsc_opt_cert.h) also "lower_bound" (s, proven: no plan has a lower H),
+ * "gap" (H / lower_bound - 1; null if the bound is 0), "proven_optimal" (gap within the
+ * certificate's tolerance, 1e-6) and "certificate": {"iterations", "lp_solves", "columns",
+ * "boxes", "time_s", "improved" (the plan is one the certificate found), "lp_converged"}.
  * Numbers are printed in the shortest form that reads back to the same double. */
 #ifndef TSC_PLAN_JSON_H
 #define TSC_PLAN_JSON_H
@@ -12,6 +16,7 @@
 #include <stdio.h>
 
 #include "opt/tsc_opt.h"
+#include "opt/tsc_opt_cert.h"
 
 typedef struct {
     tsc_opt_method_t method;
@@ -22,6 +27,7 @@ typedef struct {
     const double *speed_m_s; /* [m] */
     const double *start_x_m; /* [m] */
     const double *start_y_m; /* [m] */
+    const tsc_opt_cert_result_t *cert; /* NULL: no certificate */
 } tsc_plan_json_t;
 
 /* Writes the plan to f. Returns 0, or -1 if a write failed (ferror). Cost O(n + m * rows). */

@@ -1,10 +1,10 @@
 /* Speed benchmark of the optimizer (driven by bench_opt.py, which also times scikit-learn
  * on the same data in the same run).
  *
- *   opt_speed lloyd DATA K1 K2   per-iteration time of paper and exact on DATA: the time of a
- *                                K2-iteration run minus a K1-iteration run over the extra
- *                                iterations (fixed costs cancel), best of 3
- *   opt_speed global N M REPS    time of the default global search, N uniform clients in
+ *   opt_speed lloyd DATA K1 K2 [T]  per-iteration time of paper and exact on DATA: the time of
+ *                                a K2-iteration run minus a K1-iteration run over the extra
+ *                                iterations (fixed costs cancel), best of 3, on T threads (1)
+ *   opt_speed global N M REPS [T]   time of the default global search, N uniform clients in
  *                                10 m x 10 m and the paper's first M robots, median of REPS
  * DATA: uint64 n, uint64 m, then float64 x[n], y[n], px[m], py[m], speed[m] (little-endian).
  * Prints one JSON object per line. */
@@ -94,6 +94,8 @@ static timing_t best_of_3(const tsc_opt_config_t *cfg, const data_t *d)
     return best;
 }
 
+static uint32_t threads_g = 1u;
+
 static int lloyd(const char *path, uint32_t k1, uint32_t k2)
 {
     data_t d;
@@ -104,6 +106,7 @@ static int lloyd(const char *path, uint32_t k1, uint32_t k2)
     for (int k = 0; k < 2; k++) {
         tsc_opt_config_t cfg;
         tsc_opt_config_default(&cfg, methods[k]);
+        cfg.threads = threads_g;
         cfg.max_iter = k1;
         const timing_t a = best_of_3(&cfg, &d);
         cfg.max_iter = k2;
@@ -113,9 +116,9 @@ static int lloyd(const char *path, uint32_t k1, uint32_t k2)
                     tsc_opt_method_name(methods[k]), k1);
             return 1;
         }
-        printf("{\"method\": \"%s\", \"n\": %zu, \"m\": %zu, \"iter_a\": %u, \"iter_b\": %u, "
-               "\"s_a\": %.6f, \"s_b\": %.6f, \"ms_per_iter\": %.4f, \"H\": %.10g}\n",
-               tsc_opt_method_name(methods[k]), d.c.n, d.r.m, a.iterations, b.iterations,
+        printf("{\"method\": \"%s\", \"threads\": %u, \"n\": %zu, \"m\": %zu, \"iter_a\": %u, "
+               "\"iter_b\": %u, \"s_a\": %.6f, \"s_b\": %.6f, \"ms_per_iter\": %.4f, \"H\": %.17g}\n",
+               tsc_opt_method_name(methods[k]), threads_g, d.c.n, d.r.m, a.iterations, b.iterations,
                a.seconds, b.seconds,
                1e3 * (b.seconds - a.seconds) / (double)(b.iterations - a.iterations), b.H_s);
     }
@@ -145,6 +148,7 @@ static int global(size_t n, size_t m, int reps)
     data_t d = {{n, x, y, NULL}, {m, px, py, sp}, NULL};
     tsc_opt_config_t cfg;
     tsc_opt_config_default(&cfg, TSC_OPT_GLOBAL);
+    cfg.threads = threads_g;
     double H = 0.0;
     for (int k = 0; k < reps; k++) {
         cfg.seed = (uint64_t)k + 1u;
@@ -153,9 +157,9 @@ static int global(size_t n, size_t m, int reps)
         H += t.H_s / (double)reps;
     }
     qsort(ms, (size_t)reps, sizeof *ms, cmp_double);
-    printf("{\"method\": \"global\", \"n\": %zu, \"m\": %zu, \"restarts\": %u, \"reps\": %d, "
-           "\"ms_median\": %.3f, \"ms_max\": %.3f, \"H_mean\": %.10g}\n",
-           n, m, cfg.restarts, reps, ms[reps / 2], ms[reps - 1], H);
+    printf("{\"method\": \"global\", \"threads\": %u, \"n\": %zu, \"m\": %zu, \"restarts\": %u, "
+           "\"reps\": %d, \"ms_median\": %.3f, \"ms_max\": %.3f, \"H_mean\": %.17g}\n",
+           threads_g, n, m, cfg.restarts, reps, ms[reps / 2], ms[reps - 1], H);
     free(x);
     free(y);
     free(ms);
@@ -164,6 +168,10 @@ static int global(size_t n, size_t m, int reps)
 
 int main(int argc, char **argv)
 {
+    if (argc == 6) {
+        threads_g = (uint32_t)atoi(argv[5]);
+        argc = threads_g >= 1u && threads_g <= 64u ? 5 : 0;
+    }
     if (argc == 5 && strcmp(argv[1], "lloyd") == 0) {
         return lloyd(argv[2], (uint32_t)atoi(argv[3]), (uint32_t)atoi(argv[4]));
     }
@@ -171,6 +179,7 @@ int main(int argc, char **argv)
         atoi(argv[3]) <= 4 && atoi(argv[4]) >= 1) {
         return global((size_t)atol(argv[2]), (size_t)atoi(argv[3]), atoi(argv[4]));
     }
-    fprintf(stderr, "usage: opt_speed lloyd DATA K1 K2 | opt_speed global N M REPS\n");
+    fprintf(stderr, "usage: opt_speed lloyd DATA K1 K2 [THREADS] | opt_speed global N M REPS "
+                    "[THREADS]\n");
     return 2;
 }

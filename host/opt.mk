@@ -18,6 +18,7 @@ $(call objs,$(TSC_OPT_SRCS)) $(call san_objs,$(TSC_OPT_SRCS)): XCFLAGS += -fno-m
 $(eval $(call program,$(BUILD)/host/tsc-plan,$(TSC_PLAN_SRCS) host/plan/tsc_plan_main.c))
 
 $(eval $(call unit_test,test_opt,tests/unit/test_opt.c $(TSC_OPT_SRCS)))
+$(eval $(call unit_test,test_opt_cert,tests/unit/test_opt_cert.c $(TSC_OPT_SRCS)))
 
 $(eval $(call unit_test,test_opt_csv,tests/unit/test_opt_csv.c $(TSC_CSV_SRCS)))
 $(eval $(call unit_test,test_opt_plan,tests/unit/test_opt_plan.c $(TSC_PLAN_SRCS)))

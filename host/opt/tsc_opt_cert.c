@@ -30,6 +30,8 @@
 #define PRICE_TOL_OPEN 1e-3   /* pricing tolerance, as a share of the LP gap per robot */
 #define MIP_NOCLOCK_S 10.0    /* integer search limit without a clock */
 #define LP_INF 1e30           /* CLP's infinity */
+#define MIP_SHARE 0.3         /* of the time left, for the integer search before branching */
+#define NODES_MAX 4096u       /* open branch-and-price nodes at most */
 
 typedef struct {
     size_t off, len; /* members at mem[off, off + len), increasing */
@@ -84,6 +86,12 @@ typedef struct {
     double tol_abs;
     double deadline_s;
     uint64_t boxes;
+    uint8_t *excl;      /* [K * n]: client j barred from class k in the node, or NULL */
+    uint8_t *has_col;   /* [cap_sets * K]: the LP has column (set, class) */
+    size_t cap_has;
+    double *pim;        /* [threads * 2n]: the node's duals per class (barred clients 0) */
+    double *ub;         /* [2n + columns]: column upper bounds, scratch */
+    size_t cap_ub;
 } cg_t;
 
 void tsc_opt_cert_config_default(tsc_opt_cert_config_t *cfg)
@@ -195,6 +203,10 @@ static int set_add(cg_t *g, const uint32_t *mem, size_t len, double mx, double m
         !grow((void **)&g->mem, &g->cap_mem, g->n_mem + len, sizeof *g->mem)) {
         return -1;
     }
+    if (!grow((void **)&g->has_col, &g->cap_has, (g->n_sets + 1u) * g->K, 1u)) {
+        return -1;
+    }
+    memset(g->has_col + g->n_sets * g->K, 0, g->K);
     memcpy(g->mem + g->n_mem, mem, len * sizeof *mem);
     g->sets[g->n_sets] = (cset_t){g->n_mem, len, mx, my, M, h};
     g->n_mem += len;
@@ -241,9 +253,13 @@ static int lp_add_col(cg_t *g, size_t set, uint32_t k)
         !grow((void **)&g->p_el, &cap_nnz, nnz, sizeof *g->p_el)) {
         return -1;
     }
+    if (!grow((void **)&g->has_col, &g->cap_has, (set + 1u) * g->K, 1u)) {
+        return -1;
+    }
     g->col_set[g->n_cols] = set;
     g->col_k[g->n_cols] = k;
     g->n_cols++;
+    g->has_col[set * g->K + k] = 1;
     g->p_start[g->p_n] = (int)g->p_nnz;
     for (size_t q = 0; q < s->len; q++) {
         g->p_rows[g->p_nnz] = (int)g->mem[s->off + q];
@@ -398,6 +414,42 @@ static double reduced(const cg_t *g, const cset_t *s, uint32_t k, const double *
     return r;
 }
 
+/* True if the node allows class k to serve every member of the set. */
+static bool compatible(const cg_t *g, const cset_t *s, uint32_t k)
+{
+    if (g->excl == NULL) {
+        return true;
+    }
+    const uint8_t *e = g->excl + (size_t)k * g->n;
+    for (size_t q = 0; q < s->len; q++) {
+        if (e[g->mem[s->off + q]]) {
+            return false;
+        }
+    }
+    return true;
+}
+
+/* Bars the node's incompatible columns (upper bound 0), frees the rest. */
+static bool lp_apply_node(cg_t *g)
+{
+    if (!lp_flush(g)) {
+        return false;
+    }
+    const size_t total = 2u * g->n + g->n_lp;
+    if (!grow((void **)&g->ub, &g->cap_ub, total, sizeof *g->ub)) {
+        return false;
+    }
+    for (size_t q = 0; q < 2u * g->n; q++) {
+        g->ub[q] = LP_INF;
+    }
+    for (size_t col = 0; col < g->n_lp; col++) {
+        g->ub[2u * g->n + col] =
+            compatible(g, &g->sets[g->col_set[col]], g->col_k[col]) ? LP_INF : 0.0;
+    }
+    Clp_chgColumnUpper(g->lp, g->ub);
+    return true;
+}
+
 /* ---- pricing ----------------------------------------------------------------------------- */
 
 /* The clients with a positive term at (px, py) for class speed and duals pi; returns count. */
@@ -444,13 +496,24 @@ static void price_task(void *ctx, size_t k, unsigned worker)
     tsc_opt_pricer_t *p = &g->pricer[worker];
     cand_t *cd = &g->cand[k];
     const double speed = g->speed[k];
+    const double *pis = g->pi_sep, *pil = g->pi_lp;
+    if (g->excl != NULL) { /* a barred client counts as one without a dual */
+        double *ms = g->pim + (size_t)worker * 2u * g->n, *ml = ms + g->n;
+        const uint8_t *e = g->excl + k * g->n;
+        for (size_t j = 0; j < g->n; j++) {
+            ms[j] = e[j] ? 0.0 : g->pi_sep[j];
+            ml[j] = e[j] ? 0.0 : g->pi_lp[j];
+        }
+        pis = ms;
+        pil = ml;
+    }
     const tsc_opt_price_limits_t lim = {g->cfg->clock, g->cfg->clock_ctx, g->deadline_s, 0u};
-    (void)tsc_opt_pricer_run(p, g->c, speed, g->pi_sep, g->tol_abs, g->start_x, g->start_y,
+    (void)tsc_opt_pricer_run(p, g->c, speed, pis, g->tol_abs, g->start_x, g->start_y,
                              g->n_start, &lim, &cd->pr);
     cd->n_sets = 0;
-    candidate(g, cd, p, g->pi_sep, speed, cd->pr.x_m, cd->pr.y_m);
+    candidate(g, cd, p, pis, speed, cd->pr.x_m, cd->pr.y_m);
     cd->src_best = cd->n_sets > 0u;
-    candidate(g, cd, p, g->pi_lp, speed, cd->pr.x_m, cd->pr.y_m);
+    candidate(g, cd, p, pil, speed, cd->pr.x_m, cd->pr.y_m);
     const size_t stride = g->n / PROBES_MAX + 1u;
     size_t np = 0;
     for (size_t j = 0; j < g->n; j += stride) {
@@ -470,7 +533,7 @@ static void price_task(void *ctx, size_t k, unsigned worker)
             break;
         }
         cd->probe_g[best] = -HUGE_VAL;
-        candidate(g, cd, p, g->pi_sep, speed, g->c->x_m[best * stride], g->c->y_m[best * stride]);
+        candidate(g, cd, p, pis, speed, g->c->x_m[best * stride], g->c->y_m[best * stride]);
     }
 }
 
@@ -499,18 +562,17 @@ static int add_candidates(cg_t *g)
         const cand_t *cd = &g->cand[k];
         for (size_t v = 0; v < cd->n_sets; v++) {
             size_t idx;
-            const int rc = set_add(g, cd->mem + v * g->n, cd->len[v], cd->mx[v], cd->my[v], cd->M[v],
-                                   &idx);
-            if (rc < 0) {
+            if (set_add(g, cd->mem + v * g->n, cd->len[v], cd->mx[v], cd->my[v], cd->M[v], &idx) <
+                0) {
                 return -1;
             }
-            if (rc == 0) {
-                continue;
-            }
             for (uint32_t q = 0; q < (uint32_t)g->K; q++) {
-                const double r_lp = reduced(g, &g->sets[idx], q, g->pi_lp, g->mu);
-                const bool own = q == (uint32_t)k;
-                if (own || r_lp < 0.0 || reduced(g, &g->sets[idx], q, g->pi_sep, NULL) < 0.0) {
+                const cset_t *s = &g->sets[idx];
+                if (g->has_col[idx * g->K + q] || !compatible(g, s, q)) {
+                    continue;
+                }
+                const double r_lp = reduced(g, s, q, g->pi_lp, g->mu);
+                if (q == (uint32_t)k || r_lp < 0.0 || reduced(g, s, q, g->pi_sep, NULL) < 0.0) {
                     if (lp_add_col(g, idx, q) != 0) {
                         return -1;
                     }
@@ -523,6 +585,56 @@ static int add_candidates(cg_t *g)
 }
 
 /* ---- the integer search ---------------------------------------------------------------- */
+
+/* Robots onto the medians of the chosen columns (chosen [n_cols]; an idle robot stays at its
+ * start), polished by exact; replaces (px, py, *H) if that beats *H. -1 out of memory. */
+static int adopt(cg_t *g, const tsc_opt_robots_t *r, const char *chosen, double *px, double *py,
+                 double *H, bool *improved)
+{
+    const size_t m = r->m;
+    double *q = malloc(4u * m * sizeof *q);
+    uint32_t *assign = malloc(g->n * sizeof *assign);
+    size_t *count = malloc(m * sizeof *count);
+    tsc_opt_config_t ec;
+    tsc_opt_config_default(&ec, TSC_OPT_EXACT);
+    const size_t ws = tsc_opt_work_size(&ec, g->n, m);
+    void *work = malloc(ws);
+    int status = q != NULL && assign != NULL && count != NULL && work != NULL ? 0 : -1;
+    if (status == 0) {
+        double *qx = q, *qy = q + m, *fx = qy + m, *fy = fx + m;
+        char used[TSC_OPT_MAX_ROBOTS];
+        memset(used, 0, m);
+        memcpy(qx, r->x_m, m * sizeof *qx);
+        memcpy(qy, r->y_m, m * sizeof *qy);
+        for (size_t col = 0; col < g->n_cols; col++) {
+            for (size_t i = 0; chosen[col] && i < m; i++) { /* the first free robot of its class */
+                if (!used[i] && g->cls[i] == g->col_k[col]) {
+                    used[i] = 1;
+                    qx[i] = g->sets[g->col_set[col]].mx;
+                    qy[i] = g->sets[g->col_set[col]].my;
+                    break;
+                }
+            }
+        }
+        const tsc_opt_robots_t rq = {m, qx, qy, r->speed_m_s};
+        tsc_opt_result_t res = {fx, fy, NULL, NULL, NULL, assign, count, 0, 0, 0.0, 0.0, 0.0,
+                                false};
+        if (tsc_opt_solve(&ec, g->c, &rq, work, ws, &res) == TSC_OPT_OK &&
+            res.H_s < *H * (1.0 - 1e-12)) {
+            for (size_t i = 0; i < m; i++) {
+                px[i] = count[i] > 0u ? fx[i] : r->x_m[i];
+                py[i] = count[i] > 0u ? fy[i] : r->y_m[i];
+            }
+            *H = tsc_opt_cost(g->c, r, px, py, NULL, NULL);
+            *improved = true;
+        }
+    }
+    free(q);
+    free(assign);
+    free(count);
+    free(work);
+    return status;
+}
 
 /* The best plan the columns hold (CBC on the restricted master, cut off at the caller's H),
  * polished by exact; replaces (px, py, *H) if lower. Returns -1 out of memory. */
@@ -541,17 +653,9 @@ static int search_plan(cg_t *g, const tsc_opt_robots_t *r, double *px,
     int *index = malloc(nnz * sizeof *index);
     double *val = malloc((nnz + 3u * cols + 2u * rows) * sizeof *val);
     Cbc_Model *mip = Cbc_newModel();
-    const size_t m = r->m;
-    double *q = malloc(4u * m * sizeof *q);
-    uint32_t *assign = malloc(g->n * sizeof *assign);
-    size_t *count = malloc(m * sizeof *count);
-    tsc_opt_config_t ec;
-    tsc_opt_config_default(&ec, TSC_OPT_EXACT);
-    const size_t ws = tsc_opt_work_size(&ec, g->n, m);
-    void *work = malloc(ws);
+    char *chosen = malloc(cols + 1u);
     int status = -1;
-    if (start == NULL || index == NULL || val == NULL || mip == NULL ||
-        q == NULL || assign == NULL || count == NULL || work == NULL) {
+    if (start == NULL || index == NULL || val == NULL || mip == NULL || chosen == NULL) {
         goto out;
     }
     double *lo = val + nnz, *hi = lo + cols, *obj = hi + cols;
@@ -599,36 +703,10 @@ static int search_plan(cg_t *g, const tsc_opt_robots_t *r, double *px,
     if (z == NULL) {
         goto out;
     }
-    double *qx = q, *qy = q + m, *fx = qy + m, *fy = fx + m;
-    char used[TSC_OPT_MAX_ROBOTS];
-    memset(used, 0, m);
-    memcpy(qx, r->x_m, m * sizeof *qx);
-    memcpy(qy, r->y_m, m * sizeof *qy);
     for (size_t col = 0; col < cols; col++) {
-        if (z[col] < 0.5) {
-            continue;
-        }
-        for (size_t i = 0; i < m; i++) { /* the first free robot of the column's class */
-            if (!used[i] && g->cls[i] == g->col_k[col]) {
-                used[i] = 1;
-                qx[i] = g->sets[g->col_set[col]].mx;
-                qy[i] = g->sets[g->col_set[col]].my;
-                break;
-            }
-        }
+        chosen[col] = z[col] >= 0.5;
     }
-    /* exact from there (the medians are at or near its fixed point) */
-    const tsc_opt_robots_t rq = {m, qx, qy, r->speed_m_s};
-    tsc_opt_result_t res = {fx, fy, NULL, NULL, NULL, assign, count, 0, 0, 0.0, 0.0, 0.0, false};
-    if (tsc_opt_solve(&ec, g->c, &rq, work, ws, &res) == TSC_OPT_OK &&
-        res.H_s < *H * (1.0 - 1e-12)) {
-        for (size_t i = 0; i < m; i++) { /* an idle robot stays where it starts */
-            px[i] = count[i] > 0u ? fx[i] : r->x_m[i];
-            py[i] = count[i] > 0u ? fy[i] : r->y_m[i];
-        }
-        *H = tsc_opt_cost(g->c, r, px, py, NULL, NULL);
-        *improved = true;
-    }
+    status = adopt(g, r, chosen, px, py, H, improved);
 out:
     if (mip != NULL) {
         Cbc_deleteModel(mip);
@@ -636,10 +714,7 @@ out:
     free(start);
     free(index);
     free(val);
-    free(q);
-    free(assign);
-    free(count);
-    free(work);
+    free(chosen);
     return status;
 }
 
@@ -702,6 +777,9 @@ static void cg_free(cg_t *g)
     }
     free(g->cand);
     free(g->pricer);
+    free(g->pim);
+    free(g->has_col);
+    free(g->ub);
     free(g->sets);
     free(g->mem);
     free(g->htab);
@@ -715,8 +793,9 @@ static bool cg_alloc(cg_t *g)
     const size_t n = g->n;
     g->pi_lp = malloc((3u * n + 2u * STARTS_MAX) * sizeof(double));
     g->pricer = calloc(g->threads, sizeof *g->pricer);
+    g->pim = malloc((size_t)g->threads * 2u * n * sizeof *g->pim);
     g->cand = calloc(g->K, sizeof *g->cand);
-    if (g->pi_lp == NULL || g->pricer == NULL ||
+    if (g->pi_lp == NULL || g->pricer == NULL || g->pim == NULL ||
         g->cand == NULL || !rehash(g)) {
         return false;
     }
@@ -898,7 +977,7 @@ static int column_generation(cg_t *g, double H, double tol, double *L, uint32_t 
             break;
         }
         st->lp_solves++;
-        const double eps = LP_CONV_REL * fabs(g->z_lp) + 2.0 * m * g->tol_abs;
+        const double eps = LP_CONV_REL * fabs(g->z_lp) + 2.0 * m * tol_min;
         if (!g->box_binding && *L >= g->z_lp - eps) {
             st->lp_conv = true;
             break;
@@ -929,6 +1008,181 @@ static int column_generation(cg_t *g, double H, double tol, double *L, uint32_t 
         }
     }
     return 0;
+}
+
+/* ---- branch and price ----------------------------------------------------------------- */
+
+/* A node: which classes may serve which clients, its bound, the duals it starts from. */
+typedef struct {
+    double bound;
+    uint8_t *excl; /* [K * n] */
+    double *pi;    /* [n] */
+    bool solved;   /* its LP is the one in the solver, converged */
+} node_t;
+
+typedef struct {
+    node_t *v;
+    size_t n, cap;
+} nodes_t;
+
+static void node_free(node_t *nd)
+{
+    free(nd->excl);
+    free(nd->pi);
+}
+
+static int node_push(cg_t *g, nodes_t *t, const uint8_t *excl, const double *pi, double bound,
+                     bool solved)
+{
+    if (t->n >= NODES_MAX || !grow((void **)&t->v, &t->cap, t->n + 1u, sizeof *t->v)) {
+        return -1;
+    }
+    node_t nd = {bound, malloc(g->K * g->n), malloc(g->n * sizeof(double)), solved};
+    if (nd.excl == NULL || nd.pi == NULL) {
+        node_free(&nd);
+        return -1;
+    }
+    if (excl != NULL) {
+        memcpy(nd.excl, excl, g->K * g->n);
+    } else {
+        memset(nd.excl, 0, g->K * g->n);
+    }
+    memcpy(nd.pi, pi, g->n * sizeof(double));
+    t->v[t->n++] = nd;
+    return 0;
+}
+
+/* The (client, class) whose coverage in the LP solution is the most fractional; false if all
+ * are integral. cover [K * n] is scratch. */
+static bool pick_branch(const cg_t *g, double *cover, size_t *bj, uint32_t *bk)
+{
+    const double *z = Clp_getColSolution(g->lp) + 2u * g->n;
+    memset(cover, 0, g->K * g->n * sizeof *cover);
+    for (size_t col = 0; col < g->n_lp; col++) {
+        if (z[col] > 1e-9) {
+            const cset_t *s = &g->sets[g->col_set[col]];
+            for (size_t q = 0; q < s->len; q++) {
+                cover[(size_t)g->col_k[col] * g->n + g->mem[s->off + q]] += z[col];
+            }
+        }
+    }
+    double best = 1e-6;
+    bool found = false;
+    for (size_t e = 0; e < g->K * g->n; e++) {
+        const double f = fmin(cover[e], 1.0 - cover[e]);
+        if (f > best) {
+            best = f;
+            *bj = e % g->n;
+            *bk = (uint32_t)(e / g->n);
+            found = true;
+        }
+    }
+    return found;
+}
+
+/* Branch and price from the converged root: branches on "class k serves client j" or not,
+ * best bound first, until every open node is within tolerance of the best plan *Hb (whose
+ * positions bx, by it improves when an integral node beats it), the budget or max_iter. *LB
+ * gets the least bound of the leaves. Returns -1 out of memory. */
+static int branch_and_price(cg_t *g, const tsc_opt_robots_t *r, double *bx, double *by,
+                            double *Hb, bool *better, double tol, uint32_t *iter, double *LB,
+                            size_t *nodes)
+{
+    nodes_t t = {NULL, 0, 0};
+    double *cover = malloc(g->K * g->n * sizeof *cover);
+    char *chosen = NULL;
+    int rc = cover != NULL ? node_push(g, &t, NULL, g->pi_stab, *LB, true) : -1;
+    double closed = HUGE_VAL; /* least bound of the leaves closed */
+    while (rc == 0 && t.n > 0u) {
+        size_t at = 0;
+        for (size_t q = 1; q < t.n; q++) {
+            at = t.v[q].bound < t.v[at].bound ? q : at;
+        }
+        if (*Hb <= t.v[at].bound * (1.0 + tol) || *iter >= g->cfg->max_iter ||
+            over(g, g->deadline_s)) {
+            break;
+        }
+        node_t nd = t.v[at];
+        t.v[at] = t.v[--t.n];
+        (*nodes)++;
+        if (!nd.solved) {
+            g->excl = nd.excl;
+            memcpy(g->pi_stab, nd.pi, g->n * sizeof *g->pi_stab);
+            memcpy(g->pi_sep, nd.pi, g->n * sizeof *g->pi_sep);
+            if (!lp_apply_node(g)) {
+                rc = -1;
+                node_free(&nd);
+                break;
+            }
+            double L = price_all(g);
+            (*iter)++;
+            cg_stats_t st = {0u, false};
+            if (add_candidates(g) < 0 || column_generation(g, *Hb, tol, &L, iter, &st) != 0) {
+                rc = -1;
+                node_free(&nd);
+                break;
+            }
+            nd.bound = fmax(nd.bound, L);
+            memcpy(nd.pi, g->pi_stab, g->n * sizeof *nd.pi);
+            if (*Hb <= nd.bound * (1.0 + tol)) {
+                closed = fmin(closed, nd.bound);
+                node_free(&nd);
+                continue;
+            }
+            if (!st.lp_conv) { /* out of time or rounds: it stays open */
+                t.v[t.n++] = nd;
+                break;
+            }
+        }
+        size_t j = 0;
+        uint32_t k = 0;
+        if (!pick_branch(g, cover, &j, &k)) { /* an integral node: its plan */
+            chosen = chosen != NULL ? chosen : malloc(g->n_cols + 1u);
+            char *grown = realloc(chosen, g->n_cols + 1u);
+            rc = grown != NULL ? 0 : -1;
+            chosen = grown;
+            const double *z = Clp_getColSolution(g->lp) + 2u * g->n;
+            for (size_t col = 0; rc == 0 && col < g->n_cols; col++) {
+                chosen[col] = col < g->n_lp && z[col] >= 0.5;
+            }
+            if (rc == 0) {
+                rc = adopt(g, r, chosen, bx, by, Hb, better);
+            }
+            closed = fmin(closed, nd.bound);
+            node_free(&nd);
+            continue;
+        }
+        /* "k serves j": every other class barred from j; "k does not": k barred */
+        for (uint32_t q = 0; q < (uint32_t)g->K; q++) {
+            nd.excl[(size_t)q * g->n + j] = q != k;
+        }
+        rc = node_push(g, &t, nd.excl, nd.pi, nd.bound, false);
+        for (uint32_t q = 0; q < (uint32_t)g->K; q++) {
+            nd.excl[(size_t)q * g->n + j] = 0;
+        }
+        nd.excl[(size_t)k * g->n + j] = 1;
+        bool servable = false;
+        for (uint32_t q = 0; q < (uint32_t)g->K; q++) {
+            servable = servable || !nd.excl[(size_t)q * g->n + j];
+        }
+        if (rc == 0 && servable) {
+            rc = node_push(g, &t, nd.excl, nd.pi, nd.bound, false);
+        }
+        node_free(&nd);
+    }
+    double lb = fmin(*Hb, closed);
+    for (size_t q = 0; q < t.n; q++) {
+        lb = fmin(lb, t.v[q].bound);
+        node_free(&t.v[q]);
+    }
+    if (rc == 0 || t.n > 0u) {
+        *LB = fmax(*LB, lb); /* the root's bound holds in any case */
+    }
+    g->excl = NULL;
+    free(t.v);
+    free(cover);
+    free(chosen);
+    return rc;
 }
 
 int tsc_opt_cert_run(const tsc_opt_cert_config_t *cfg, const tsc_opt_clients_t *clients,
@@ -976,14 +1230,41 @@ int tsc_opt_cert_run(const tsc_opt_cert_config_t *cfg, const tsc_opt_clients_t *
         column_generation(&g, H, tol, &L, &iter, &st) != 0) {
         goto done;
     }
-    bool improved = false;
+    /* The best plan known, the caller's unless a better one turns up. */
+    double Hb = H;
+    double *bx = malloc(2u * robots->m * sizeof *bx);
+    if (bx == NULL) {
+        goto done;
+    }
+    double *by = bx + robots->m;
+    memcpy(bx, px_m, robots->m * sizeof *bx);
+    memcpy(by, py_m, robots->m * sizeof *by);
+    bool better = false;
+    size_t nodes = 0;
     g.deadline_s = end;
-    if (cfg->improve && !(H <= (L > 0.0 ? L : 0.0) * (1.0 + tol)) && st.lp_solves > 0u &&
-        g.z_lp < H * (1.0 - tol) && !over(&g, end)) {
-        if (search_plan(&g, robots, px_m, py_m, &H, &improved) != 0) {
-            goto done;
+    int rc = 0;
+    if (!(Hb <= (L > 0.0 ? L : 0.0) * (1.0 + tol)) && st.lp_solves > 0u &&
+        g.z_lp < Hb * (1.0 - tol) && !over(&g, end)) {
+        if (cfg->improve) {
+            g.deadline_s = now(&g) + MIP_SHARE * (end - now(&g));
+            rc = search_plan(&g, robots, bx, by, &Hb, &better);
+            g.deadline_s = end;
+        }
+        if (rc == 0 && st.lp_conv && !(Hb <= L * (1.0 + tol))) {
+            rc = branch_and_price(&g, robots, bx, by, &Hb, &better, tol, &iter, &L, &nodes);
         }
     }
+    if (rc != 0) {
+        free(bx);
+        goto done;
+    }
+    const bool improved = cfg->improve && better;
+    if (improved) {
+        memcpy(px_m, bx, robots->m * sizeof *px_m);
+        memcpy(py_m, by, robots->m * sizeof *py_m);
+        H = Hb;
+    }
+    free(bx);
     const double LB = L > 0.0 ? L : 0.0;
     res->lower_bound_s = LB;
     res->H_s = H;
@@ -994,6 +1275,7 @@ int tsc_opt_cert_run(const tsc_opt_cert_config_t *cfg, const tsc_opt_clients_t *
     res->iterations = iter;
     res->lp_solves = st.lp_solves;
     res->columns = g.n_cols;
+    res->nodes = nodes;
     res->boxes = g.boxes;
     res->time_s = now(&g) - t0;
     status = TSC_OPT_CERT_OK;

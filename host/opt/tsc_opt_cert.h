@@ -70,6 +70,7 @@ typedef struct {
     uint32_t iterations;  /* pricing rounds */
     uint32_t lp_solves;
     size_t columns;       /* columns generated (the plan's clusters included) */
+    size_t nodes;         /* branch-and-price nodes processed (0: the root LP sufficed) */
     uint64_t boxes;       /* squares the pricing bounded */
     double time_s;        /* on the clock (0 without one) */
 } tsc_opt_cert_result_t;

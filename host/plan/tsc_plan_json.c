@@ -75,9 +75,10 @@ static void put_cert(FILE *f, const tsc_opt_cert_result_t *c)
         fputs("null", f);
     }
     fprintf(f, ",\n  \"proven_optimal\": %s,\n  \"certificate\": {\"iterations\": %u, "
-               "\"lp_solves\": %u, \"columns\": %zu, \"boxes\": %llu, \"time_s\": ",
+               "\"lp_solves\": %u, \"columns\": %zu, \"nodes\": %zu, \"boxes\": %llu, "
+               "\"time_s\": ",
             c->proven_optimal ? "true" : "false", (unsigned)c->iterations, (unsigned)c->lp_solves,
-            c->columns, (unsigned long long)c->boxes);
+            c->columns, c->nodes, (unsigned long long)c->boxes);
     put_num(f, c->time_s);
     fprintf(f, ", \"improved\": %s, \"lp_converged\": %s},\n", c->improved ? "true" : "false",
             c->lp_converged ? "true" : "false");

@@ -8,7 +8,7 @@
  * With a certificate (tsc_opt_cert.h) also "lower_bound" (s, proven: no plan has a lower H),
  * "gap" (H / lower_bound - 1; null if the bound is 0), "proven_optimal" (gap within the
  * certificate's tolerance, 1e-6) and "certificate": {"iterations", "lp_solves", "columns",
- * "boxes", "time_s", "improved" (the plan is one the certificate found), "lp_converged"}.
+ * "nodes" (branch and price), "boxes", "time_s", "improved" (the plan is one the certificate found), "lp_converged"}.
  * Numbers are printed in the shortest form that reads back to the same double. */
 #ifndef TSC_PLAN_JSON_H
 #define TSC_PLAN_JSON_H

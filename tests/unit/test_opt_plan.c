@@ -208,7 +208,7 @@ START_TEST(json_numbers_are_shortest_round_trip)
     tsc_opt_result_t res = {fx, fy, fx, fy, tr, assign, count, 1, 1, 7.5, 9.0, 3.0, true};
     uint32_t id[1] = {42};
     double sp[1] = {0.7}, sx[1] = {0.0}, sy[1] = {-2.0};
-    const tsc_plan_json_t p = {TSC_OPT_EXACT, &res, 3, 1, id, sp, sx, sy};
+    const tsc_plan_json_t p = {TSC_OPT_EXACT, &res, 3, 1, id, sp, sx, sy, NULL};
     char buf[2048];
     FILE *f = fmemopen(buf, sizeof buf, "w");
     ck_assert_int_eq(tsc_plan_json_write(f, &p), 0);

@@ -173,6 +173,44 @@ START_TEST(bad_input_leaves_no_file)
 }
 END_TEST
 
+/* --certify: the bound and the verdict in the JSON and on stderr; the plan is the optimum */
+START_TEST(certify_reports_the_bound)
+{
+    ck_assert_int_eq(plan("--clients", clients_path, "--robots", robots_path, "--certify-seconds",
+                          "5", "--out", out_path),
+                     0);
+    const char *json = read_file(out_path);
+    ck_assert_ptr_nonnull(json);
+    ck_assert_ptr_nonnull(strstr(json, "\"proven_optimal\": true"));
+    ck_assert_ptr_nonnull(strstr(json, "\"lower_bound\": "));
+    ck_assert_ptr_nonnull(strstr(json, "\"gap\": "));
+    ck_assert_ptr_nonnull(strstr(json, "\"certificate\": {\"iterations\": "));
+    ck_assert_ptr_nonnull(strstr(errbuf, ", optimal (lower bound "));
+    /* paper's plan is far from it: "within X %" */
+    ck_assert_int_eq(plan("--clients", clients_path, "--robots", robots_path, "--method",
+                          "paper", "--certify-seconds", "0.5"),
+                     0);
+    ck_assert_ptr_nonnull(strstr(errbuf, " % (lower bound "));
+    ck_assert_ptr_nonnull(strstr(errbuf, ", within "));
+    ck_assert_int_eq(plan("--clients", clients_path, "--robots", robots_path, "--certify",
+                          "--threads", "2", NULL),
+                     0);
+    ck_assert_ptr_nonnull(strstr(errbuf, ", optimal (lower bound "));
+    /* bad values */
+    static const char *bad[][2] = {{"--certify-seconds", "0"}, {"--certify-seconds", "-1"},
+                                   {"--certify-seconds", "nan"}, {"--certify-seconds", "2s"},
+                                   {"--threads", "0"}, {"--threads", "65"}, {"--threads", "x"}};
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        ck_assert_int_eq(plan("--clients", clients_path, "--robots", robots_path, bad[k][0],
+                              bad[k][1], NULL, NULL),
+                         2);
+        char want[96];
+        snprintf(want, sizeof want, "bad value for %s: \"%s\"", bad[k][0], bad[k][1]);
+        ck_assert_ptr_nonnull(strstr(errbuf, want));
+    }
+}
+END_TEST
+
 START_TEST(usage_and_io_errors)
 {
     ck_assert_int_eq(plan("--clients", clients_path, NULL, NULL, NULL, NULL, NULL, NULL), 2);
@@ -232,6 +270,7 @@ int main(void)
     tcase_add_test(tc, same_seed_same_plan);
     tcase_add_test(tc, bad_input_leaves_no_file);
     tcase_add_test(tc, usage_and_io_errors);
+    tcase_add_test(tc, certify_reports_the_bound);
     tcase_add_test(tc, json_numbers_are_shortest_round_trip);
     suite_add_tcase(s, tc);
     SRunner *sr = srunner_create(s);

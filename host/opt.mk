@@ -28,9 +28,12 @@ OPT_BENCH_DIR := $(BUILD)/bench/opt
 $(eval $(call program,$(OPT_BENCH_DIR)/opt_speed,tests/bench/opt/opt_speed.c $(TSC_OPT_SRCS)))
 $(eval $(call program,$(OPT_BENCH_DIR)/opt_quality,tests/bench/opt/opt_quality.c $(TSC_OPT_SRCS)))
 $(eval $(call program,$(OPT_BENCH_DIR)/gen_clients,tests/bench/opt/gen_clients.c))
+# the Fig. 5 instances of tests/eval (eval_base.c, its generator in tests/bench/reg)
+$(eval $(call program,$(OPT_BENCH_DIR)/opt_cert,tests/bench/opt/opt_cert.c tests/eval/eval_base.c $(REG_SIM_SRCS) $(REG_SRCS) $(TSC_OPT_SRCS)))
+$(call objs,tests/bench/opt/opt_cert.c): XCFLAGS += -Itests/eval
 
 BENCH_TARGETS += bench-opt
 .PHONY: bench-opt
-## bench-opt: optimizer speed vs scikit-learn, tsc-plan memory at 10M clients, quality (200 seeds)
-bench-opt: $(BUILD)/host/tsc-plan $(OPT_BENCH_DIR)/opt_speed $(OPT_BENCH_DIR)/opt_quality $(OPT_BENCH_DIR)/gen_clients
+## bench-opt: optimizer speed vs scikit-learn, tsc-plan memory at 10M clients, quality (200 seeds), certificates
+bench-opt: $(BUILD)/host/tsc-plan $(OPT_BENCH_DIR)/opt_speed $(OPT_BENCH_DIR)/opt_quality $(OPT_BENCH_DIR)/gen_clients $(OPT_BENCH_DIR)/opt_cert
 	env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE $(PY) tests/bench/opt/bench_opt.py --build $(BUILD) --out $(OUT)/bench/opt

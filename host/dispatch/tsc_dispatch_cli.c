@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #define PROG "tsc-dispatch"
 #define EXIT_USAGE TSC_DISPATCH_EXIT_USAGE
@@ -22,6 +23,9 @@ static const char USAGE[] =
     "                          optimizer iteration (default direct)\n"
     "  --method M              global | exact | paper (default: global in direct, paper in paper mode)\n"
     "  --restarts N --seed N --max-iter N   optimizer settings, as tsc-plan\n"
+    "  --certify-seconds S     prove a lower bound on H for each plan within S s of wall time\n"
+    "                          (default 1; 0: no certificates)\n"
+    "  --threads N             optimizer threads, 1..64 (default: the online processors)\n"
     "  --tolerance M           deployed once the plan moves less than M metres (default 0.05)\n"
     "  --speedup S             simulated time runs S times faster than wall time (default 1; use the\n"
     "                          SIL robots' value). Every time below is simulated.\n"
@@ -120,7 +124,8 @@ static int parse_rto(const char *s, tsc_dsp_config_t *c)
 enum {
     O_CAN = 1, O_CLIENTS, O_ROBOTS, O_ROBOTS_FILE, O_DISCOVER, O_MODE, O_METHOD, O_RESTARTS, O_SEED,
     O_MAX_ITER, O_TOL, O_SPEEDUP, O_PROFILE, O_OMEGA, O_LOOP, O_GAINS, O_ETA, O_ARRIVAL, O_WATCHDOG,
-    O_LOST, O_RTO, O_CLEAR, O_UNTIL, O_TIMEOUT, O_LOG, O_SCENARIO, O_PROGRESS, O_QUIET, O_HELP
+    O_LOST, O_RTO, O_CLEAR, O_UNTIL, O_TIMEOUT, O_LOG, O_SCENARIO, O_PROGRESS, O_QUIET, O_CERTIFY,
+    O_THREADS, O_HELP
 };
 
 static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
@@ -157,6 +162,8 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
         cfg->opt.seed = u;
         return 0;
     case O_MAX_ITER: return parse_u32("--max-iter", v, 1.0, 100000.0, &cfg->opt.max_iter);
+    case O_CERTIFY: return parse_num("--certify-seconds", v, 0.0, 3600.0, &cfg->certify_s);
+    case O_THREADS: return parse_u32("--threads", v, 1.0, 64.0, &cfg->opt.threads);
     case O_TOL: return parse_num("--tolerance", v, 1e-6, 100.0, &cfg->tolerance_m);
     case O_SPEEDUP: return parse_num("--speedup", v, 0.01, 1000.0, &o->speedup);
     case O_PROFILE:
@@ -209,11 +216,15 @@ int tsc_dispatch_parse(int argc, char **argv, tsc_dispatch_opts_t *o)
         {"until-deployed", no_argument, NULL, O_UNTIL},    {"timeout", required_argument, NULL, O_TIMEOUT},
         {"log", required_argument, NULL, O_LOG},           {"scenario", required_argument, NULL, O_SCENARIO},
         {"progress", required_argument, NULL, O_PROGRESS}, {"quiet", no_argument, NULL, O_QUIET},
+        {"certify-seconds", required_argument, NULL, O_CERTIFY},
+        {"threads", required_argument, NULL, O_THREADS},
         {"help", no_argument, NULL, O_HELP},               {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
     o->speedup = 1.0;
     o->progress_s = 5.0;
     tsc_dsp_config_default(&o->cfg);
+    const long cpus = sysconf(_SC_NPROCESSORS_ONLN);
+    o->cfg.opt.threads = cpus < 1 ? 1u : (cpus > 64 ? 64u : (uint32_t)cpus);
     opterr = 0;
     int c;
     while ((c = getopt_long(argc, argv, "h", longs, NULL)) != -1) {

@@ -61,9 +61,16 @@ typedef struct {
 
 static planner_t planner_g;
 
+static double job_clock_s(void *ctx)
+{
+    (void)ctx;
+    return mono_s();
+}
+
 static void *plan_thread(void *arg)
 {
     tsc_dsp_job_t *job = arg;
+    job->clock = job_clock_s; /* the certificate's budget is wall time */
     double t0 = mono_s();
     (void)tsc_dsp_job_run(job);
     job->run_s = mono_s() - t0;

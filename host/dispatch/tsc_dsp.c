@@ -25,6 +25,7 @@ void tsc_dsp_config_default(tsc_dsp_config_t *cfg)
     cfg->stop_timeout_ms = 1000u;
     cfg->max_replans = 3u;
     cfg->tolerance_m = 0.05;
+    cfg->certify_s = 1.0;
     cfg->profile = -1;
     cfg->omega_max_rad_s = 3.14159265358979;
     cfg->loop_rate_hz = 100u;
@@ -117,6 +118,7 @@ void tsc_dsp_free(tsc_dsp_t *d)
         free(d->robots[i].wps);
     }
     tsc_dsp_clients_free(&d->clients);
+    tsc_dsp_cert_free(&d->cert);
     free(d->events);
     free(d->H);
     free(d);

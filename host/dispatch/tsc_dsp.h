@@ -85,6 +85,7 @@ typedef struct {
     uint32_t stop_timeout_ms;
     uint32_t max_replans;          /* direct mode: re-plans after arrival before giving up */
     double tolerance_m;
+    double certify_s;              /* each PLAN/VERIFY job's certificate budget (s); 0: none */
     bool clear_estop;
     /* sent to every robot over TSC_CONFIG */
     int profile;                   /* TSC_WIRE_PROFILE_*, or -1: the one the robot reports */
@@ -220,6 +221,7 @@ typedef struct {
     uint64_t deployed_us;
     double H_planned_s;
     bool have_plan_H;
+    tsc_dsp_cert_t cert;           /* the last plan's certificate and its duals */
     uint64_t h_due_us;
     bool stopping;
     uint64_t stop_deadline_us, estop_due_us;
@@ -252,7 +254,8 @@ typedef struct {
 
 /* Defaults: direct mode, global method (tsc_opt defaults), 1 robot expected, discovery 10 s,
  * configuration 5 s, lost after 1.5 s, rto 200 ms doubling to 3.2 s, H every 250 ms, stop
- * within 1 s, 3 re-plans, tolerance 0.05 m, profile as reported, omega_max pi, 100 Hz,
+ * within 1 s, 3 re-plans, tolerance 0.05 m, certificates within 1 s, profile as reported,
+ * omega_max pi, 100 Hz,
  * p 0.75, q 2, k 2, eta 0.5, arrival 0.05 m, watchdog 1000 ms, telemetry at the DBC periods. */
 void tsc_dsp_config_default(tsc_dsp_config_t *cfg);
 

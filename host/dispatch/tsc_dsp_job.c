@@ -1,6 +1,8 @@
 /* Planning jobs (see tsc_dsp_job.h). */
 #include "dispatch/tsc_dsp_job.h"
 
+#include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -43,7 +45,102 @@ void tsc_dsp_job_free(tsc_dsp_job_t *job)
     free(job->px_m);
     free(job->count);
     free(job->node);
+    free(job->pi0);
+    free(job->pi);
     free(job);
+}
+
+void tsc_dsp_cert_free(tsc_dsp_cert_t *c)
+{
+    free(c->duals);
+    c->duals = NULL;
+    c->n = 0u;
+}
+
+static int cmp_dual(const void *a, const void *b)
+{
+    const tsc_dsp_dual_t *p = a, *q = b;
+    return p->x_m < q->x_m ? -1 : p->x_m > q->x_m ? 1 : p->y_m < q->y_m ? -1 : p->y_m > q->y_m;
+}
+
+int tsc_dsp_job_seed(tsc_dsp_job_t *job, const tsc_dsp_cert_t *c, double certify_s)
+{
+    job->certify_s = certify_s;
+    if (!(certify_s > 0.0) || job->kind == TSC_DSP_JOB_STEP) {
+        return 0;
+    }
+    job->pi = malloc(job->n * sizeof *job->pi);
+    job->pi0 = c->n > 0u ? malloc(job->n * sizeof *job->pi0) : NULL;
+    if (job->pi == NULL || (c->n > 0u && job->pi0 == NULL)) {
+        free(job->pi0);
+        job->pi0 = NULL;
+        return -1;
+    }
+    for (size_t j = 0; job->pi0 != NULL && j < job->n; j++) {
+        const tsc_dsp_dual_t key = {job->cx_m[j], job->cy_m[j], 0.0};
+        const tsc_dsp_dual_t *hit = bsearch(&key, c->duals, c->n, sizeof key, cmp_dual);
+        job->pi0[j] = hit != NULL ? hit->pi : (double)NAN;
+    }
+    return 0;
+}
+
+void tsc_dsp_job_keep(const tsc_dsp_job_t *job, tsc_dsp_cert_t *c)
+{
+    if (!job->certified || job->pi == NULL) {
+        return;
+    }
+    c->have = true;
+    c->last = job->cert;
+    tsc_dsp_dual_t *d = malloc(job->n * sizeof *d);
+    if (d == NULL) {
+        return; /* the next job starts cold */
+    }
+    for (size_t j = 0; j < job->n; j++) {
+        d[j] = (tsc_dsp_dual_t){job->cx_m[j], job->cy_m[j], job->pi[j]};
+    }
+    qsort(d, job->n, sizeof *d, cmp_dual);
+    tsc_dsp_cert_free(c);
+    c->duals = d;
+    c->n = job->n;
+}
+
+void tsc_dsp_job_cert_note(const tsc_dsp_job_t *job, char *buf, size_t size)
+{
+    const tsc_opt_cert_result_t *r = &job->cert;
+    if (!job->certified) {
+        (void)snprintf(buf, size, "%s", "");
+    } else if (r->proven_optimal) {
+        (void)snprintf(buf, size, ", optimal (lower bound %.3f s)", r->lower_bound_s);
+    } else if (isfinite(r->gap)) {
+        (void)snprintf(buf, size, ", within %.3g %% of the lower bound %.3f s", 100.0 * r->gap,
+                       r->lower_bound_s);
+    } else {
+        (void)snprintf(buf, size, ", no lower bound above 0 yet");
+    }
+}
+
+/* The certificate of the job's plan; a plan from global takes a better one found (global
+ * runs in direct mode only). */
+static void certify(tsc_dsp_job_t *job, const tsc_opt_clients_t *c, const tsc_opt_robots_t *r)
+{
+    if (job->clock == NULL || !(job->certify_s > 0.0) || job->pi == NULL ||
+        job->n > TSC_OPT_CERT_MAX_CLIENTS) {
+        return;
+    }
+    tsc_opt_cert_config_t cc;
+    tsc_opt_cert_config_default(&cc);
+    cc.budget_s = job->certify_s;
+    cc.clock = job->clock;
+    cc.threads = job->cfg.threads;
+    cc.improve = job->kind == TSC_DSP_JOB_PLAN && job->cfg.method == TSC_OPT_GLOBAL;
+    if (tsc_opt_cert_run(&cc, c, r, job->tx_m, job->ty_m, job->pi0, job->pi, &job->cert) !=
+        TSC_OPT_CERT_OK) {
+        return;
+    }
+    job->certified = true;
+    if (job->cert.improved) {
+        job->H_s = tsc_opt_cost(c, r, job->tx_m, job->ty_m, job->assign, job->count);
+    }
 }
 
 int tsc_dsp_job_run(tsc_dsp_job_t *job)
@@ -69,6 +166,7 @@ int tsc_dsp_job_run(tsc_dsp_job_t *job)
         job->H_start_s = res.H_start_s;
         job->iterations = res.iterations;
         job->converged = res.converged;
+        certify(job, &c, &r);
     }
     return job->status;
 }

@@ -5,6 +5,12 @@
  * the job) and gives it back with tsc_dsp_on_plan. The job owns copies of all its inputs,
  * so the core may change its own state meanwhile; a job whose generation is no longer the
  * core's is discarded on return.
+ *
+ * Certificates: a PLAN or VERIFY job with certify_s > 0 and a clock (set by whoever runs it)
+ * also proves a lower bound on H within certify_s seconds (opt/tsc_opt_cert.h), starting
+ * from the duals of the previous certificate for the clients at the same positions (the core
+ * keeps them in a tsc_dsp_cert_t between jobs). A direct-mode global plan is replaced by a
+ * better one the certificate finds.
  */
 #ifndef TSC_DSP_JOB_H
 #define TSC_DSP_JOB_H
@@ -14,6 +20,7 @@
 #include <stdint.h>
 
 #include "opt/tsc_opt.h"
+#include "opt/tsc_opt_cert.h"
 
 typedef enum {
     TSC_DSP_JOB_PLAN = 0,   /* a new plan (new epoch): direct: the optimum; paper: iterate 1 */
@@ -41,7 +48,42 @@ typedef struct {
     uint32_t iterations;
     bool converged;
     double run_s;           /* filled in by whoever times the run (0 if nobody does) */
+    /* certificate: inputs set by the core (tsc_dsp_job_seed) and the runner (clock) */
+    double certify_s;       /* budget; 0: none */
+    tsc_opt_clock_fn_t clock; /* NULL: no certificate */
+    double *pi0;            /* [n] starting duals (NaN: unknown), or NULL */
+    double *pi;             /* [n] the certificate's duals, or NULL */
+    bool certified;         /* results: */
+    tsc_opt_cert_result_t cert;
 } tsc_dsp_job_t;
+
+/* A client's dual from a certificate, by the client's position. */
+typedef struct {
+    double x_m, y_m, pi;
+} tsc_dsp_dual_t;
+
+/* The last certificate's duals, for the next job's warm start. */
+typedef struct {
+    size_t n;
+    tsc_dsp_dual_t *duals;  /* sorted by (x, y) */
+    bool have;              /* a certificate since the start */
+    tsc_opt_cert_result_t last;
+} tsc_dsp_cert_t;
+
+/* Frees the stored duals (the struct may then be reused; zeroed is empty). */
+void tsc_dsp_cert_free(tsc_dsp_cert_t *c);
+
+/* Gives the job its certificate budget and the stored duals of the clients it shares with
+ * them (same position). Returns 0, or -1 out of memory (the job then runs without them).
+ * Cost O(n log n). */
+int tsc_dsp_job_seed(tsc_dsp_job_t *job, const tsc_dsp_cert_t *c, double certify_s);
+
+/* Keeps a finished job's certificate and duals (nothing if it has none). Cost O(n log n). */
+void tsc_dsp_job_keep(const tsc_dsp_job_t *job, tsc_dsp_cert_t *c);
+
+/* ", optimal (lower bound X s)" or ", within Y % of the lower bound X s", or "" without a
+ * certificate, into buf. */
+void tsc_dsp_job_cert_note(const tsc_dsp_job_t *job, char *buf, size_t size);
 
 /* One allocation for n clients and m robots (n, m >= 1); inputs zeroed. NULL if out of
  * memory. */

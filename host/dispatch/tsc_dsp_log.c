@@ -143,6 +143,27 @@ static double deployment_s(const tsc_dsp_t *d, uint64_t now_us)
     return t_s((d->deployed ? d->deployed_us : now_us) - d->first_wp_us);
 }
 
+/* "certificate": the last plan's (null before the first): its proven lower bound on H, the
+ * planned H's gap to it and how it was obtained. */
+static void put_cert(FILE *f, const tsc_dsp_t *d)
+{
+    const tsc_opt_cert_result_t *c = &d->cert.last;
+    if (!d->cert.have) {
+        fputs("  \"certificate\": null", f);
+        return;
+    }
+    fputs("  \"certificate\": {\"lower_bound_s\": ", f);
+    put_num(f, c->lower_bound_s);
+    fputs(", \"gap\": ", f);
+    put_num(f, c->gap);
+    fprintf(f, ", \"proven_optimal\": %s, \"improved\": %s, \"iterations\": %u, \"columns\": %zu, "
+               "\"nodes\": %zu, \"time_s\": ",
+            c->proven_optimal ? "true" : "false", c->improved ? "true" : "false", (unsigned)c->iterations,
+            c->columns, c->nodes);
+    put_num(f, c->time_s);
+    fputc('}', f);
+}
+
 int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *meta)
 {
     size_t n = d->clients.n;
@@ -193,6 +214,8 @@ int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *m
     put_num(f, H);
     fputs(",\n  \"H_planned_s\": ", f);
     put_num(f, d->have_plan_H ? d->H_planned_s : (double)NAN);
+    fputs(",\n", f);
+    put_cert(f, d);
     fputs(",\n  \"mean_arrival_s\": ", f);
     put_num(f, H / weight);
     fprintf(f, ",\n  \"epochs\": %u,\n  \"epoch\": %u,\n  \"bad_frames\": %u,\n  \"duration_s\": ", d->epochs,

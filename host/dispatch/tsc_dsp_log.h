@@ -10,6 +10,9 @@
  *    "H": [[t_s, H_measured_s, H_planned_s], ...], "deployment_time_s",
  *    "events": [{"t", "type", "id" (int or null), "detail"}], ...}
  *   plus: "deployed", "H_final_s", "H_planned_s", "mean_arrival_s", "epochs", "epoch",
+ *   "certificate" (the last plan's, null without one: {"lower_bound_s", "gap" (H planned over
+ *   the bound, less 1), "proven_optimal", "improved", "iterations", "columns", "nodes",
+ *   "time_s"}),
  *   "duration_s", "interface", "expected_robots", "tolerance_m", "bad_frames", and per robot
  *   "profile", "state", "role", "times_lost", "transmissions", "retransmissions", "nacks",
  *   "loop_overruns". Times are simulated seconds from the dispatcher's start; the

@@ -195,11 +195,13 @@ static void apply_plan(tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_job_t *job, 
     d->planned_once = true;
     push_all(d, job, tx, ty, final, now_us, out);
     tsc_dsp_sample_H(d, now_us);
+    char cert[96];
+    tsc_dsp_job_cert_note(job, cert, sizeof cert);
     tsc_dsp_event(d, out, now_us, TSC_DSP_EV_PLAN, 0u,
-          "epoch %u: %zu robots, %s mode, %s method: H %.3f s now, %.3f s planned (mean arrival %.3f s)%s",
+          "epoch %u: %zu robots, %s mode, %s method: H %.3f s now, %.3f s planned (mean arrival %.3f s)%s%s",
           d->epoch, job->m, tsc_dsp_mode_name(d->cfg.mode), tsc_opt_method_name(job->cfg.method),
           job->H_start_s, d->H_planned_s, d->H_planned_s / (job->n > 0u ? (double)job->n : 1.0),
-          final && d->cfg.mode == TSC_DSP_MODE_PAPER ? ", converged" : "");
+          cert, final && d->cfg.mode == TSC_DSP_MODE_PAPER ? ", converged" : "");
 }
 
 static void deployed(tsc_dsp_t *d, uint64_t now_us, tsc_dsp_out_t *out, const char *note)
@@ -300,6 +302,7 @@ static void post_job(tsc_dsp_t *d, uint64_t now_us, tsc_dsp_job_kind_t kind, tsc
     job->kind = kind;
     job->generation = d->generation;
     job->cfg = d->cfg.opt;
+    (void)tsc_dsp_job_seed(job, &d->cert, d->cfg.certify_s); /* out of memory: no warm start */
     if (d->cfg.mode == TSC_DSP_MODE_PAPER) {
         job->cfg.max_iter = 1u; /* one iteration per waypoint */
     } else if (kind == TSC_DSP_JOB_VERIFY && job->cfg.method == TSC_OPT_GLOBAL) {
@@ -335,10 +338,12 @@ void tsc_dsp_on_plan(tsc_dsp_t *d, uint64_t now_us, tsc_dsp_job_t *job, tsc_dsp_
         tsc_dsp_event(d, out, now_us, TSC_DSP_EV_ERROR, 0u, "the optimizer refused the plan's input (%d)", job->status);
         tsc_dsp_finish(d, TSC_DSP_EXIT_FAIL);
     } else if (job->kind == TSC_DSP_JOB_PLAN) {
+        tsc_dsp_job_keep(job, &d->cert);
         apply_plan(d, now_us, job, out);
     } else if (job->kind == TSC_DSP_JOB_STEP) {
         apply_step(d, now_us, job, out);
     } else {
+        tsc_dsp_job_keep(job, &d->cert);
         apply_verify(d, now_us, job, out);
     }
     tsc_dsp_job_free(job);

@@ -811,6 +811,81 @@ START_TEST(test_clients_file_and_commands)
 }
 END_TEST
 
+/* The certificate's clock in the in-memory runs: 1 ms a reading, so each plan's budget ends
+ * at the same point of its search on every machine. */
+static double test_clock_now_s;
+static double test_clock(void *ctx)
+{
+    (void)ctx;
+    return test_clock_now_s += 1e-3;
+}
+
+/* A certificate's duals follow the clients by position into the next job: kept ones start
+ * where they were, a new one is unknown (NaN); the warm start bounds at once. */
+START_TEST(test_certificate_duals_follow_the_clients)
+{
+    tsc_dsp_job_t *a = tsc_dsp_job_new(30u, 3u);
+    ck_assert_ptr_nonnull(a);
+    for (size_t j = 0; j < 30u; j++) {
+        a->cx_m[j] = (double)(j % 6u) * 1.5;
+        a->cy_m[j] = (double)(j / 6u) * 1.1;
+        a->cw[j] = 1.0;
+    }
+    for (size_t i = 0; i < 3u; i++) {
+        a->px_m[i] = (double)i;
+        a->py_m[i] = 0.0;
+        a->speed_m_s[i] = 0.5 + 0.1 * (double)i;
+    }
+    a->kind = TSC_DSP_JOB_PLAN;
+    tsc_opt_config_default(&a->cfg, TSC_OPT_GLOBAL);
+    tsc_dsp_cert_t store;
+    memset(&store, 0, sizeof store);
+    ck_assert_int_eq(tsc_dsp_job_seed(a, &store, 1.0), 0);
+    a->clock = test_clock;
+    ck_assert_int_eq(tsc_dsp_job_run(a), TSC_OPT_OK);
+    ck_assert(a->certified);
+    ck_assert(a->cert.lower_bound_s <= a->H_s);
+    tsc_dsp_job_keep(a, &store);
+    ck_assert_uint_eq(store.n, 30u);
+    /* the next client set: client 0 removed, one added at a new place */
+    tsc_dsp_job_t *b = tsc_dsp_job_new(30u, 3u);
+    ck_assert_ptr_nonnull(b);
+    memcpy(b->cx_m, a->cx_m + 1, 29u * sizeof(double));
+    memcpy(b->cy_m, a->cy_m + 1, 29u * sizeof(double));
+    b->cx_m[29] = 20.0;
+    b->cy_m[29] = 20.0;
+    for (size_t j = 0; j < 30u; j++) {
+        b->cw[j] = 1.0;
+    }
+    memcpy(b->px_m, a->px_m, 3u * sizeof(double));
+    memcpy(b->py_m, a->py_m, 3u * sizeof(double));
+    memcpy(b->speed_m_s, a->speed_m_s, 3u * sizeof(double));
+    b->kind = TSC_DSP_JOB_VERIFY;
+    tsc_opt_config_default(&b->cfg, TSC_OPT_EXACT);
+    ck_assert_int_eq(tsc_dsp_job_seed(b, &store, 1.0), 0);
+    for (size_t j = 0; j < 29u; j++) {
+        ck_assert(b->pi0[j] == a->pi[j + 1u]);
+    }
+    ck_assert(isnan(b->pi0[29]));
+    b->clock = test_clock;
+    ck_assert_int_eq(tsc_dsp_job_run(b), TSC_OPT_OK);
+    ck_assert(b->certified && b->cert.lower_bound_s <= b->H_s);
+    char note[96];
+    tsc_dsp_job_cert_note(b, note, sizeof note);
+    ck_assert_ptr_nonnull(strstr(note, "lower bound "));
+    /* no budget: no certificate, no note */
+    tsc_dsp_job_t *c = tsc_dsp_job_new(30u, 3u);
+    ck_assert_int_eq(tsc_dsp_job_seed(c, &store, 0.0), 0);
+    ck_assert_ptr_null(c->pi);
+    tsc_dsp_job_cert_note(c, note, sizeof note);
+    ck_assert_str_eq(note, "");
+    tsc_dsp_job_free(a);
+    tsc_dsp_job_free(b);
+    tsc_dsp_job_free(c);
+    tsc_dsp_cert_free(&store);
+}
+END_TEST
+
 START_TEST(test_candump_line)
 {
     tsc_can_frame_t f = {.id = 0x183u, .dlc = 3u, .flags = 0u, .data = {0x01u, 0xABu, 0x00u}};
@@ -956,6 +1031,7 @@ static void sim_host(void)
     sim_deliver(&out_g);
     tsc_dsp_job_t *job = out_g.job;
     if (job != NULL) { /* run at once, handed back on the same tick */
+        job->clock = test_clock;
         ck_assert_int_eq(tsc_dsp_job_run(job), TSC_OPT_OK);
         tsc_dsp_on_plan(sim_g.d, sim_g.now, job, &out_g);
         sim_deliver(&out_g);
@@ -1068,6 +1144,15 @@ START_TEST(test_sil_direct_deploys_to_the_optimum)
     }
     ck_assert(sim_g.d->n_H > 4u);
     ck_assert(sim_g.d->H[0].measured_s > sim_g.d->H[sim_g.d->n_H - 1u].measured_s);
+    /* global's plan is certified optimal, and the bound is below what the fleet reached */
+    ck_assert(sim_g.d->cert.have && sim_g.d->cert.last.proven_optimal);
+    ck_assert(sim_g.d->cert.last.lower_bound_s <= H);
+    bool noted = false;
+    for (size_t k = 0; k < sim_g.d->n_events; k++) {
+        noted = noted || (sim_g.d->events[k].type == TSC_DSP_EV_PLAN &&
+                          strstr(sim_g.d->events[k].detail, ", optimal (lower bound ") != NULL);
+    }
+    ck_assert(noted);
     sim_free(&c);
 }
 END_TEST
@@ -1169,7 +1254,11 @@ START_TEST(test_summary_json_fields)
                           "\"speedup\": 4,", "\"clients\": [[", "\"assignment\": [", "\"robots\": [",
                           "\"start\": [1, 2, 0.78", "\"waypoints\": [", "\"final\": true", "\"H\": [[",
                           "\"deployment_time_s\": ", "\"deployed\": true", "\"type\": \"deployed\", \"id\": null",
-                          "\"type\": \"configured\", \"id\": 1"};
+                          "\"type\": \"configured\", \"id\": 1", "\"certificate\": {\"lower_bound_s\": ",
+                          "\"proven_optimal\": ", "of the lower bound "};
+    if (getenv("TSC_SHOW_SUMMARY") != NULL) {
+        fputs(buf, stderr);
+    }
     for (size_t k = 0; k < sizeof keys / sizeof keys[0]; k++) {
         ck_assert_msg(strstr(buf, keys[k]) != NULL, "summary.json lacks %s", keys[k]);
     }
@@ -1219,6 +1308,7 @@ static Suite *suite(void)
     tcase_add_test(core, test_set_clients_replans);
     tcase_add_test(core, test_clients_file_and_commands);
     tcase_add_test(core, test_candump_line);
+    tcase_add_test(core, test_certificate_duals_follow_the_clients);
     suite_add_tcase(s, core);
     TCase *sil = tcase_create("firmware");
     tcase_set_timeout(sil, 60);

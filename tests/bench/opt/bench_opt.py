@@ -8,6 +8,9 @@
 2. Memory: tsc-plan (default method) on 10,000,000 clients and 16 robots; its peak resident
    set against the CSV's size and against the bare coordinate arrays (16 bytes a client).
 3. Quality: opt_quality on the paper's comparison setting (200 seeds, best of 1000 restarts).
+4. Certificates: opt_cert on the Fig. 5 setting (50 clients, the paper's 4 robots) and on 200
+   clients: time to a proof (or to the 2 s budget) and the gap, against global's own time on
+   the same instances in the same run.
 
 Prints a table and writes OUT/results.json. Exits non-zero only if a step fails to run."""
 import argparse
@@ -21,6 +24,11 @@ import numpy as np
 
 N_SPEED, M_SPEED, K1, K2 = 1_000_000, 16, 5, 25
 N_MEM, M_MEM = 10_000_000, 16
+THREADS = os.cpu_count() or 1
+CERT_SETS = [(50, 20), (200, 5)]  # clients, instances
+CERT_BUDGET_S = 2.0
+# The Python prototype this method was designed on (HiGHS LP, the same pricing in Python).
+PROTOTYPE = {50: "10 of 10 proven, 2.4-3.7 s each", 200: "4 of 5 proven, 24-75 s (about 11 s to 1 %)"}
 
 
 def run_json(cmd):
@@ -62,10 +70,14 @@ def speed(build, out):
             np.ascontiguousarray(a, dtype="<f8").tofile(f)
     ours = {r["method"]: r for r in run_json([os.path.join(build, "opt_speed"), "lloyd", path,
                                                str(K1), str(K2)])}
+    par = {r["method"]: r for r in run_json([os.path.join(build, "opt_speed"), "lloyd", path,
+                                              str(K1), str(K2), str(THREADS)])}
     sk_ms, pools = sklearn_per_iter_ms(X, C)
     sk1_ms, _ = sklearn_per_iter_ms(X, C, threads=1)
     os.remove(path)
     glob = run_json([os.path.join(build, "opt_speed"), "global", "200", "4", "21"])[0]
+    glob_par = run_json([os.path.join(build, "opt_speed"), "global", "200", "4", "21",
+                         str(THREADS)])[0]
     return {
         "n": N_SPEED, "m": M_SPEED,
         "sklearn_lloyd_ms_per_iter": sk_ms, "sklearn_threads": pools,
@@ -78,6 +90,15 @@ def speed(build, out):
         "exact_ratio_1thread": ours["exact"]["ms_per_iter"] / sk1_ms,
         "global_200x4_ms_median": glob["ms_median"],
         "global_200x4_ms_max": glob["ms_max"],
+        "threads": THREADS,
+        "paper_threads_ms_per_iter": par["paper"]["ms_per_iter"],
+        "exact_threads_ms_per_iter": par["exact"]["ms_per_iter"],
+        "paper_threads_ratio": par["paper"]["ms_per_iter"] / sk_ms,
+        "exact_threads_ratio": par["exact"]["ms_per_iter"] / sk_ms,
+        "global_threads_200x4_ms_median": glob_par["ms_median"],
+        "same_H_any_threads": par["paper"]["H"] == ours["paper"]["H"]
+                              and par["exact"]["H"] == ours["exact"]["H"]
+                              and glob_par["H_mean"] == glob["H_mean"],
     }
 
 
@@ -114,6 +135,17 @@ def memory(build, plan, out):
     }
 
 
+def certificates(build):
+    out = []
+    for n, trials in CERT_SETS:
+        rows = run_json([os.path.join(build, "opt_cert"), str(n), str(trials), str(CERT_BUDGET_S),
+                         str(THREADS)])
+        summary = next(r for r in rows if r.get("summary"))
+        summary["instances"] = [r for r in rows if not r.get("summary")]
+        out.append(summary)
+    return out
+
+
 def quality(build):
     rows = run_json([os.path.join(build, "opt_quality"), "200", "1000"])
     return next(r for r in rows if r.get("summary"))
@@ -145,9 +177,30 @@ def main():
     print(f"  exact (1 thread)    {s['exact_ms_per_iter']:8.2f}   ratio {s['exact_ratio']:.2f}x"
           f"  (goal <= 2.0x: {goal(s['exact_ratio'] <= 2.0)}; vs 1-thread sklearn "
           f"{s['exact_ratio_1thread']:.2f}x)")
+    print(f"  paper ({THREADS} threads)   {s['paper_threads_ms_per_iter']:8.2f}   ratio "
+          f"{s['paper_threads_ratio']:.2f}x  (goal <= 0.5x: {goal(s['paper_threads_ratio'] <= 0.5)})")
+    print(f"  exact ({THREADS} threads)   {s['exact_threads_ms_per_iter']:8.2f}   ratio "
+          f"{s['exact_threads_ratio']:.2f}x")
     print(f"  global, 200 clients x 4 robots: median {s['global_200x4_ms_median']:.1f} ms, "
           f"max {s['global_200x4_ms_max']:.1f} ms"
-          f"  (goal < 50 ms: {goal(s['global_200x4_ms_median'] < 50.0)})")
+          f"  (goal < 50 ms: {goal(s['global_200x4_ms_median'] < 50.0)}); "
+          f"{THREADS} threads: median {s['global_threads_200x4_ms_median']:.1f} ms")
+    print(f"  the same H on 1 and {THREADS} threads: {s['same_H_any_threads']}")
+    sys.stdout.flush()
+    res["certificates"] = certificates(bench)
+    for c in res["certificates"]:
+        ratio = c["cert_s_median"] / c["global_s_median"]
+        ok = c["worst_gap"] <= 1e-4 and c["cert_s_max"] <= 0.5 if c["n"] == 50 else \
+            c["worst_gap"] <= 0.01
+        want = "every instance proven within 0.01 % in <= 0.5 s" if c["n"] == 50 else \
+            f"gap <= 1 % within {CERT_BUDGET_S:g} s"
+        print(f"certificate, {c['n']} clients x {c['m']} robots, {c['trials']} instances, "
+              f"{c['threads']} threads: {c['proven']} proven optimal, worst gap "
+              f"{100 * c['worst_gap']:.4g} %, {c['improved']} plans improved on global")
+        print(f"  time median {c['cert_s_median']:.3f} s, max {c['cert_s_max']:.3f} s; global "
+              f"median {c['global_s_median']:.3f} s (certificate {ratio:.0f}x global)"
+              f"  (goal {want}: {goal(ok)}); prototype: {PROTOTYPE[c['n']]}")
+    sys.stdout.flush()
     sys.stdout.flush()
     res["memory"] = memory(bench, os.path.join(a.build, "host", "tsc-plan"), a.out)
     mem = res["memory"]

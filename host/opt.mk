@@ -7,10 +7,11 @@ TSC_OPT_SRCS := host/opt/tsc_opt.c host/opt/tsc_opt_assign.c host/opt/tsc_opt_me
 TSC_CSV_SRCS := host/plan/tsc_csv.c
 TSC_PLAN_SRCS := $(TSC_OPT_SRCS) $(TSC_CSV_SRCS) host/plan/tsc_plan_json.c host/plan/tsc_plan.c
 
-# The optimizer's certificate solves its LPs with GLPK and prices on pthreads; every host
-# program links the optimizer (the dispatcher, the simulator, the tests), so the shared
-# library list carries them.
-LDLIBS += $(shell pkg-config --libs cbc 2>/dev/null) -pthread
+# The optimizer's certificate solves its LP with CLP and its integer program with CBC (COIN-OR,
+# tools/deps.sh) and prices on pthreads. The optimizer is linked into many programs (the
+# dispatcher, the simulator, the tests, the evaluation), so the shared library list carries
+# them, as-needed: a program that does not use them does not load them.
+LDLIBS += -Wl,--as-needed $(shell pkg-config --libs cbc 2>/dev/null) -pthread -Wl,--no-as-needed
 
 # sqrt inlines without errno; no fused multiply-add, so every kernel gives the same bits.
 $(call objs,$(TSC_OPT_SRCS)) $(call san_objs,$(TSC_OPT_SRCS)): XCFLAGS += -fno-math-errno -ffp-contract=off

@@ -128,7 +128,8 @@ class Runner:
 
 def tasks(r, n):
     b = r.build
-    t = [r.cmd("fig5", [b / "eval/eval_opt", "fig5", n["fig5"], SEED0, 50, 10])]
+    t = [r.cmd("fig5", [b / "eval/eval_opt", "fig5", n["fig5"], SEED0, 50, 10]),
+         r.cmd("cert", [b / "eval/eval_opt", "cert", n["fig5"], SEED0, 50, 10])]
     for clients in (200, 50):
         t.append(r.cmd(f"lemma1-{clients}", [b / "eval/eval_opt", "lemma1", n["lemma"], SEED0, clients, 10]))
     for model in ("plant", "ideal"):
@@ -186,6 +187,31 @@ def fig5(r, n, note):
     fig.savefig(r.out / "fig5_box.png")
     plt.close(fig)
     return t, dict(steps_median=float(np.median(d["gradient_steps"])), steps_max=float(d["gradient_steps"].max()))
+
+
+# ---- the certified bound on the Fig. 5 instances -------------------------------------------
+
+def cert(r, n, note):
+    d = read_csv(r.raw / "cert.csv")
+    lb = d["lower_bound_s"]
+    k = len(lb)
+    proven = d["proven"] == 1
+    by_root = proven & (d["nodes"] == 0)
+    improved = d["H_best_s"] < d["H_global_s"] * (1 - 1e-9)
+    t = Table("cert", f"Certified optimality gap on the Fig. 5 instances: H / lower bound - 1, {k} instances",
+              ["method", "mean (%)", "median (%)", "p95 (%)", "max (%)", "within 0.01 %", "within 1 %"], note)
+    gaps = {}
+    for m, col in (("global", "H_global_s"), ("exact", "H_exact_s"), ("paper", "H_paper_s")):
+        g = np.maximum(d[col] / lb - 1.0, 0.0)
+        gaps[m] = g
+        t.add(m, f(100 * g.mean(), 4), f(100 * np.median(g), 4), f(100 * p95(g), 4), f(100 * g.max(), 4),
+              f"{int(np.sum(g <= 1e-4))} / {k}", f"{int(np.sum(g <= 1e-2))} / {k}")
+    FACTS["cert"] = dict(n=k, proven=int(proven.sum()), root=int(by_root.sum()), improved=int(improved.sum()),
+                         t_median=float(np.median(d["cert_s"])), t_max=float(d["cert_s"].max()),
+                         nodes_max=int(d["nodes"].max()),
+                         mean={m: float(g.mean()) for m, g in gaps.items()},
+                         worst_global=float(gaps["global"].max()))
+    return t
 
 
 # ---- item 4: Lemma 1 -----------------------------------------------------------------------
@@ -402,6 +428,7 @@ def main(argv=None):
 
     inst = f"instance k uses seed {SEED0} + k, k = 0..N-1"
     t5, grad = fig5(r, n, note("fig5", seeds=f"{inst} (N = {n['fig5']}); global is seeded with the instance's seed"))
+    tc = cert(r, n, note("cert", seeds=f"{inst} (N = {n['fig5']}); global is seeded with the instance's seed"))
     tl = lemma1(r, n, note("lemma1-200", "lemma1-50", seeds=f"{inst} (N = {n['lemma']})"))
     ideal_names = [f"reg-ideal-{p}-{s}-{law}" for p, s in REG_CONFIGS[:1] for law in ("paper", "ours")]
     plant_names = [f"reg-plant-{p}-{s}-{law}" for p, s in REG_CONFIGS[:1] for law in ("paper", "ours")]
@@ -411,7 +438,7 @@ def main(argv=None):
     td, dinfo = deploy(r, n, note("deploy-fig4", "deploy-fig6", seeds=f"{inst} (N = {n['deploy']})"))
     ts = scenario_tables(r, runs, note(*[f"{a}-{m}" for a, _ in SCENARIOS for m in ("paper", "direct")],
                                        seeds="the demo's scenario files (tests/demo/gen_scenarios.py: seeds 4 and 6)"))
-    tables = [t5, tl, ti, tp, td, ts]
+    tables = [t5, tl, ti, tp, td, ts, tc]
     for t in tables:
         t.write(r.out)
     (r.out / "gradient.json").write_text(json.dumps(grad))
@@ -438,6 +465,11 @@ def summary():
     out.append(f"- Beaten: `global` brings the mean arrival time to {m['global']:.3f} s, on average "
                f"{100 * (1 - F['fig5']['global_vs_paper']):.1f}% below the paper's method, and is the lowest of the "
                f"five methods in {F['fig5']['global_best']} of {n5} instances; `exact` alone gives {m['exact']:.3f} s.")
+    C = F["cert"]
+    out.append(f"- Certified: the lower bound proves `global`'s plan optimal (within 1e-6) on {C['proven']} of "
+               f"{C['n']} instances (worst gap {100 * C['worst_global']:.2g}%); against that bound the paper's "
+               f"method is {100 * C['mean']['paper']:.1f}% above the optimum on average and `exact` "
+               f"{100 * C['mean']['exact']:.1f}%.")
     parts = [f"{a} of {b} instances with {c} clients (by up to {mx:.2f}%)" for c, (a, b, mx) in sorted(F["lemma"].items(), reverse=True)]
     if any(a > 0 for a, _, _ in F["lemma"].values()):
         out.append("- Lemma 1 does not hold: the mean update raised H at some iteration in " + " and ".join(parts) + ".")
@@ -472,7 +504,8 @@ def write_results(path, r, tables, info, wall, mach):
     figdir.mkdir(exist_ok=True)
     for name in FIGURES:
         shutil.copyfile(r.out / name, figdir / name)
-    t5, tl, ti, tp, td, ts = tables
+    t5, tl, ti, tp, td, ts, tc = tables
+    C = FACTS["cert"]
     lo, hi = info["first_wp_min"], info["first_wp_max"]
     first_wp = f"{lo:.2f} s" if f"{lo:.2f}" == f"{hi:.2f}" else f"{lo:.2f}-{hi:.2f} s"
     rel = "figures"
@@ -499,6 +532,18 @@ speeds (ref. 30), then scored by H with the speeds. *paper*: the mean iteration 
 {t5.markdown()}
 ![Fig. 5 box plot]({rel}/fig5_box.png)
 
+#### How far from the optimum: the certified lower bound
+
+On the same instances, `tsc_opt_cert` (host/README.md, "Certificate") proves a lower bound on
+H from `global`'s plan: column generation on the set-covering relaxation, branch and price
+where the relaxation has a gap. Run without a clock, so the table is the same on every
+machine: {C['proven']} of {C['n']} instances proven optimal ({C['root']} by the root relaxation,
+the rest by branch and price, at most {C['nodes_max']} nodes), {C['improved']} where the
+certificate found a plan better than `global`'s; certificate time median {C['t_median']:.3f} s,
+max {C['t_max']:.3f} s (one thread). The gap of each method's plan is against that bound, so it
+is an upper bound on its true distance from the optimum (exact when the bound is proven).
+
+{tc.markdown()}
 ### 2. The Fig. 4 and Fig. 6 scenarios
 
 `tsc-sim` on the demo's scenario files: Fig. 4 (200 clients in 10 m x 10 m, 4 robots at the

@@ -7,6 +7,8 @@ memcheck plan-global 0 "$plan" --clients "$d/clients.csv" --robots "$d/robots.cs
     --restarts 3 --seed 7 --max-iter 50
 memcheck plan-out 0 "$plan" --clients "$d/clients.csv" --robots "$d/robots.csv" --restarts 2 \
     --out "$MEMCHECK_TMP/plan.json"
+memcheck plan-certify 0 "$plan" --clients "$d/clients_w.csv" --robots "$d/robots.csv" \
+    --certify-seconds 2 --threads 2
 memcheck plan-help 0 "$plan" --help
 memcheck plan-no-args 2 "$plan"
 memcheck plan-bad-method 2 "$plan" --clients "$d/clients.csv" --robots "$d/robots.csv" --method nope

@@ -15,7 +15,7 @@
 
 #define MEDIAN_TOL 1e-10      /* relative gap of a column's median */
 #define MEDIAN_STEPS 500u
-#define PRICE_TOL_REL 1e-10   /* pricing tolerance, relative to H, per robot */
+#define PRICE_TOL_SHARE 0.05  /* finest pricing tolerance: this share of tol_rel H, over robots */
 #define ROUND_MARGIN 1e-11    /* the bound gives up this fraction of its terms to rounding */
 #define LP_CONV_REL 1e-9      /* LP optimum reached when the bound is this close to it */
 #define STARTS_MAX 64u        /* incumbent seeds per pricing */
@@ -32,6 +32,7 @@
 #define LP_INF 1e30           /* CLP's infinity */
 #define MIP_SHARE 0.3         /* of the time left, for the integer search before branching */
 #define NODES_MAX 4096u       /* open branch-and-price nodes at most */
+#define PAR_MIN_CLIENTS 100u  /* smaller rounds take well under a millisecond: one thread */
 
 typedef struct {
     size_t off, len; /* members at mem[off, off + len), increasing */
@@ -540,7 +541,7 @@ static void price_task(void *ctx, size_t k, unsigned worker)
 /* Prices every class at pi_sep; returns L(pi_sep). */
 static double price_all(cg_t *g)
 {
-    tsc_opt_par_run(g->threads, g->K, price_task, g);
+    tsc_opt_par_run(g->n >= PAR_MIN_CLIENTS ? g->threads : 1u, g->K, price_task, g);
     double sum_pi = 0.0, sum_ub = 0.0;
     for (size_t j = 0; j < g->n; j++) {
         sum_pi += g->pi_sep[j];
@@ -965,7 +966,7 @@ static int column_generation(cg_t *g, double H, double tol, double *L, uint32_t 
                              cg_stats_t *st)
 {
     const double m = (double)g->cnt_total;
-    const double tol_min = PRICE_TOL_REL * H / m;
+    const double tol_min = PRICE_TOL_SHARE * g->cfg->tol_rel * H / m;
     double delta = BOX_SHARE * H / (double)g->n;
     uint32_t misprice = 0;
     while (!(H <= (*L > 0.0 ? *L : 0.0) * (1.0 + tol)) && *iter < g->cfg->max_iter &&
@@ -1218,7 +1219,7 @@ int tsc_opt_cert_run(const tsc_opt_cert_config_t *cfg, const tsc_opt_clients_t *
     if (seed_columns(&g, robots, px_m, py_m, assign) != 0) {
         goto done;
     }
-    g.tol_abs = PRICE_TOL_REL * H / (double)robots->m;
+    g.tol_abs = PRICE_TOL_SHARE * cfg->tol_rel * H / (double)robots->m;
     memcpy(g.pi_lp, g.pi_sep, n * sizeof *g.pi_lp);
     memcpy(g.pi_stab, g.pi_sep, n * sizeof *g.pi_stab);
     have_stab = true;

@@ -7,7 +7,8 @@
  * on all of B, so the sum f of the full terms is at most f(c) + |grad f(c)|_1 h (tangent plane;
  * near a maximum the gradients cancel, which is what makes small squares cheap), or the sum of
  * their one-by-one bounds, whichever is lower. Every other client is bounded one by one by
- * pi_j - a_j dist(x_j, B). The maximum lies in the hull of the clients with pi_j > 0 (moving
+ * pi_j - a_j dist(x_j, B), or, all together with the full ones, by the positive parts of their
+ * tangent planes, a convex sum whose maximum over B is at a corner (eval_box). The maximum lies in the hull of the clients with pi_j > 0 (moving
  * towards a set shortens every distance to it), so the root is their bounding square. */
 #include <math.h>
 #include <stdlib.h>
@@ -94,12 +95,16 @@ static void polish(tsc_opt_pricer_t *p, size_t n, double *px, double *py, double
 }
 
 /* Bounds square (cx, cy, h) from the parent's list; writes the surviving clients at
- * arena[out] and returns their count. */
+ * arena[out] and returns their count. Two bounds, the lower kept: (a) the full clients' sum by
+ * its tangent plane (or one by one) plus the others one by one; (b) every term by its
+ * tangent plane at the center, t_j(p) <= max(0, l_j(p)) (each term is the positive part of a
+ * concave function): their sum is convex, so its maximum over the square is at a corner. */
 static size_t eval_box(const tsc_opt_pricer_t *p, const uint32_t *list, size_t len,
                        uint32_t *out, tsc_opt_box_t *b)
 {
     const double cx = b->cx, cy = b->cy, h = b->h;
     double full = 0.0, full_ind = 0.0, gx = 0.0, gy = 0.0, part = 0.0, cval = 0.0;
+    double corner[4] = {0.0, 0.0, 0.0, 0.0}; /* (-,-), (+,-), (-,+), (+,+) */
     size_t k = 0;
     for (size_t q = 0; q < len; q++) {
         const uint32_t j = list[q];
@@ -115,20 +120,31 @@ static size_t eval_box(const tsc_opt_pricer_t *p, const uint32_t *list, size_t l
         const double dc = sqrt(dx * dx + dy * dy);
         const double lo = p->pi[j] - p->a[j] * sqrt(dmin2);
         const double tc = p->pi[j] - p->a[j] * dc;
+        /* the term's gradient at the center (0 at the tip: a supergradient there) */
+        const double tx = dc > 0.0 ? p->a[j] * dx / dc : 0.0;
+        const double ty = dc > 0.0 ? p->a[j] * dy / dc : 0.0;
         if (fx * fx + fy * fy <= p->r2[j]) {
             full += tc;
             full_ind += lo;
-            if (dc > 0.0) { /* at the tip 0 is a supergradient */
-                gx += p->a[j] * dx / dc;
-                gy += p->a[j] * dy / dc;
-            }
+            gx += tx;
+            gy += ty;
         } else {
             part += lo;
             cval += tc > 0.0 ? tc : 0.0;
+            const double l0 = tc - (tx + ty) * h, l1 = tc + (tx - ty) * h;
+            const double l2 = tc - (tx - ty) * h, l3 = tc + (tx + ty) * h;
+            corner[0] += l0 > 0.0 ? l0 : 0.0;
+            corner[1] += l1 > 0.0 ? l1 : 0.0;
+            corner[2] += l2 > 0.0 ? l2 : 0.0;
+            corner[3] += l3 > 0.0 ? l3 : 0.0;
         }
     }
     const double lin = full + (fabs(gx) + fabs(gy)) * h;
-    b->ub = (lin < full_ind ? lin : full_ind) + part;
+    const double a = (lin < full_ind ? lin : full_ind) + part;
+    const double c0 = corner[0] - (gx + gy) * h, c1 = corner[1] + (gx - gy) * h;
+    const double c2 = corner[2] - (gx - gy) * h, c3 = corner[3] + (gx + gy) * h;
+    const double bc = full + fmax(fmax(c0, c1), fmax(c2, c3));
+    b->ub = a < bc ? a : bc;
     b->val = full + cval;
     return k;
 }

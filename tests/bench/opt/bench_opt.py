@@ -25,7 +25,7 @@ import numpy as np
 N_SPEED, M_SPEED, K1, K2 = 1_000_000, 16, 5, 25
 N_MEM, M_MEM = 10_000_000, 16
 THREADS = os.cpu_count() or 1
-CERT_SETS = [(50, 20), (200, 5)]  # clients, instances
+CERT_SETS = [(50, 50, 1e-4), (50, 50, 1e-6), (200, 5, 1e-6)]  # clients, instances, proven gap
 CERT_BUDGET_S = 2.0
 # The Python prototype this method was designed on (HiGHS LP, the same pricing in Python).
 PROTOTYPE = {50: "10 of 10 proven, 2.4-3.7 s each", 200: "4 of 5 proven, 24-75 s (about 11 s to 1 %)"}
@@ -137,9 +137,9 @@ def memory(build, plan, out):
 
 def certificates(build):
     out = []
-    for n, trials in CERT_SETS:
+    for n, trials, tol in CERT_SETS:
         rows = run_json([os.path.join(build, "opt_cert"), str(n), str(trials), str(CERT_BUDGET_S),
-                         str(THREADS)])
+                         str(THREADS), str(tol)])
         summary = next(r for r in rows if r.get("summary"))
         summary["instances"] = [r for r in rows if not r.get("summary")]
         out.append(summary)
@@ -190,12 +190,15 @@ def main():
     res["certificates"] = certificates(bench)
     for c in res["certificates"]:
         ratio = c["cert_s_median"] / c["global_s_median"]
-        ok = c["worst_gap"] <= 1e-4 and c["cert_s_max"] <= 0.5 if c["n"] == 50 else \
-            c["worst_gap"] <= 0.01
-        want = "every instance proven within 0.01 % in <= 0.5 s" if c["n"] == 50 else \
-            f"gap <= 1 % within {CERT_BUDGET_S:g} s"
+        if c["n"] == 50 and c["tol"] >= 1e-4:
+            ok, want = c["worst_gap"] <= 1e-4 and c["cert_s_max"] <= 0.5, \
+                "every instance proven within 0.01 % in <= 0.5 s"
+        elif c["n"] == 50:
+            ok, want = c["proven"] == c["trials"], "every instance proven optimal"
+        else:
+            ok, want = c["worst_gap"] <= 0.01, f"gap <= 1 % within {CERT_BUDGET_S:g} s"
         print(f"certificate, {c['n']} clients x {c['m']} robots, {c['trials']} instances, "
-              f"{c['threads']} threads: {c['proven']} proven optimal, worst gap "
+              f"{c['threads']} threads, proven at gap {c['tol']:g}: {c['proven']} proven, worst gap "
               f"{100 * c['worst_gap']:.4g} %, {c['improved']} plans improved on global")
         print(f"  time median {c['cert_s_median']:.3f} s, max {c['cert_s_max']:.3f} s; global "
               f"median {c['global_s_median']:.3f} s (certificate {ratio:.0f}x global)"

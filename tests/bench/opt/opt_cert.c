@@ -2,8 +2,9 @@
  * robots (start positions, speeds 0.5-0.8 m/s; tests/eval/eval_base.h), the default global
  * search, then the certificate of its plan within BUDGET seconds, both timed in this run.
  *
- *   opt_cert N TRIALS BUDGET_S THREADS   instance k (0-based) has N clients uniform in
- *                                        10 m x 10 m from seed 1 + k (eval_uniform_clients)
+ *   opt_cert N TRIALS BUDGET_S THREADS [TOL]   instance k (0-based) has N clients uniform in
+ *                                        10 m x 10 m from seed 1 + k (eval_uniform_clients);
+ *                                        TOL: the gap that counts as proven (default 1e-6)
  * Prints one JSON object per instance, then a summary line. */
 #include <stdio.h>
 #include <stdlib.h>
@@ -31,11 +32,14 @@ static int cmp_double(const void *a, const void *b)
 
 int main(int argc, char **argv)
 {
-    const int n = argc == 5 ? atoi(argv[1]) : 0, trials = argc == 5 ? atoi(argv[2]) : 0;
-    const double budget = argc == 5 ? atof(argv[3]) : 0.0;
-    const int threads = argc == 5 ? atoi(argv[4]) : 0;
-    if (n < 1 || n > MAX_N || trials < 1 || !(budget > 0.0) || threads < 1 || threads > 64) {
-        fprintf(stderr, "usage: opt_cert N TRIALS BUDGET_S THREADS\n");
+    const bool ok = argc == 5 || argc == 6;
+    const int n = ok ? atoi(argv[1]) : 0, trials = ok ? atoi(argv[2]) : 0;
+    const double budget = ok ? atof(argv[3]) : 0.0;
+    const int threads = ok ? atoi(argv[4]) : 0;
+    const double tol = argc == 6 ? atof(argv[5]) : 1e-6;
+    if (n < 1 || n > MAX_N || trials < 1 || !(budget > 0.0) || threads < 1 || threads > 64 ||
+        !(tol > 0.0 && tol <= 0.1)) {
+        fprintf(stderr, "usage: opt_cert N TRIALS BUDGET_S THREADS [TOL]\n");
         return 2;
     }
     static double x[MAX_N], y[MAX_N];
@@ -70,6 +74,7 @@ int main(int argc, char **argv)
         cc.budget_s = budget;
         cc.clock = now_s;
         cc.threads = (uint32_t)threads;
+        cc.tol_rel = tol;
         tsc_opt_cert_result_t cr;
         if (tsc_opt_cert_run(&cc, &c, &r, fx, fy, NULL, NULL, &cr) != TSC_OPT_CERT_OK) {
             fprintf(stderr, "opt_cert: certificate failed\n");
@@ -91,9 +96,9 @@ int main(int argc, char **argv)
     qsort(t_cert, (size_t)trials, sizeof *t_cert, cmp_double);
     qsort(t_glob, (size_t)trials, sizeof *t_glob, cmp_double);
     printf("{\"summary\": true, \"n\": %d, \"m\": %u, \"trials\": %d, \"budget_s\": %g, "
-           "\"threads\": %d, \"proven\": %d, \"improved\": %d, \"worst_gap\": %.6g, "
+           "\"tol\": %g, \"threads\": %d, \"proven\": %d, \"improved\": %d, \"worst_gap\": %.6g, "
            "\"cert_s_median\": %.4f, \"cert_s_max\": %.4f, \"global_s_median\": %.4f}\n",
-           n, EVAL_PAPER_M, trials, budget, threads, proven, improved, worst,
+           n, EVAL_PAPER_M, trials, budget, tol, threads, proven, improved, worst,
            t_cert[trials / 2], t_cert[trials - 1], t_glob[trials / 2]);
     free(t_cert);
     free(t_glob);

@@ -1,4 +1,4 @@
-# Optimizer library (host/opt), tsc-plan (host/plan), their unit tests and benchmarks (issue 6).
+# Optimizer library (host/opt), tsc-plan (host/plan), their unit tests and benchmarks.
 
 # Reusable source lists (the dispatcher links TSC_OPT_SRCS and TSC_CSV_SRCS).
 TSC_OPT_SRCS := host/opt/tsc_opt.c host/opt/tsc_opt_assign.c host/opt/tsc_opt_median.c \

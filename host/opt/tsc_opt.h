@@ -4,7 +4,7 @@
  * Assignment: each client goes to the robot that reaches it first (multiplicatively weighted
  * Voronoi). Times equal to within a relative 2^-42 are ties, won by the lowest robot index.
  *
- * Methods (shared/DESIGN.md section 3):
+ * Methods:
  *  - TSC_OPT_PAPER: the paper's iteration: assign, move every robot to its cluster's weighted
  *    mean (eq. 6). H may rise. The iterates are the waypoints.
  *  - TSC_OPT_EXACT: the same from the current positions with the exact center update (the

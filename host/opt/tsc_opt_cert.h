@@ -10,22 +10,20 @@
  *     g_k(p) = sum_j max(0, pi_j - w_j |x_j - p| / lambda_k),
  * is a lower bound on every plan's H, whatever the LP has converged to: each robot's cluster
  * costs at least sum_{j in cluster} pi_j - g_k(p_i). The pricing maximises each g_k over the
- * plane by branch and bound over squares (big square small square; the bound of a square
- * linearises the clients whose cone covers it, bounds the others one by one), so it returns a
- * proven upper bound on max g_k and L stays valid when the search is cut short by the budget.
- * The duals are smoothed (Wentges: price at alpha pi_best + (1 - alpha) pi_LP, alpha reduced
- * after a mispricing), and the columns start from the plan's clusters. When the bound is not
- * yet within tolerance and the restricted master could hold a better plan, its integer program
- * is solved (GLPK branch and cut, the plan given as first incumbent) and a better plan found
- * there, polished by `exact`, replaces the caller's.
+ * plane by branch and bound over squares (big square small square), so it returns a proven
+ * upper bound on max g_k and L stays valid when the search is cut short by the budget. The
+ * duals start from the plan (subgradient rounds), then the LP's, stabilized by a box around
+ * the best duals and smoothed (Wentges: price at alpha pi_best + (1 - alpha) pi_LP). Where the
+ * relaxation's optimum stays below H, the restricted master's integer program (CBC, cut off at
+ * H) looks for a better plan and branch and price (on "class k serves client j" or not)
+ * raises the bound; a better plan found, polished by exact, replaces the caller's.
  *
- * The LP and integer programs are GLPK's (a library); the pricing, the smoothing and the
- * column pool are this module's. Pure: no I/O, no clock of its own (the caller passes one for
- * the budget). Allocates with malloc; uses GLPK in the calling thread and, with threads > 1,
- * starts helper threads for each pricing round (tsc_opt_par.h). Before returning it frees
- * GLPK's environment of the calling thread (glp_free_env), so a caller must not hold GLPK
- * objects of its own in that thread. GLPK aborts the process on an internal failure
- * (out of memory inside GLPK); everything else is reported by status. */
+ * The LP and integer programs are COIN-OR CLP's and CBC's (libraries); the pricing, the
+ * stabilization and the branching are this module's. Pure: no I/O, no clock of its own (the
+ * caller passes one for the budget). Allocates with malloc; with threads > 1 it starts helper
+ * threads for the pricing rounds (tsc_opt_par.h). CLP and CBC are used from the calling
+ * thread only. Failures inside CLP or CBC are theirs (an out-of-memory there ends the
+ * process); everything else is reported by status. */
 #ifndef TSC_OPT_CERT_H
 #define TSC_OPT_CERT_H
 

@@ -41,7 +41,7 @@ size_t tsc_opt_work_size(const tsc_opt_config_t *cfg, size_t n, size_t m)
         return 0;
     }
     return cfg->method == TSC_OPT_GLOBAL ? tsc_opt_global_work_size(cfg, n, m)
-                                         : tsc_opt_lwork_size(m);
+                                         : tsc_opt_lwork_size(m, n);
 }
 
 static bool coord_ok(double v)
@@ -105,7 +105,7 @@ int tsc_opt_solve(const tsc_opt_config_t *cfg, const tsc_opt_clients_t *clients,
         return TSC_OPT_OK;
     }
     tsc_opt_lwork_t lw;
-    tsc_opt_lwork_carve(&lw, work, robots->m);
+    tsc_opt_lwork_carve(&lw, work, robots->m, clients->n);
     memcpy(res->final_x_m, robots->x_m, robots->m * sizeof *res->final_x_m);
     memcpy(res->final_y_m, robots->y_m, robots->m * sizeof *res->final_y_m);
     tsc_opt_lstats_t st;

@@ -78,10 +78,12 @@ static size_t layout(const tsc_opt_config_t *cfg, size_t n, size_t m, gshared_t 
     TAKE(g->end_H, double, BATCH);
     for (size_t t = 0; t < threads_of(cfg); t++) {
         gwork_t *w = base != NULL ? &g->w[t] : NULL;
+        /* worker 0 also refines on all clients: every lane, so the size does not grow with n */
+        const size_t reach = t == 0u ? SIZE_MAX : S;
         if (w != NULL) {
-            tsc_opt_lwork_carve(&w->lw, base + off, m);
+            tsc_opt_lwork_carve(&w->lw, base + off, m, reach);
         }
-        off += tsc_opt_lwork_size(m);
+        off += tsc_opt_lwork_size(m, reach);
         gwork_t dummy;
         if (w == NULL) {
             w = &dummy;

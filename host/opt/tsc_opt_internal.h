@@ -45,17 +45,19 @@ static inline void tsc_opt_wz_clear(tsc_opt_wz_t *a, size_t m)
 
 /* Passes over the clients are cut into at most this many lanes, contiguous ranges of
  * blocks, each with its own sums, combined in lane order; the lane count depends on n alone
- * (one lane below TSC_OPT_LANE_MIN clients), so the results do not depend on the threads. */
-#define TSC_OPT_LANES 8u
-#define TSC_OPT_LANE_MIN 65536u
+ * (one lane per TSC_OPT_LANE_MIN clients, one below 2 TSC_OPT_LANE_MIN), so the results do not
+ * depend on the threads. Many short lanes: a helper thread that loses its core holds up the
+ * pass by one lane only. */
+#define TSC_OPT_LANES 32u
+#define TSC_OPT_LANE_MIN 32768u
 
 /* Work of a paper/exact run: per-robot arrays, carved from the caller's buffer. */
 typedef struct {
     double *is2;       /* [m] */
     tsc_opt_wz_t *acc; /* [m] */
     uint8_t *active;   /* [m] */
-    tsc_opt_wz_t *lane_acc; /* [TSC_OPT_LANES * m] */
-    size_t *lane_count;     /* [TSC_OPT_LANES * m] */
+    tsc_opt_wz_t *lane_acc; /* [lanes * m] */
+    size_t *lane_count;     /* [lanes * m] */
 } tsc_opt_lwork_t;
 
 /* One local (paper/exact) run: positions in/out, optional iterates and trace. */
@@ -109,8 +111,11 @@ void tsc_opt_sqrt_inv(const double *q, size_t len, double *d, double *inv);
  * else takes one Vardi-Zhang step. *gap gets the certified gap at the old point. */
 bool tsc_opt_wz_step(const tsc_opt_wz_t *a, double tol_rel, double *x, double *y, double *gap);
 
-size_t tsc_opt_lwork_size(size_t m);
-void tsc_opt_lwork_carve(tsc_opt_lwork_t *lw, void *work, size_t m);
+/* Lanes of a pass over n clients. */
+size_t tsc_opt_lanes(size_t n);
+/* Work of a local run on at most n clients. */
+size_t tsc_opt_lwork_size(size_t m, size_t n);
+void tsc_opt_lwork_carve(tsc_opt_lwork_t *lw, void *work, size_t m, size_t n);
 
 /* Paper (use_median false) or exact run on `c` from (px, py), in place. assign [n],
  * count [m]; way_x/way_y [max_iter * m] and trace [max_iter] may be NULL. */

@@ -10,14 +10,21 @@
 /* Weiszfeld passes allowed for one median once the assignment has stopped changing. */
 #define MEDIAN_STEPS_STABLE 1000u
 
-size_t tsc_opt_lwork_size(size_t m)
+size_t tsc_opt_lanes(size_t n)
 {
-    return tsc_opt_align(m * sizeof(double)) + tsc_opt_align(m * sizeof(tsc_opt_wz_t)) +
-           tsc_opt_align(m) + tsc_opt_align(TSC_OPT_LANES * m * sizeof(tsc_opt_wz_t)) +
-           tsc_opt_align(TSC_OPT_LANES * m * sizeof(size_t));
+    const size_t l = n / TSC_OPT_LANE_MIN;
+    return l < 1u ? 1u : (l > TSC_OPT_LANES ? TSC_OPT_LANES : l);
 }
 
-void tsc_opt_lwork_carve(tsc_opt_lwork_t *lw, void *work, size_t m)
+size_t tsc_opt_lwork_size(size_t m, size_t n)
+{
+    const size_t lanes = tsc_opt_lanes(n);
+    return tsc_opt_align(m * sizeof(double)) + tsc_opt_align(m * sizeof(tsc_opt_wz_t)) +
+           tsc_opt_align(m) + tsc_opt_align(lanes * m * sizeof(tsc_opt_wz_t)) +
+           tsc_opt_align(lanes * m * sizeof(size_t));
+}
+
+void tsc_opt_lwork_carve(tsc_opt_lwork_t *lw, void *work, size_t m, size_t n)
 {
     unsigned char *p = work;
     lw->is2 = (double *)(void *)p;
@@ -27,14 +34,8 @@ void tsc_opt_lwork_carve(tsc_opt_lwork_t *lw, void *work, size_t m)
     lw->active = p;
     p += tsc_opt_align(m);
     lw->lane_acc = (tsc_opt_wz_t *)(void *)p;
-    p += tsc_opt_align(TSC_OPT_LANES * m * sizeof(tsc_opt_wz_t));
+    p += tsc_opt_align(tsc_opt_lanes(n) * m * sizeof(tsc_opt_wz_t));
     lw->lane_count = (size_t *)(void *)p;
-}
-
-static size_t lanes_of(size_t n)
-{
-    const size_t l = n / TSC_OPT_LANE_MIN;
-    return l < 1u ? 1u : (l > TSC_OPT_LANES ? TSC_OPT_LANES : l);
 }
 
 /* Blocks [first, end) of lane k of l over n clients. */
@@ -156,7 +157,7 @@ static double assign_pass(const tsc_opt_clients_t *c, const tsc_opt_fleet_t *f, 
                           size_t *count, size_t *changes)
 {
     pass_t ps = {c, f, median, NULL, NULL, assign, count, lw->lane_acc, lw->lane_count,
-                 {{0.0, 0.0}}, {0u}, lanes_of(c->n)};
+                 {{0.0, 0.0}}, {0u}, tsc_opt_lanes(c->n)};
     tsc_opt_par_run(threads, ps.lanes, assign_lane, &ps);
     const double H = combine(&ps, lw->acc, count);
     size_t changed = 0;
@@ -203,7 +204,7 @@ static void median_pass(const tsc_opt_clients_t *c, const tsc_opt_fleet_t *f,
                         tsc_opt_lwork_t *lw, unsigned threads, const uint32_t *assign)
 {
     pass_t ps = {c, f, true, lw->active, assign, NULL, NULL, lw->lane_acc, lw->lane_count,
-                 {{0.0, 0.0}}, {0u}, lanes_of(c->n)};
+                 {{0.0, 0.0}}, {0u}, tsc_opt_lanes(c->n)};
     tsc_opt_par_run(threads, ps.lanes, median_lane, &ps);
     (void)combine(&ps, lw->acc, NULL);
 }

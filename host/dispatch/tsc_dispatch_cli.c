@@ -7,7 +7,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 
 #define PROG "tsc-dispatch"
 #define EXIT_USAGE TSC_DISPATCH_EXIT_USAGE
@@ -25,7 +24,8 @@ static const char USAGE[] =
     "  --restarts N --seed N --max-iter N   optimizer settings, as tsc-plan\n"
     "  --certify-seconds S     prove a lower bound on H for each plan within S s of wall time\n"
     "                          (default 1; 0: no certificates)\n"
-    "  --threads N             optimizer threads, 1..64 (default: the online processors)\n"
+    "  --threads N             planner threads, 1..64 (default 1: the planner runs in the\n"
+    "                          background and leaves the other cores to robots beside it)\n"
     "  --tolerance M           deployed once the plan moves less than M metres (default 0.05)\n"
     "  --speedup S             simulated time runs S times faster than wall time (default 1; use the\n"
     "                          SIL robots' value). Every time below is simulated.\n"
@@ -223,8 +223,6 @@ int tsc_dispatch_parse(int argc, char **argv, tsc_dispatch_opts_t *o)
     o->speedup = 1.0;
     o->progress_s = 5.0;
     tsc_dsp_config_default(&o->cfg);
-    const long cpus = sysconf(_SC_NPROCESSORS_ONLN);
-    o->cfg.opt.threads = cpus < 1 ? 1u : (cpus > 64 ? 64u : (uint32_t)cpus);
     opterr = 0;
     int c;
     while ((c = getopt_long(argc, argv, "h", longs, NULL)) != -1) {

@@ -88,7 +88,7 @@ typedef struct {
     uint32_t stop_timeout_ms;
     uint32_t max_replans;          /* direct mode: re-plans after arrival before giving up */
     double tolerance_m;
-    double certify_s;              /* each PLAN/VERIFY job's certificate budget (s); 0: none */
+    double certify_s;              /* each PLAN job's certificate budget (s); 0: none */
     bool clear_estop;
     /* sent to every robot over TSC_CONFIG */
     int profile;                   /* TSC_WIRE_PROFILE_*, or -1: the one the robot reports */

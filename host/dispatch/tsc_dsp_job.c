@@ -66,7 +66,7 @@ static int cmp_dual(const void *a, const void *b)
 int tsc_dsp_job_seed(tsc_dsp_job_t *job, const tsc_dsp_cert_t *c, double certify_s)
 {
     job->certify_s = certify_s;
-    if (!(certify_s > 0.0) || job->kind == TSC_DSP_JOB_STEP) {
+    if (!(certify_s > 0.0) || job->kind != TSC_DSP_JOB_PLAN) {
         return 0;
     }
     job->pi = malloc(job->n * sizeof *job->pi);

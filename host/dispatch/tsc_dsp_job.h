@@ -6,7 +6,7 @@
  * so the core may change its own state meanwhile; a job whose generation is no longer the
  * core's is discarded on return.
  *
- * Certificates: a PLAN or VERIFY job with certify_s > 0 and a clock (set by whoever runs it)
+ * Certificates: a PLAN job with certify_s > 0 and a clock (set by whoever runs it)
  * also proves a lower bound on H within certify_s seconds (opt/tsc_opt_cert.h), starting
  * from the duals of the previous certificate for the clients at the same positions (the core
  * keeps them in a tsc_dsp_cert_t between jobs). A direct-mode global plan is replaced by a

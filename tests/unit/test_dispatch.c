@@ -862,7 +862,7 @@ START_TEST(test_certificate_duals_follow_the_clients)
     memcpy(b->px_m, a->px_m, 3u * sizeof(double));
     memcpy(b->py_m, a->py_m, 3u * sizeof(double));
     memcpy(b->speed_m_s, a->speed_m_s, 3u * sizeof(double));
-    b->kind = TSC_DSP_JOB_VERIFY;
+    b->kind = TSC_DSP_JOB_PLAN;
     tsc_opt_config_default(&b->cfg, TSC_OPT_EXACT);
     ck_assert_int_eq(tsc_dsp_job_seed(b, &store, 1.0), 0);
     for (size_t j = 0; j < 29u; j++) {
@@ -875,9 +875,12 @@ START_TEST(test_certificate_duals_follow_the_clients)
     char note[96];
     tsc_dsp_job_cert_note(b, note, sizeof note);
     ck_assert_ptr_nonnull(strstr(note, "lower bound "));
-    /* no budget: no certificate, no note */
+    /* no budget, or a re-check after arrival: no certificate, no note */
     tsc_dsp_job_t *c = tsc_dsp_job_new(30u, 3u);
     ck_assert_int_eq(tsc_dsp_job_seed(c, &store, 0.0), 0);
+    ck_assert_ptr_null(c->pi);
+    c->kind = TSC_DSP_JOB_VERIFY;
+    ck_assert_int_eq(tsc_dsp_job_seed(c, &store, 1.0), 0);
     ck_assert_ptr_null(c->pi);
     tsc_dsp_job_cert_note(c, note, sizeof note);
     ck_assert_str_eq(note, "");

@@ -476,8 +476,9 @@ def summary():
                f"{100 * (1 - F['fig5']['global_vs_paper']):.1f}% below the paper's method, and is the lowest of the "
                f"five methods in {F['fig5']['global_best']} of {n5} instances; `exact` alone gives {m['exact']:.3f} s.")
     C = F["cert"]
-    out.append(f"- Certified: the lower bound proves `global`'s plan optimal (within 1e-6) on {C['proven']} of "
-               f"{C['n']} instances (worst gap {100 * C['worst_global']:.2g}%); against that bound the paper's "
+    out.append(f"- Certified: the lower bound proves the best plan optimal (within 1e-6) on {C['proven']} of "
+               f"{C['n']} instances: `global`'s, or on {C['improved']} a better one the certificate found "
+               f"(`global` up to {100 * C['worst_global']:.2g}% above it there); against that bound the paper's "
                f"method is {100 * C['mean']['paper']:.1f}% above the optimum on average and `exact` "
                f"{100 * C['mean']['exact']:.1f}%.")
     parts = [f"{a} of {b} instances with {c} clients (by up to {mx:.2f}%)" for c, (a, b, mx) in sorted(F["lemma"].items(), reverse=True)]

@@ -50,7 +50,8 @@ static const char USAGE[] =
     "  --progress S            plain progress line every S s when stdout is not a terminal\n"
     "                          (default 5; 0: none)\n"
     "  --quiet                 no progress output (events still go to stderr)\n"
-    "stdin: 'add X Y [W]', 'remove INDEX', 'remove X Y' edit the clients and re-plan.\n"
+    "stdin: 'add X Y [W]', 'remove INDEX', 'remove X Y' edit the clients and re-plan; 'gone N':\n"
+    "robot N was taken off the floor (it leaves the plan; the robots stop avoiding it).\n"
     "SIGINT/SIGTERM: broadcast TSC_ESTOP STOP, exit 0 once every robot confirmed it (1 if not).\n"
     "Exit: 0 deployed (--until-deployed) or stopped; 1 failure; 2 bad usage or input; 3 no robot.\n";
 

@@ -275,6 +275,13 @@ static void stdin_line(app_t *a, const char *line)
     if (cmd.kind == TSC_DSP_CMD_NONE) {
         return;
     }
+    if (cmd.kind == TSC_DSP_CMD_GONE) {
+        if (tsc_dsp_forget(a->d, sim_now_us(a), (uint8_t)cmd.index, &a->out) != 0) {
+            say(a, "stdin: gone %zu: no such robot", cmd.index);
+        }
+        handle(a);
+        return;
+    }
     if (tsc_dsp_cmd_apply(&cmd, &a->clients, msg, sizeof msg) != 0) {
         say(a, "stdin: %s", msg);
         return;

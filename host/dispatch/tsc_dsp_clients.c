@@ -188,6 +188,21 @@ static int parse_remove(char **words, size_t n, tsc_dsp_cmd_t *cmd, char *err, s
     return -1;
 }
 
+static int parse_gone(char **words, size_t n, tsc_dsp_cmd_t *cmd, char *err, size_t err_size)
+{
+    char *end = NULL;
+    errno = 0;
+    unsigned long node = n == 2u ? strtoul(words[1], &end, 10) : 0ul;
+    if (n != 2u || errno != 0 || end == words[1] || *end != '\0' || words[1][0] == '-' || node < 1ul ||
+        node > 127ul) {
+        snprintf(err, err_size, "usage: gone N (a robot's node id, 1..127)");
+        return -1;
+    }
+    cmd->kind = TSC_DSP_CMD_GONE;
+    cmd->index = (size_t)node;
+    return 0;
+}
+
 int tsc_dsp_cmd_parse(const char *line, tsc_dsp_cmd_t *cmd, char *err, size_t err_size)
 {
     memset(cmd, 0, sizeof *cmd);
@@ -213,7 +228,10 @@ int tsc_dsp_cmd_parse(const char *line, tsc_dsp_cmd_t *cmd, char *err, size_t er
     if (strcmp(words[0], "remove") == 0) {
         return parse_remove(words, n, cmd, err, err_size);
     }
-    snprintf(err, err_size, "unknown command '%s' (add X Y [W], remove INDEX, remove X Y)", words[0]);
+    if (strcmp(words[0], "gone") == 0) {
+        return parse_gone(words, n, cmd, err, err_size);
+    }
+    snprintf(err, err_size, "unknown command '%s' (add X Y [W], remove INDEX, remove X Y, gone N)", words[0]);
     return -1;
 }
 

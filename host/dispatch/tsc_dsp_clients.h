@@ -7,6 +7,8 @@
  *     add X Y [W]      append a client (metres; weight, default 1)
  *     remove INDEX     remove the client at 0-based INDEX (the order of summary.json)
  *     remove X Y       remove the client nearest to (X, Y), if within TSC_DSP_CLIENT_MATCH_M
+ *     gone N           robot N was taken off the floor (the dispatcher forgets it; not a
+ *                      client edit: tsc_dsp_cmd_apply refuses it)
  * Blank lines and lines starting with '#' are ignored. The last client cannot be removed.
  * Pure (no I/O); the set is heap-allocated.
  */
@@ -32,7 +34,8 @@ typedef enum {
     TSC_DSP_CMD_NONE = 0,      /* blank or comment */
     TSC_DSP_CMD_ADD,
     TSC_DSP_CMD_REMOVE_INDEX,
-    TSC_DSP_CMD_REMOVE_AT
+    TSC_DSP_CMD_REMOVE_AT,
+    TSC_DSP_CMD_GONE           /* index: the node id, 1..127 */
 } tsc_dsp_cmd_kind_t;
 
 typedef struct {

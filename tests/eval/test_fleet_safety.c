@@ -3,7 +3,8 @@
  * target, no dispatcher, so only the robots' own filters keep them apart). Each scenario
  * asserts the separation (no two centres closer than r_i + r_j + 0.025 m, half the default
  * margin), that every robot arrives (or, where the scenario stops it, that it stops) and the
- * time taken. */
+ * time taken against the slowest robot's time alone (1.35 x for pairs and three, 1.6 x for
+ * eight swapping sides, 1.7 x with a fifth of the poses lost). */
 #include <check.h>
 #include <math.h>
 #include <stdio.h>
@@ -85,12 +86,25 @@ static result_t play(scene_t *sc, const char *name)
     return res;
 }
 
-/* Everyone arrives within max_s, never closer than contact + CLEARANCE_M. */
-static void arrives(scene_t *sc, const char *name, double max_s)
+/* The time the slowest robot needs alone: straight at its speed, plus the Kobuki's ramps. */
+static double alone_s(const scene_t *sc)
+{
+    double t = 0.0;
+    for (size_t i = 0; i < sc->m; i++) {
+        const tsc_sim_robot_t *r = &sc->r[i];
+        t = fmax(t, hypot(r->tx_m - r->x_m, r->ty_m - r->y_m) / r->speed_m_s + 1.5);
+    }
+    return t;
+}
+
+/* Everyone arrives within ratio times alone_s, never closer than contact + CLEARANCE_M. */
+static void arrives(scene_t *sc, const char *name, double ratio)
 {
     result_t res = play(sc, name);
+    const double max_s = ratio * alone_s(sc);
     ck_assert_msg(res.st.deployed, "%s: not every robot arrived", name);
-    ck_assert_msg(res.time_s <= max_s, "%s: %.1f s, more than %.1f s", name, res.time_s, max_s);
+    ck_assert_msg(res.time_s <= max_s, "%s: %.1f s, more than %.2f x %.1f s alone", name, res.time_s, ratio,
+                  alone_s(sc));
     ck_assert_msg(res.gap_m >= CLEARANCE_M, "%s: %.3f m clear of contact", name, res.gap_m);
     ck_assert_uint_eq(res.st.contacts, 0u);
 }
@@ -101,7 +115,7 @@ START_TEST(head_on_pair)
     scene(&sc);
     robot(&sc, 0.0, 0.0, 4.0, 0.0, SPEED);
     robot(&sc, 4.0, 0.0, 0.0, 0.0, SPEED);
-    arrives(&sc, "head-on", 40.0); /* 20 s straight */
+    arrives(&sc, "head-on", 1.35);
 }
 END_TEST
 
@@ -111,7 +125,7 @@ START_TEST(crossing_at_right_angles)
     scene(&sc);
     robot(&sc, -2.0, 0.0, 2.0, 0.0, SPEED);
     robot(&sc, 0.0, -2.0, 0.0, 2.0, SPEED); /* both at the centre at the same time */
-    arrives(&sc, "90-degree crossing", 35.0);
+    arrives(&sc, "90-degree crossing", 1.35);
 }
 END_TEST
 
@@ -121,7 +135,7 @@ START_TEST(fast_overtakes_slow)
     scene(&sc);
     robot(&sc, 0.0, 0.0, 5.0, 0.0, 0.3);
     robot(&sc, 0.8, 0.0, 3.5, 0.0, 0.12);
-    arrives(&sc, "overtaking", 35.0);
+    arrives(&sc, "overtaking", 1.35);
 }
 END_TEST
 
@@ -131,7 +145,7 @@ START_TEST(parked_robot_on_the_path)
     scene(&sc);
     robot(&sc, 0.0, 0.0, 4.0, 0.0, SPEED);
     robot(&sc, 2.0, 0.0, 2.0, 0.0, SPEED); /* its target is where it stands */
-    arrives(&sc, "parked on the path", 40.0);
+    arrives(&sc, "parked on the path", 1.35);
 }
 END_TEST
 
@@ -143,7 +157,7 @@ START_TEST(three_meet_at_one_point)
         double a = 2.0 * PI * k / 3.0;
         robot(&sc, 2.0 * cos(a), 2.0 * sin(a), -2.0 * cos(a), -2.0 * sin(a), SPEED);
     }
-    arrives(&sc, "three meeting", 60.0);
+    arrives(&sc, "three meeting", 1.35);
 }
 END_TEST
 
@@ -156,7 +170,7 @@ START_TEST(eight_swap_antipodes)
         double a = 2.0 * PI * k / 8.0;
         robot(&sc, 2.5 * cos(a), 2.5 * sin(a), -2.5 * cos(a), -2.5 * sin(a), SPEED);
     }
-    arrives(&sc, "eight antipodal", 90.0);
+    arrives(&sc, "eight antipodal", 1.6);
 }
 END_TEST
 
@@ -171,7 +185,7 @@ START_TEST(stale_peer)
     sc.r[1].mute = true;
     sc.r[1].mute_from_s = 7.0;
     sc.r[1].mute_to_s = 9.0;
-    arrives(&sc, "stale peer", 45.0);
+    arrives(&sc, "stale peer", 1.35);
 }
 END_TEST
 
@@ -185,7 +199,7 @@ START_TEST(dead_peer)
     robot(&sc, 5.0, 0.5, 1.5, 0.05, SPEED);
     sc.r[1].dies = true;
     sc.r[1].dies_s = 10.0;
-    arrives(&sc, "dead peer", 50.0);
+    arrives(&sc, "dead peer", 1.35);
 }
 END_TEST
 
@@ -219,7 +233,7 @@ START_TEST(pose_loss_eight_swap)
     }
     sc.cfg.pose_loss = 0.2;
     sc.cfg.plant_seed = 5u;
-    arrives(&sc, "eight antipodal, 20 % poses lost", 90.0);
+    arrives(&sc, "eight antipodal, 20 % poses lost", 1.7);
 }
 END_TEST
 

@@ -805,6 +805,15 @@ START_TEST(test_clients_file_and_commands)
     ck_assert_int_eq(tsc_dsp_cmd_parse("remove -1", &cmd, msg, sizeof msg), -1);
     ck_assert_int_eq(tsc_dsp_cmd_parse("jump 1 2", &cmd, msg, sizeof msg), -1);
     ck_assert_ptr_nonnull(strstr(msg, "unknown command"));
+    ck_assert_int_eq(tsc_dsp_cmd_parse("gone 12", &cmd, msg, sizeof msg), 0);
+    ck_assert_int_eq(cmd.kind, TSC_DSP_CMD_GONE);
+    ck_assert_uint_eq(cmd.index, 12u);
+    ck_assert_int_eq(tsc_dsp_cmd_apply(&cmd, &c, msg, sizeof msg), -1); /* not a client edit */
+    const char *bad_gone[] = {"gone", "gone 0", "gone 128", "gone -3", "gone 2x", "gone 1 2"};
+    for (size_t i = 0; i < sizeof bad_gone / sizeof bad_gone[0]; i++) {
+        ck_assert_int_eq(tsc_dsp_cmd_parse(bad_gone[i], &cmd, msg, sizeof msg), -1);
+        ck_assert_ptr_nonnull(strstr(msg, "gone N"));
+    }
     ck_assert_int_eq(tsc_dsp_cmd_parse("remove 0", &cmd, msg, sizeof msg), 0);
     ck_assert_int_eq(tsc_dsp_cmd_apply(&cmd, &c, msg, sizeof msg), 0);
     ck_assert_int_eq(tsc_dsp_cmd_apply(&cmd, &c, msg, sizeof msg), -1); /* the last one stays */

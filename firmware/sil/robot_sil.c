@@ -69,7 +69,8 @@ static void usage(FILE *out)
             "  --loop-hz N          control loop rate, 10..1000 (default 100)\n"
             "  --speedup S          simulated time runs S times faster than wall time (default 1;\n"
             "                       every timeout is in simulated time)\n"
-            "  --traj FILE          write t,x,y,theta,state,alpha,rho,omega (true pose) to FILE\n"
+            "  --traj FILE          write t,x,y,theta,state,alpha,rho,omega,wall_s (true pose;\n"
+            "                       wall_s: the monotonic clock, shared by every robot) to FILE\n"
             "  --traj-period S      trajectory sample period in s (default 0.05)\n"
             "  --base MODE          pipe (default: plant in process) | pty (plant behind a pty,\n"
             "                       through the serial driver) | a device path such as\n"
@@ -310,12 +311,14 @@ static void sleep_until(double t_s)
     }
 }
 
+/* wall_s: simulated time pauses when the process runs late, and each robot's t starts at its
+ * own start, so t cannot align several robots' files; the monotonic clock can. */
 static void write_traj(FILE *f, double t, const tsc_plant_t *plant, const tsc_node_view_t *v)
 {
     tsc_plant_pose_t p = tsc_plant_pose(plant);
-    fprintf(f, "%.3f,%.4f,%.4f,%.4f,%s,%.4f,%.4f,%.4f\n", t, p.x_m, p.y_m, p.theta_rad,
+    fprintf(f, "%.3f,%.4f,%.4f,%.4f,%s,%.4f,%.4f,%.4f,%.6f\n", t, p.x_m, p.y_m, p.theta_rad,
             tsc_wire_state_name((unsigned)v->state), (double)v->alpha_rad, (double)v->rho_m,
-            (double)v->omega_rad_s);
+            (double)v->omega_rad_s, mono_s());
 }
 
 static void node_config(const options_t *o, tsc_node_config_t *cfg)
@@ -429,7 +432,7 @@ int main(int argc, char **argv)
             fprintf(stderr, PROG ": --traj %s: %s\n", o.traj_path, strerror(errno));
             return 1;
         }
-        fprintf(traj, "t,x,y,theta,state,alpha,rho,omega\n");
+        fprintf(traj, "t,x,y,theta,state,alpha,rho,omega,wall_s\n");
     }
     if (!o.quiet) {
         fprintf(stderr, PROG ": node %u on %s, %s at %.3f m/s, %u Hz, speed-up %g, base %s\n", o.node_id, o.can,

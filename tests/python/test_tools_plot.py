@@ -1,6 +1,9 @@
-"""tsc-plot: PNGs of the asked pixel size from a fixture run folder, its summary.json, a bus log."""
+"""tsc-plot: PNGs of the asked pixel size from a fixture run folder, its summary.json, a bus log;
+footprints and the closest approach on the fixture and on a real tsc-sim run."""
 import json
+import math
 import struct
+import subprocess
 
 import can
 import pytest
@@ -85,3 +88,110 @@ def test_bus_log_with_bad_frames_still_plots(run_dir, tmp_path, capsys):
 def test_bad_size_is_refused(run_dir):
     with pytest.raises(SystemExit):
         plot.main([str(run_dir), "--size", "big"])
+
+
+# ---- footprints and the closest approach ------------------------------------------------------
+
+def _patch(fig, gid):
+    found = [p for ax in fig.axes for p in ax.patches if p.get_gid() == gid]
+    assert len(found) == 1, f"{len(found)} patches with gid {gid!r}"
+    return found[0]
+
+
+def _artist(fig, gid):
+    found = [a for ax in fig.axes for a in ax.get_children() if a.get_gid() == gid]
+    assert len(found) == 1, f"{len(found)} artists with gid {gid!r}"
+    return found[0]
+
+
+def _draw(fig, path):
+    """Render for real (Agg) and write the PNG."""
+    fig.canvas.draw()
+    fig.savefig(path, format="png", dpi=fig.dpi)
+    return png_size(path)
+
+
+def test_footprints_and_closest_approach_from_the_paths(run_dir, tmp_path):
+    """The fixture's summary has no radii and no closest approach: radii come from TSC_STATUS
+    in its bus log, the closest approach from trajectories.csv (recomputed here by brute force
+    over the rows, both robots being sampled at the same times)."""
+    run = plot.load(run_dir)
+    fig = plot.figure(run, (1200, 480))
+    s = json.loads((run_dir / "summary.json").read_text())
+    for r in s["robots"]:
+        final = _patch(fig, f"footprint-final-{r['id']}")
+        assert final.radius == pytest.approx(0.18)  # TSC_STATUS Radius_m of the fixture's frames
+        assert final.center == pytest.approx(tuple(r["final"][:2]))
+        start = _patch(fig, f"footprint-start-{r['id']}")
+        assert start.center == pytest.approx(tuple(r["start"][:2])) and start.get_linestyle() == "--"
+        assert start.get_alpha() < final.get_alpha() or not start.get_fill()
+    rows = {}
+    for line in (run_dir / "trajectories.csv").read_text().splitlines()[1:]:
+        t, rid, x, y = line.split(",")[:4]
+        rows.setdefault(t, {})[int(rid)] = (float(x), float(y))
+    best = min((math.dist(p[1], p[2]), float(t), p[1], p[2]) for t, p in rows.items() if len(p) == 2)
+    a, b = _patch(fig, "closest-1"), _patch(fig, "closest-2")
+    assert a.center == pytest.approx(best[2], abs=1e-9) and b.center == pytest.approx(best[3], abs=1e-9)
+    assert math.dist(a.center, b.center) == pytest.approx(best[0], abs=1e-9)
+    line = _artist(fig, "closest-line")
+    assert list(line.get_xdata()) == pytest.approx([best[2][0], best[3][0]])
+    label = _artist(fig, "closest-label").get_text()
+    assert label == f"closest {best[0]:.3f} m\nrobots 1 and 2, t = {best[1]:.1f} s"
+    assert "closest approach (paths)" in [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert _draw(fig, tmp_path / "fp.png") == (1200, 480)
+
+
+@pytest.fixture(scope="module")
+def sim_run(tmp_path_factory, root, build_dir):
+    """A real tsc-sim run of the demo's Fig. 4 scenario, every robot with its own footprint."""
+    sim = build_dir / "host" / "tsc-sim"
+    assert sim.exists(), f"{sim} is missing: run 'make all' first"
+    d = tmp_path_factory.mktemp("sim")
+    robots = (root / "tests/demo/scenarios/fig4-robots.csv").read_text().splitlines()
+    radii = ["0.15", "0.177", "0.2", "0.12"]
+    (d / "robots.csv").write_text("\n".join([robots[0] + ",radius_m"] + [f"{r},{q}" for r, q in zip(robots[1:], radii)])
+                                  + "\n")
+    out = d / "run"
+    subprocess.run([str(sim), "--clients", str(root / "tests/demo/scenarios/fig4-clients.csv"), "--robots",
+                    str(d / "robots.csv"), "--profile", "unicycle", "--out", str(out), "--quiet"], check=True)
+    return out
+
+
+def test_sim_run_draws_each_footprint_and_the_reported_closest_approach(sim_run):
+    s = json.loads((sim_run / "summary.json").read_text())
+    fig = plot.figure(plot.load(sim_run))
+    by_id = {r["id"]: r for r in s["robots"]}
+    assert sorted(round(r["radius_m"], 3) for r in by_id.values()) == [0.12, 0.15, 0.18, 0.2]  # as TSC_STATUS carries them
+    for rid, r in by_id.items():
+        final = _patch(fig, f"footprint-final-{rid}")
+        assert final.radius == r["radius_m"]
+        assert final.center == pytest.approx(tuple(r["final"][:2]))
+    c = s["min_separation"]
+    assert c["source"] == "ground truth" and c["t"] > 0  # mid-run, not at the start
+    a, b = c["pair"]
+    pa, pb = _patch(fig, f"closest-{a}"), _patch(fig, f"closest-{b}")
+    assert (pa.radius, pb.radius) == (by_id[a]["radius_m"], by_id[b]["radius_m"])
+    # placed from truth.csv (sampled every 0.1 s) at the reported time: the distance agrees
+    assert math.dist(pa.center, pb.center) == pytest.approx(s["min_separation_m"], abs=0.002)
+    label = _artist(fig, "closest-label").get_text()
+    assert label == f"closest {s['min_separation_m']:.3f} m\nrobots {a} and {b}, t = {c['t']:.1f} s"
+    assert "closest approach (ground truth)" in [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+
+
+def test_sim_run_png_from_the_command_line(sim_run, tmp_path):
+    out = tmp_path / "sim.png"
+    assert plot.main([str(sim_run), "-o", str(out), "--size", "1000x400"]) == 0
+    assert png_size(out) == (1000, 400)
+
+
+def test_bad_truth_file_is_named(sim_run, tmp_path, capsys):
+    bad = tmp_path / "run"
+    bad.mkdir()
+    for name in ("summary.json", "trajectories.csv"):
+        (bad / name).write_text((sim_run / name).read_text())
+    (bad / "truth.csv").write_text("t,id,x,y,theta,state\n0.0,1,1.0,2.0,0.78,0\n0.1,1,oops,2.0,0.78,0\n")
+    with pytest.raises(SystemExit) as exc:
+        plot.main([str(bad), "-o", str(tmp_path / "x.png")])
+    assert exc.value.code == 2
+    assert f"{bad / 'truth.csv'}:3: field 'x': not a number: 'oops'" in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()

@@ -1,13 +1,18 @@
 """tsc-plot: a PNG in the style of the paper's Fig. 4 and 6 from a run or a bus log.
 
 Panels: (a) trajectories per robot with the clients coloured by the robot serving them, the
-start (triangle) and final pose (dot with a heading tick) of each robot and the waypoints
-sent; (b) alpha over time per robot (Fig. 4c); (c) H over time, measured and planned
+start (triangle) and final pose (dot with a heading tick) of each robot, its footprint (a
+circle of its radius) at the final pose and, faded, at the start, the waypoints sent, and the
+closest approach of two robots (both footprints where they were then, the distance in a
+label); (b) alpha over time per robot (Fig. 4c); (c) H over time, measured and planned
 (Fig. 4d, 6c). A panel without data is left out; the PNG has exactly the pixel size asked.
 
-Inputs: a dispatcher run folder or its summary.json (trajectories.csv and bus.log next to
-it are used when present: paths, and alpha from TSC_STATUS), or a bus log alone (.log,
-.asc, .blf, candump -L text): poses, alpha and waypoints, no clients and no H.
+Inputs: a dispatcher run folder or its summary.json (trajectories.csv, truth.csv and bus.log
+next to it are used when present: paths, true poses, and alpha from TSC_STATUS), or a bus
+log alone (.log, .asc, .blf, candump -L text): poses, alpha, waypoints and radii, no clients
+and no H. Footprint radii: the summary's `radius_m`, else TSC_STATUS Radius_m, else a
+Kobuki's 0.177 m. Closest approach: the summary's `min_separation` (the robots placed from
+truth.csv when it is ground truth, else from their paths), else computed from the paths.
 Times: summary times as written; bus-log times from the log's first frame.
 """
 import argparse
@@ -21,8 +26,9 @@ from typing import Optional
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
-from . import cli, log
+from . import cli, log, separation
 
 COLORS = ["red", "blue", "green", "black", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"]
 START_COLOR = "gold"  # the paper's yellow start triangles
@@ -40,12 +46,30 @@ class Track:
     path: list = field(default_factory=list)  # (t, x, y, theta)
     alpha: list = field(default_factory=list)  # (t, alpha_rad)
     waypoints: list = field(default_factory=list)  # (epoch, seq, final, x, y)
+    radius_m: Optional[float] = None  # footprint; None: not known (drawn as a Kobuki's)
 
     def first_pose(self):
         return self.start or (self.path[0][1:] if self.path else None)
 
     def last_pose(self):
         return self.final or (self.path[-1][1:] if self.path else None)
+
+    def radius(self) -> float:
+        return self.radius_m if self.radius_m is not None else separation.DEFAULT_RADIUS_M
+
+    def position_track(self) -> separation.Track:
+        return separation.Track.of([p[:3] for p in self.path])
+
+
+@dataclass
+class Closest:
+    """The closest approach of two robots, as the run reports it or as computed from paths."""
+
+    pair: tuple  # (id, id)
+    t: float
+    distance_m: float
+    positions: tuple  # ((x, y), (x, y)) of pair[0] and pair[1] at t
+    source: str  # what the positions are: "ground truth", "measured poses", "paths"
 
 
 @dataclass
@@ -56,6 +80,7 @@ class Run:
     assignment: list = field(default_factory=list)  # robot id per client
     H: list = field(default_factory=list)  # (t_s, measured_s, planned_s)
     skipped: int = 0  # bus-log frames not decoded (unknown or refused)
+    closest: Optional[Closest] = None  # None: computed from the paths when drawn
 
     def track(self, rid):
         if rid not in self.tracks:
@@ -82,6 +107,8 @@ def load_bus_log(path, run=None, paths=True, time_scale=1.0):
             run.track(node).path.append((t, values["X_m"], values["Y_m"], values["Theta_rad"]))
         elif name == "TSC_STATUS":
             run.track(node).alpha.append((t, values["Alpha_rad"]))
+            if "Radius_m" in values and run.track(node).radius_m is None:
+                run.track(node).radius_m = values["Radius_m"]
         elif name == "TSC_WAYPOINT" and not had_waypoints:
             run.track(node).waypoints.append((values["PlanEpoch"], values["Seq"], bool(values["Final"]),
                                               values["X_m"], values["Y_m"]))
@@ -104,7 +131,7 @@ def load_summary(path):
               H=[tuple(h) for h in s.get("H", [])])
     for r in s.get("robots", []):
         track = run.track(int(r["id"]))
-        track.speed, track.clients = r.get("speed"), r.get("clients")
+        track.speed, track.clients, track.radius_m = r.get("speed"), r.get("clients"), r.get("radius_m")
         track.start = tuple(r["start"]) if r.get("start") else None
         track.final = tuple(r["final"]) if r.get("final") else None
         track.waypoints = [(w["epoch"], w["seq"], bool(w["final"]), w["x"], w["y"]) for w in r.get("waypoints", [])]
@@ -117,7 +144,39 @@ def load_summary(path):
     bus_log = folder / "bus.log"
     if bus_log.exists():
         load_bus_log(bus_log, run, paths=not traj.exists(), time_scale=float(s.get("speedup") or 1.0))
+    run.closest = _reported_closest(s, run, folder / "truth.csv")
     return run
+
+
+def _reported_closest(s, run, truth_path):
+    """The summary's closest approach, each robot placed where it was at that time: from the
+    true poses when the summary's figure is ground truth and truth.csv is there, else from
+    the paths. None when the summary has none (it is then computed from the paths)."""
+    c, d = s.get("min_separation"), s.get("min_separation_m")
+    if not c or d is None:
+        return None
+    a, b = (int(i) for i in c["pair"])
+    t = float(c.get("t", c.get("t_s", 0.0)))
+    source = c.get("source", "measured poses")
+    if source == "ground truth" and truth_path.exists():
+        tracks = separation.read_run_tracks(truth_path)
+    else:
+        tracks = {rid: tr.position_track() for rid, tr in run.tracks.items() if tr.path}
+    if a not in tracks or b not in tracks:
+        return None
+    return Closest((a, b), t, float(d), (tracks[a].at(t), tracks[b].at(t)), source)
+
+
+def closest_of(run) -> Optional[Closest]:
+    """The run's closest approach: as reported, else computed from the robots' paths (None
+    with fewer than two paths)."""
+    if run.closest is not None:
+        return run.closest
+    tracks = {rid: tr.position_track() for rid, tr in run.tracks.items() if tr.path}
+    got = separation.closest(tracks)
+    if got is None:
+        return None
+    return Closest(got.pair, got.t, got.distance_m, got.positions, "paths")
 
 
 def load(path):
@@ -163,13 +222,19 @@ def _trajectories(ax, run, colors):
                         alpha=1.0 if epoch == last else 0.35, ls="none", zorder=3)
         start, end = track.first_pose(), track.last_pose()
         if start:
+            ax.add_patch(Circle(start[:2], track.radius(), fill=False, ec=color, lw=0.8, ls="--", alpha=0.45,
+                                zorder=2, gid=f"footprint-start-{rid}"))
             ax.plot(start[0], start[1], marker="^", ms=11, color=START_COLOR, mec="black", ls="none", zorder=4)
         if end:
+            ax.add_patch(Circle(end[:2], track.radius(), fc=color, ec=color, alpha=0.25, lw=1.2, zorder=2,
+                                gid=f"footprint-final-{rid}"))
             ax.plot(end[0], end[1], marker="o", ms=8, color=color, mec="black", ls="none", zorder=4)
             if len(end) > 2:
                 ax.plot([end[0], end[0] + size * math.cos(end[2])], [end[1], end[1] + size * math.sin(end[2])],
                         color="black", lw=1.5, zorder=5)
+    _closest(ax, run)
     ax.plot([], [], marker="^", color=START_COLOR, mec="black", ls="none", label="start")
+    ax.plot([], [], marker="o", ms=10, color="lightgray", alpha=0.6, ls="none", label="footprint")
     ax.plot([], [], marker="o", color="white", mec="black", ls="none", label="final pose")
     ax.plot([], [], marker="x", color="gray", ls="none", label="waypoint (* final)")
     ax.set_aspect("equal", adjustable="datalim")
@@ -178,6 +243,28 @@ def _trajectories(ax, run, colors):
     ax.set_title("(a) trajectories and clients")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small", loc="best")
+
+
+def _closest(ax, run):
+    """Both footprints at the closest approach (dotted), their centres joined, and a label."""
+    c = closest_of(run)
+    if c is None:
+        return
+    for rid, (x, y) in zip(c.pair, c.positions):
+        ax.add_patch(Circle((x, y), run.track(rid).radius(), fill=False, ec="black", lw=1.0, ls=":", zorder=6,
+                            gid=f"closest-{rid}"))
+    (xa, ya), (xb, yb) = c.positions
+    ax.plot([xa, xb], [ya, yb], color="black", lw=1.0, zorder=6, gid="closest-line",
+            label=f"closest approach ({c.source})")
+    ax.annotate(closest_label(c), ((xa + xb) / 2, (ya + yb) / 2), xytext=(12, 12), textcoords="offset points",
+                fontsize="small", zorder=7, gid="closest-label",
+                bbox=dict(boxstyle="round", fc="white", ec="black", alpha=0.85),
+                arrowprops=dict(arrowstyle="-", color="black", lw=0.8))
+
+
+def closest_label(c: Closest) -> str:
+    """The closest-approach label: distance, pair and time."""
+    return f"closest {c.distance_m:.3f} m\nrobots {c.pair[0]} and {c.pair[1]}, t = {c.t:.1f} s"
 
 
 def _extent(run):
@@ -215,8 +302,8 @@ def _h(ax, run, letter):
     ax.legend(fontsize="small")
 
 
-def plot(run, out, size_px=(1500, 500), dpi=100):
-    """Write the PNG of `run` to `out`, exactly size_px (width, height) pixels. Returns out."""
+def figure(run, size_px=(1500, 500), dpi=100) -> Figure:
+    """The figure of `run`, size_px (width, height) pixels at dpi, on an Agg canvas."""
     width, height = size_px
     fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
     FigureCanvasAgg(fig)
@@ -238,7 +325,12 @@ def plot(run, out, size_px=(1500, 500), dpi=100):
             _h(ax, run, next(letters))
     fig.suptitle(run.title)
     fig.tight_layout()
-    fig.savefig(out, format="png", dpi=dpi)
+    return fig
+
+
+def plot(run, out, size_px=(1500, 500), dpi=100):
+    """Write the PNG of `run` to `out`, exactly size_px (width, height) pixels. Returns out."""
+    figure(run, size_px, dpi).savefig(out, format="png", dpi=dpi)
     return out
 
 

@@ -2,7 +2,8 @@
 # The three demo runs on vcan0 (called by demo.sh inside tools/vcan-run). For each run: one
 # tsc-robot-sil process per robot of the scenario, then tsc-dispatch --until-deployed with its
 # logs in OUT/<run>/; the robots' exit lines (with their loop overrun counts) go to
-# OUT/<run>/robots.log, the dispatcher's events to OUT/<run>/dispatch.log.
+# OUT/<run>/robots.log, their true poses to OUT/<run>/robot<id>.csv, the dispatcher's events
+# to OUT/<run>/dispatch.log.
 set -uo pipefail
 OUT=$1
 SCEN=tests/demo/scenarios
@@ -18,7 +19,8 @@ run() { # NAME SCENARIO PROFILE MODE TITLE
     mkdir -p "$dir"
     while IFS=, read -r id x y th v; do
         build/firmware/tsc-robot-sil --can $CAN --node "$id" --pose "$x,$y,$th" --speed "$v" --profile "$profile" \
-            --omega-max 3.14159 --speedup $SPEEDUP --loop-hz $LOOP_HZ 2>>"$dir/robots.log" &
+            --omega-max 3.14159 --speedup $SPEEDUP --loop-hz $LOOP_HZ --traj "$dir/robot$id.csv" \
+            2>>"$dir/robots.log" &
         pids+=($!)
     done < <(tail -n +2 "$SCEN/$scen-robots.csv")
     build/host/tsc-dispatch --can $CAN --clients "$SCEN/$scen-clients.csv" --robots-file "$SCEN/$scen-robots.csv" \

@@ -1,4 +1,4 @@
-# Evaluation (issue 9): included by host/sim.mk, after every fragment it uses.
+# Evaluation: included by host/sim.mk, after every fragment it uses.
 EVAL_DIR := $(BUILD)/eval
 EVAL_BASE_SRCS := tests/eval/eval_base.c $(REG_SIM_SRCS) $(REG_SRCS)
 
@@ -8,13 +8,17 @@ $(eval $(call program,$(EVAL_DIR)/eval_deploy,$(sort tests/eval/eval_deploy.c $(
 
 EVAL_BINS := $(EVAL_DIR)/eval_opt $(EVAL_DIR)/eval_reg $(EVAL_DIR)/eval_deploy $(TSC_SIM)
 
-.PHONY: eval bench-eval
-## eval: the paper's results and ours (issue 9), out/eval/ and tests/eval/RESULTS.md (a few minutes)
+.PHONY: eval eval-safety bench-eval
+## eval: the paper's results and ours, out/eval/ and tests/eval/RESULTS.md (a few minutes)
 eval: $(EVAL_BINS)
 	$(PY) tests/eval/eval.py --build $(BUILD) --out $(OUT)/eval --results tests/eval/RESULTS.md
 
+## eval-safety: the safety run alone (100 deployments per setting, both ways), out/eval-safety/; exit 1 on a missed bar
+eval-safety: $(EVAL_BINS)
+	$(PY) tests/eval/eval.py --build $(BUILD) --out $(OUT)/eval-safety --only safety
+
 BENCH_TARGETS += bench-eval
-## bench-eval: the evaluation on fewer trials, out/bench/eval/ (seconds)
+## bench-eval: the evaluation on fewer trials (the safety run included), out/bench/eval/ (seconds)
 bench-eval: $(EVAL_BINS)
 	$(PY) tests/eval/eval.py --build $(BUILD) --out $(OUT)/bench/eval --quick
 

@@ -1,12 +1,15 @@
 #!/usr/bin/env python3
-"""The evaluation of issue 9: runs the C evaluation programs and tsc-sim, writes tables
-(Markdown + CSV) and PNG plots into OUT, and with --results the README's Results section.
+"""The evaluation: runs the C evaluation programs and tsc-sim, writes tables (Markdown + CSV)
+and PNG plots into OUT, and with --results the README's Results section.
 
     eval.py --build build --out out/eval --results tests/eval/RESULTS.md     (make eval)
     eval.py --build build --out out/bench/eval --quick                      (make bench-eval)
+    eval.py --build build --out out/eval-safety --only safety [--quick]     (the safety run alone)
 
 Every number in the tables is computed here from the programs' CSV output of this run.
 --quick runs the same pipeline on fewer trials (for make bench); it never writes RESULTS.md.
+Exit 1 when the safety run misses one of its bars (safety.BARS), after writing everything
+(not with --quick, whose few deployments are for timing and ratios, not for the bars).
 """
 import argparse
 import csv
@@ -30,8 +33,10 @@ import numpy as np  # noqa: E402
 
 from tsc_tools.cli import progress  # noqa: E402
 
-FULL = dict(fig5=200, lemma=200, reg=10000, deploy=50)
-QUICK = dict(fig5=40, lemma=50, reg=400, deploy=6)
+import safety  # noqa: E402  (tests/eval/safety.py, next to this file)
+
+FULL = dict(fig5=200, lemma=200, reg=10000, deploy=50, safety=safety.FULL_RUNS)
+QUICK = dict(fig5=40, lemma=50, reg=400, deploy=6, safety=safety.QUICK_RUNS)
 SEED0 = 1                 # instance k of fig5, lemma1 and deploy uses seed SEED0 + k
 REG_SEED = "0x7C5C2023"   # bench-reg's seed: the ideal Kobuki rows are its targets
 REG_CONFIGS = [("kobuki", s) for s in ("0.15", "0.2", "0.3", "0.5")] + [("unicycle", s) for s in ("0.5", "0.8")]
@@ -39,7 +44,8 @@ METHODS = ["gradient", "kmeans", "paper", "exact", "global"]
 SCENARIOS = [("fig4", "unicycle"), ("fig6", "kobuki")]
 FACTS = {}               # figures quoted by the Results summary, filled as the tables are made
 FIGURES = ["fig5_box.png", "reg.png", "deploy.png", "scenario_H.png", "clients_speed.png",
-           "fig4-paper.png", "fig4-direct.png", "fig6-paper.png", "fig6-direct.png"]
+           "fig4-paper.png", "fig4-direct.png", "fig6-paper.png", "fig6-direct.png", "safety.png",
+           "safety-k8.png"]
 
 
 def machine():
@@ -383,6 +389,103 @@ def scenario_tables(r, runs, note):
     return t
 
 
+# ---- item 6: safety ------------------------------------------------------------------------
+
+SAFETY_SETTINGS = safety.SETTINGS + [safety.CHECK]
+
+
+def safety_tables(r, n, note, draw_worst):
+    """The safety run (tests/eval/safety.py): tables, a summary plot and (draw_worst) the
+    tightest deployment of each setting run again and drawn by tsc-plot. Returns (table,
+    interventions table, failures)."""
+    with progress(desc="eval: safety", total=len(SAFETY_SETTINGS) * n["safety"], unit="instance") as bar:
+        t0 = time.monotonic()
+        rows = safety.run_all(r.build, SAFETY_SETTINGS, n["safety"], r.out / "safety-scratch", r.jobs, bar)
+        r.seconds["safety"] = time.monotonic() - t0
+    shutil.rmtree(r.out / "safety-scratch", ignore_errors=True)
+    safety.write_raw(rows, r.raw / "safety.csv")
+    stats = [safety.stats(s, rows) for s in SAFETY_SETTINGS]
+    t = Table("safety", f"Safety: avoidance on (default) against --separation-m 0, {n['safety']} deployments per setting",
+              ["setting", "seeds", "deployments with a contact: on / off", "contacts: on / off",
+               "closest - contact, least (m): on / off", "closest - contact, mean on (m)", "deployed (%): on / off",
+               "mean deployment time (s): on / off", "time on/off (ratio of means)", "time on/off, largest",
+               "final H / tsc-plan global: max / mean", "bars"], note)
+    ti = Table("safety_interventions", "Safety: interventions per deployment (mean over the deployments, avoidance on)",
+               ["setting"] + [label for _, label in safety.INTERVENTIONS], note)
+    failures = []
+    for st in stats:
+        s_ = st.setting
+        bad = st.failures()
+        failures += [f"{s_.name}: {b}" for b in bad]
+        t.add(f"{s_.name}: {s_.title}", f"{s_.seed0}..{s_.seed0 + st.n - 1}",
+              f"{st.contact_runs[0]} / {st.contact_runs[1]} of {st.n}", f"{st.contacts[0]} / {st.contacts[1]}",
+              f"{st.clearance_min_m[0]:+.3f} / {st.clearance_min_m[1]:+.3f}", f"{st.clearance_mean_m:+.3f}",
+              f"{100 * st.deployed[0]:.0f} / {100 * st.deployed[1]:.0f}",
+              f"{st.time_mean_s[0]:.1f} / {st.time_mean_s[1]:.1f}", f(st.time_ratio), f(st.time_ratio_max),
+              f"{st.H_ratio_max:.4f} / {st.H_ratio_mean:.4f}", "pass" if not bad else "FAIL: " + "; ".join(bad))
+        ti.add(s_.name, *[f(st.per_deployment[k], 2) for k, _ in safety.INTERVENTIONS])
+        if not draw_worst:
+            continue
+        d = safety.rerun_worst(r.build, st, r.out / "safety-runs" / s_.name)
+        plot = [sys.executable, "-m", "tsc_tools.plot", str(d), "-o", str(r.out / f"safety-{s_.name}.png"),
+                "--title", f"{s_.name} seed {st.worst_seed}: the least clearance of the setting, avoidance on"]
+        subprocess.run(plot, check=True, capture_output=True, env=dict(os.environ, PYTHONPATH="tools"))
+    FACTS["safety"] = stats
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), dpi=100)
+    names = [st.setting.name for st in stats]
+    for k, (tag, label) in enumerate((("on", "avoidance on"), ("off", "--separation-m 0"))):
+        clear = [[float(x[f"closest_m_{tag}"]) - float(x[f"contact_m_{tag}"]) for x in rows if x["setting"] == nm]
+                 for nm in names]
+        pos = np.arange(len(names)) * 2.5 + k * 0.9
+        b = axes[0].boxplot(clear, positions=pos, widths=0.8, patch_artist=True)
+        for box in b["boxes"]:
+            box.set_facecolor("tab:blue" if tag == "on" else "tab:red")
+            box.set_alpha(0.5)
+        axes[0].plot([], [], color="tab:blue" if tag == "on" else "tab:red", lw=6, alpha=0.5, label=label)
+    axes[0].axhline(0.0, color="black", lw=1, label="contact")
+    axes[0].axhline(safety.CLEARANCE_MIN_M, color="tab:green", ls="--", lw=1, label=f"bar +{safety.CLEARANCE_MIN_M} m")
+    axes[0].set_xticks(np.arange(len(names)) * 2.5 + 0.45, names)
+    axes[0].set_ylabel("closest approach - contact distance [m]")
+    axes[0].set_title("closest approach per deployment")
+    axes[0].legend(fontsize="small")
+    ratios = [[float(x["time_s_on"]) / float(x["time_s_off"]) for x in rows if x["setting"] == nm] for nm in names]
+    axes[1].boxplot(ratios, showmeans=True, meanline=True, meanprops=dict(color="red"))
+    axes[1].axhline(safety.TIME_RATIO_MAX, color="tab:green", ls="--", lw=1, label=f"bar {safety.TIME_RATIO_MAX}x (on the means)")
+    axes[1].set_xticks(range(1, len(names) + 1), names)
+    axes[1].set_ylabel("deployment time: on / --separation-m 0")
+    axes[1].set_title("time cost of avoidance per deployment (red: mean)")
+    axes[1].legend(fontsize="small")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(r.out / "safety.png")
+    plt.close(fig)
+    t.note += (f" The {2 * len(rows)} simulations and {len(rows)} plans took {r.seconds['safety']:.0f} s wall "
+               f"({r.jobs} at a time).")
+    return t, ti, failures
+
+
+def safety_note(r, target, mach, n):
+    sim = r.cmd("safety-sim", ["build/host/tsc-sim", "--clients", "CLIENTS.csv", "--robots", "ROBOTS.csv", "--profile",
+                               "PROFILE", "--out", "DIR", "--quiet"])[0]
+    plan = r.cmd("safety-plan", ["build/host/tsc-plan", "--clients", "CLIENTS.csv", "--robots", "ROBOTS.csv",
+                                 "--method", "global"])[0]
+    seeds = "; ".join(f"{s.name}: {s.seed0}..{s.seed0 + n['safety'] - 1}" for s in SAFETY_SETTINGS)
+    return (f"Made by `{target}` (per instance `{r.commands[sim]}`, the same with `--separation-m 0`, and "
+            f"`{r.commands[plan]}`; instances drawn by "
+            f"tests/eval/safety.py). Seeds: {seeds}. Machine: {mach}.")
+
+
+def report_safety(failures, enforced):
+    """Print the bars and what missed them; the exit status: 1 when a bar is missed and the
+    bars are enforced (the full run; the quick run has too few deployments to judge them)."""
+    verdict = "every setting passes" if not failures else ("FAILED" if enforced else "missed (not enforced on --quick)")
+    print(f"safety bars ({safety.BARS}): {verdict}")
+    for line in failures:
+        print(f"  {'FAIL' if enforced else 'miss'} {line}")
+    return 1 if failures and enforced else 0
+
+
 # ---- the report ----------------------------------------------------------------------------
 
 def main(argv=None):
@@ -392,19 +495,31 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="fewer trials (make bench-eval)")
     ap.add_argument("--results", help="write the README's Results section here (full runs only)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--only", choices=["safety"], help="run only this part (no RESULTS.md)")
     ns = ap.parse_args(argv)
-    if ns.quick and ns.results:
+    if (ns.quick or ns.only) and ns.results:
         ap.error("--results needs the full run")
     n = QUICK if ns.quick else FULL
     r = Runner(ns.build, ns.out, ns.jobs)
+    target = "make bench-eval" if ns.quick else "make eval"
+    mach = machine()
+    if ns.only == "safety":
+        t0 = time.monotonic()
+        tables = safety_tables(r, n, safety_note(r, "eval.py --only safety" + (" --quick" if ns.quick else ""), mach, n),
+                               not ns.quick)
+        print(f"eval.py --only safety: {time.monotonic() - t0:.1f} s wall on {mach}; outputs in {r.out}")
+        for t in tables[:2]:
+            t.write(r.out)
+            print()
+            print(t.markdown())
+        return report_safety(tables[2], not ns.quick)
     t0 = time.monotonic()
     r.run_all(tasks(r, n))
     runs = scenarios(r)
+    tsafe, tinter, failures = safety_tables(r, n, safety_note(r, target, mach, n), not ns.quick)
     wall = time.monotonic() - t0
     ru = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = ru.ru_utime + ru.ru_stime
-    target = "make bench-eval" if ns.quick else "make eval"
-    mach = machine()
 
     def note(*names, seeds):
         cmds = "; ".join(f"`{r.commands[x]}`" for x in names)
@@ -421,7 +536,7 @@ def main(argv=None):
     td, dinfo = deploy(r, n, note("deploy-fig4", "deploy-fig6", seeds=f"{inst} (N = {n['deploy']})"))
     ts = scenario_tables(r, runs, note(*[f"{a}-{m}" for a, _ in SCENARIOS for m in ("paper", "direct")],
                                        seeds="the demo's scenario files (tests/demo/gen_scenarios.py: seeds 4 and 6)"))
-    tables = [t5, tl, ti, tp, td, ts]
+    tables = [t5, tl, ti, tp, td, ts, tsafe, tinter]
     for t in tables:
         t.write(r.out)
     (r.out / "gradient.json").write_text(json.dumps(grad))
@@ -431,7 +546,7 @@ def main(argv=None):
         print(t.markdown())
     if ns.results:
         write_results(Path(ns.results), r, tables, dict(grad, **dinfo, cpu=cpu), wall, mach)
-    return 0
+    return report_safety(failures, not ns.quick)
 
 
 def summary():
@@ -473,6 +588,16 @@ def summary():
     mono = [k for k, v in F["monotone"].items() if v]
     if mono:
         out.append("- Faster robots serve more clients (strictly increasing with speed) in: " + ", ".join(mono) + ".")
+    sts = F["safety"]
+    bad = [st.setting.name for st in sts if st.failures()]
+    n_all = sum(st.n for st in sts)
+    off = sum(st.contact_runs[1] for st in sts)
+    out.append(f"- Safety ({n_all} deployments in {len(sts)} settings, each also run with --separation-m 0): "
+               f"{sum(st.contact_runs[0] for st in sts)} with a contact against {off} without avoidance; "
+               f"the least gap between two footprints {min(st.clearance_min_m[0] for st in sts):+.3f} m; "
+               f"mean deployment time {min(st.time_ratio for st in sts):.3f}-{max(st.time_ratio for st in sts):.3f}x "
+               f"the runs without avoidance; final H at most {max(st.H_ratio_max for st in sts):.4f}x tsc-plan's. "
+               + ("Every bar holds in every setting." if not bad else "Bars missed in: " + ", ".join(bad) + "."))
     return "\n".join(out)
 
 
@@ -482,7 +607,7 @@ def write_results(path, r, tables, info, wall, mach):
     figdir.mkdir(exist_ok=True)
     for name in FIGURES:
         shutil.copyfile(r.out / name, figdir / name)
-    t5, tl, ti, tp, td, ts = tables
+    t5, tl, ti, tp, td, ts, tsafe, tinter = tables
     lo, hi = info["first_wp_min"], info["first_wp_max"]
     first_wp = f"{lo:.2f} s" if f"{lo:.2f}" == f"{hi:.2f}" else f"{lo:.2f}-{hi:.2f} s"
     rel = "figures"
@@ -564,6 +689,29 @@ held at its final value after a deployment.
 
 {td.markdown()}
 ![Deployment]({rel}/deploy.png)
+
+### 6. Safety: footprints, peer avoidance and conflict-aware dispatch
+
+Every deployment through the simulator twice: with avoidance on (the default: every robot's
+safety filter keeps r_i + r_j + 0.05 m between centres, and the dispatcher resolves predicted
+conflicts before it sends) and with `--separation-m 0` (the paper's behaviour), from the same
+instance; and `tsc-plan --method global` from the same starts. Settings: fig4 (200 clients in
+10 m x 10 m, the paper's 4 unicycles at its starts, 0.5-0.8 m/s), fig4-random (the same from
+random starts), fig6 (the paper's 2 Kobukis at its starts, 50 clients in 3 m x 3 m), k8
+(8 Kobukis at random starts and headings in 5 m x 5 m, 120 clients, speeds uniform in
+0.1-0.3 m/s), and k8-unseen (k8 on seeds {safety.UNSEEN_SEED0} on, never used while the filter and the
+dispatcher were tuned: a check that the method is general). Random starts are at least
+{safety.START_GAP_M} m apart and {safety.START_WALL_M} m inside the square; every robot has a Kobuki's
+0.177 m footprint, so contact is 0.354 m. Closest approach: the smallest centre distance of
+any two robots in the simulator's ground truth, checked after every robot tick; a contact is
+two footprints starting to overlap (both bumpers trip). Deployment time: from the first
+waypoint to the fleet holding its converged plan. Bars, avoidance on: {safety.BARS}.
+The tightest deployment of each setting is drawn below (footprints, and the closest approach marked).
+
+{tsafe.markdown()}
+{tinter.markdown()}
+![Safety]({rel}/safety.png)
+![The tightest k8 deployment]({rel}/safety-k8.png)
 """
     path.write_text(text)
 

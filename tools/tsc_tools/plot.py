@@ -242,7 +242,7 @@ def _trajectories(ax, run, colors):
     ax.set_ylabel("y [m]")
     ax.set_title("(a) trajectories and clients")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", loc="best")
+    ax.legend(fontsize="small" if len(run.tracks) <= 4 else "x-small", loc="best", framealpha=0.6)
 
 
 def _closest(ax, run):

@@ -4,6 +4,8 @@ Every robot is a build/firmware/tsc-robot-sil process (the robot firmware on the
 ideal unicycle profile), every run is checked from what tsc-dispatch logs (summary.json,
 trajectories.csv, bus.log) and, where it matters, from an independent candump capture and the
 robots' own trajectory files. The scenarios are the committed CSVs of tests/demo/scenarios.
+Every run with avoidance on (the default) is also checked for separation: no two robots'
+centres closer than their footprints plus CLEARANCE_M (`assert_separated`).
 """
 import csv
 import json
@@ -17,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from tsc_tools import proto
+from tsc_tools import proto, separation
 
 ROOT = Path(__file__).resolve().parents[2]
 BUILD = ROOT / "build"
@@ -35,6 +37,7 @@ LOOP_HZ = 25
 WATCHDOG_S = 2.0
 LOST_S = 3.0
 STATUS_PERIOD_S = 0.2
+CLEARANCE_M = 0.025  # half the default 0.05 m margin: the least gap between two footprints
 COMMON = ["--speedup", str(SPEEDUP), "--loop-hz", str(LOOP_HZ), "--profile", "unicycle",
           "--watchdog-ms", str(int(WATCHDOG_S * 1000)), "--lost-timeout", str(LOST_S), "--progress", "0"]
 SUMMARY_KEYS = {"scenario", "mode", "method", "speedup", "clients", "assignment", "robots", "H",
@@ -95,6 +98,22 @@ class Fleet:
         with open(self.dir / f"robot{node}.csv") as f:
             return [dict(t=float(r["t"]), x=float(r["x"]), y=float(r["y"]), state=r["state"])
                     for r in csv.DictReader(f)]
+
+    def true_tracks(self, nodes=None):
+        """The true poses of `nodes` (default all), from the robots' files on their wall_s clock."""
+        nodes = nodes or [r["id"] for r in self.robots]
+        return separation.read_robot_trajs({n: self.dir / f"robot{n}.csv" for n in nodes})
+
+
+def assert_separated(tracks, source):
+    """Every pair of tracks (robots with the default footprint) at least r_i + r_j + CLEARANCE_M
+    apart at every moment both tracks cover. Returns the tightest pair."""
+    pairs = separation.approaches(tracks)
+    assert len(pairs) == len(tracks) * (len(tracks) - 1) // 2, f"{source}: tracks do not overlap in time"
+    worst = min(pairs, key=lambda a: a.clearance_m)
+    assert worst.clearance_m >= CLEARANCE_M, \
+        f"{source}: robots {worst.pair} {worst.distance_m:.3f} m apart at t = {worst.t:.2f} (contact {worst.contact_m:.3f} m)"
+    return worst
 
 
 class Dispatch:
@@ -229,6 +248,17 @@ def test_fig4_final_H_matches_tsc_plan(fig4):
     assert measured[0] > 2 * measured[-1]  # from the corner to the optimum
 
 
+def test_fig4_keeps_every_pair_apart(fig4):
+    """From the robots' true poses, from the poses the dispatcher logged (trajectories.csv,
+    its clock), and as the dispatcher itself measured it (summary.json)."""
+    truth = assert_separated(fig4["fleet"].true_tracks(), "true poses")
+    logged = assert_separated(separation.read_run_tracks(fig4["log"] / "trajectories.csv"), "trajectories.csv")
+    s = fig4["summary"]
+    assert s["min_separation"]["source"] == "measured poses"
+    assert s["min_separation_m"] >= 2 * separation.DEFAULT_RADIUS_M + CLEARANCE_M, s["min_separation"]
+    assert abs(truth.distance_m - logged.distance_m) < 0.05, (truth, logged)  # odometry and truth agree
+
+
 def test_fig4_logs_follow_their_formats(fig4):
     s = fig4["summary"]
     assert SUMMARY_KEYS <= set(s)
@@ -286,6 +316,7 @@ def test_killed_robot_clients_go_to_the_rest():
     assert by_id[4]["clients"] == 0 and by_id[4]["role"] == "lost"
     assert sum(by_id[i]["clients"] for i in (1, 2, 3)) == len(s["clients"])
     assert s["epochs"] >= 2
+    assert_separated(fleet.true_tracks([1, 2, 3]), "true poses of the survivors")  # robot 4's file died with it
 
 
 def test_killed_dispatcher_every_robot_stops_then_a_new_one_takes_over():
@@ -337,6 +368,7 @@ def test_killed_dispatcher_every_robot_stops_then_a_new_one_takes_over():
         assert len(after) > 10
         assert max(math.hypot(r["x"] - after[0]["x"], r["y"] - after[0]["y"]) for r in after) < 0.002
     assert moving >= 2, "the host died before the fleet moved"
+    assert_separated(fleet.true_tracks(), "true poses, both dispatchers and the stop between")
     # the second dispatcher: one epoch past the newest the robots report
     old_epoch = max(v["PlanEpoch"] for _, name, _, v in frames if name == "TSC_ROBOT_HEARTBEAT")
     assert old_epoch >= 1
@@ -376,6 +408,7 @@ def test_paper_mode_sends_one_waypoint_per_iteration():
     assert moved < 0.05 or "no better than iteration" in last, last
     # Iterating from measured poses (within the arrival radius of the iterates) may settle in
     # another fixed point of the mean than tsc-plan's exact iterates: bounds, not equality.
+    assert_separated(fleet.true_tracks(), "true poses")
     H_paper = tsc_plan_H(SCEN / "fig4-small-clients.csv", SCEN / "fig4-small-robots.csv", "paper")
     H_global = tsc_plan_H(SCEN / "fig4-small-clients.csv", SCEN / "fig4-small-robots.csv", "global")
     assert 0.99 * H_global <= s["H_final_s"] <= 1.15 * H_paper, (s["H_final_s"], H_paper, H_global)
@@ -415,6 +448,7 @@ def test_clients_change_while_running_then_sigint_stops_the_fleet():
     assert [c[:2] for c in s["clients"]] == [[8, 1], [8, 2], [9, 1]]
     for r in s["robots"]:
         assert r["state"] == "ESTOP", r
+    assert_separated(fleet.true_tracks(), "true poses")
 
 
 # ---- refusals -------------------------------------------------------------------------------------

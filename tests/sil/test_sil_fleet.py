@@ -3,8 +3,10 @@
 Runs inside tools/vcan-run (see `make test-sil`). Each robot must announce itself, accept
 its configuration (and refuse a bad one with the reason), acknowledge its waypoints, track
 at its constant speed, pass its intermediate waypoint and stop at the final one within the
-arrival radius, and report all of it; a candump -L capture of the whole run must decode
-against proto/tsc.dbc with zero unknown or undecodable frames.
+arrival radius, and report all of it; no two robots may come closer than their footprints
+and half the default margin (from their true poses and from the poses they broadcast); a
+candump -L capture of the whole run must decode against proto/tsc.dbc with zero unknown or
+undecodable frames.
 """
 import csv
 import math
@@ -18,8 +20,8 @@ from pathlib import Path
 import can
 import pytest
 
-from tsc_tools import proto
-from test_dispatch import read_bus_log
+from tsc_tools import proto, separation
+from test_dispatch import assert_separated, read_bus_log
 
 ROOT = Path(__file__).resolve().parents[2]
 ROBOT = ROOT / "build" / "firmware" / "tsc-robot-sil"
@@ -243,6 +245,16 @@ def test_tracks_at_constant_speed(run):
         speeds.sort()
         median = speeds[len(speeds) // 2]
         assert abs(median - speed) <= 0.02 * speed, f"robot {node}: median {median:.3f} m/s, set {speed}"
+
+
+def test_every_pair_keeps_its_separation(run):
+    """Every robot has the default footprint (separation.DEFAULT_RADIUS_M, a Kobuki's) and
+    avoidance on: no centre distance below r_i + r_j + 0.025 m, from the true poses
+    (the robots' files, on their shared wall_s clock) and from the TSC_POSE frames the
+    host heard (its receive times)."""
+    assert_separated(separation.read_robot_trajs(run["traj"]), "true poses")
+    assert_separated({n: separation.Track.of([(t, v["X_m"], v["Y_m"]) for t, v in run["host"].seen("TSC_POSE", n)])
+                      for n in FLEET}, "TSC_POSE")
 
 
 def test_robots_exit_cleanly_on_sigint(run):

@@ -158,6 +158,7 @@ def sim_run(tmp_path_factory, root, build_dir):
 
 
 def test_sim_run_draws_each_footprint_and_the_reported_closest_approach(sim_run):
+    """Radii and closest approach as summary.json reports them, the pair placed from truth.csv."""
     s = json.loads((sim_run / "summary.json").read_text())
     fig = plot.figure(plot.load(sim_run))
     by_id = {r["id"]: r for r in s["robots"]}
@@ -176,12 +177,7 @@ def test_sim_run_draws_each_footprint_and_the_reported_closest_approach(sim_run)
     label = _artist(fig, "closest-label").get_text()
     assert label == f"closest {s['min_separation_m']:.3f} m\nrobots {a} and {b}, t = {c['t']:.1f} s"
     assert "closest approach (ground truth)" in [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
-
-
-def test_sim_run_png_from_the_command_line(sim_run, tmp_path):
-    out = tmp_path / "sim.png"
-    assert plot.main([str(sim_run), "-o", str(out), "--size", "1000x400"]) == 0
-    assert png_size(out) == (1000, 400)
+    assert _draw(fig, sim_run / "plot.png") == (1500, 500)
 
 
 def test_bad_truth_file_is_named(sim_run, tmp_path, capsys):

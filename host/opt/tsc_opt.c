@@ -3,6 +3,7 @@
 #include <string.h>
 
 #include "opt/tsc_opt_internal.h"
+#include "opt/tsc_opt_par.h"
 
 static const char *const METHOD_NAMES[] = {"paper", "exact", "global"};
 
@@ -15,13 +16,15 @@ void tsc_opt_config_default(tsc_opt_config_t *cfg, tsc_opt_method_t method)
     cfg->median_tol = 1e-7;
     cfg->median_steps = 2;
     cfg->sample_cap = 2000;
+    cfg->threads = 1;
 }
 
 static bool config_ok(const tsc_opt_config_t *cfg)
 {
     return cfg != NULL && (unsigned)cfg->method <= (unsigned)TSC_OPT_GLOBAL &&
            cfg->max_iter >= 1u && cfg->restarts >= 1u && cfg->median_steps >= 1u &&
-           cfg->sample_cap >= 1u && cfg->median_tol > 0.0 && cfg->median_tol < 1.0;
+           cfg->sample_cap >= 1u && cfg->median_tol > 0.0 && cfg->median_tol < 1.0 &&
+           cfg->threads >= 1u && cfg->threads <= TSC_OPT_PAR_MAX_THREADS;
 }
 
 size_t tsc_opt_rows(const tsc_opt_config_t *cfg)
@@ -38,7 +41,7 @@ size_t tsc_opt_work_size(const tsc_opt_config_t *cfg, size_t n, size_t m)
         return 0;
     }
     return cfg->method == TSC_OPT_GLOBAL ? tsc_opt_global_work_size(cfg, n, m)
-                                         : tsc_opt_lwork_size(m);
+                                         : tsc_opt_lwork_size(m, n);
 }
 
 static bool coord_ok(double v)
@@ -102,7 +105,7 @@ int tsc_opt_solve(const tsc_opt_config_t *cfg, const tsc_opt_clients_t *clients,
         return TSC_OPT_OK;
     }
     tsc_opt_lwork_t lw;
-    tsc_opt_lwork_carve(&lw, work, robots->m);
+    tsc_opt_lwork_carve(&lw, work, robots->m, clients->n);
     memcpy(res->final_x_m, robots->x_m, robots->m * sizeof *res->final_x_m);
     memcpy(res->final_y_m, robots->y_m, robots->m * sizeof *res->final_y_m);
     tsc_opt_lstats_t st;

@@ -32,11 +32,14 @@ ARRIVAL_M = 0.02  # the node's default (TSC_REG_DEFAULT_ARRIVAL_M)
 EPOCH = 1
 
 # node id: (start pose, speed m/s, intermediate waypoint, final waypoint), Kobuki profile.
+# The paths keep clear of each other (the straight legs of two robots at least 0.8 m apart and
+# stops), so that no robot's safety filter has cause to act: the tests below measure the node
+# alone (speed, waypoints, stops); the peer-avoidance scenarios are in test_sil_safety.py.
 FLEET = {
     1: ((0.0, 0.0, 0.0), 0.20, (0.8, 0.3), (1.2, 1.0)),
     2: ((3.0, 0.0, math.pi / 2), 0.30, (3.2, 1.0), (2.4, 1.8)),
     3: ((0.0, 3.0, -math.pi / 2), 0.40, (1.0, 2.2), (1.6, 3.0)),
-    4: ((3.0, 3.0, math.pi), 0.50, (2.0, 3.5), (1.0, 2.0)),
+    4: ((3.0, 3.0, math.pi), 0.50, (2.4, 3.5), (3.0, 3.9)),
 }
 
 

@@ -27,6 +27,8 @@ FAULTS = ["--dup", "0.3", "--dup-gap-ms", "20", "--reorder", "0.3", "--reorder-f
           "--reorder-max-ms", "60"]
 OK, DUPLICATE, STALE_EPOCH, OUT_OF_ORDER = 0, 1, 2, 3
 ACK_BASE = proto.frame_id(proto.message("TSC_WAYPOINT_ACK"))
+STATUS_BASE = proto.frame_id(proto.message("TSC_STATUS"))
+HOLD = 3
 RESEND_S = 0.15  # wall
 
 
@@ -113,7 +115,7 @@ def deliver(bus, plans, timeout_s=30):
                 bus.send(pending[key])
             next_send = time.monotonic() + RESEND_S
         msg = bus.recv(0.02)
-        if msg is None:
+        if msg is None or msg.arbitration_id & 0x780 != ACK_BASE:
             continue
         name, node, v = proto.decode(msg.arbitration_id, msg.data, msg.is_extended_id, msg.is_remote_frame)
         answers.append((node, v["PlanEpoch"], v["Seq"], v["Result"]))
@@ -121,6 +123,23 @@ def deliver(bus, plans, timeout_s=30):
             pending.pop((node, v["PlanEpoch"], v["Seq"]), None)
     assert not pending, f"never acknowledged: {sorted(pending)}"
     return answers
+
+
+def wait_hold(bus, goals, timeout_s=30):
+    """Reads TSC_STATUS on the host bus until every node of goals {node: last seq} has reported
+    HOLD at its final waypoint (the robots avoid each other, so how long the drive takes
+    depends on the load of the machine; a fixed sleep would not do). Returns the nodes that
+    never did."""
+    waiting = dict(goals)
+    deadline = time.monotonic() + timeout_s
+    while waiting and time.monotonic() < deadline:
+        msg = bus.recv(0.05)
+        if msg is None or msg.arbitration_id & 0x780 != STATUS_BASE:
+            continue
+        _, node, v = proto.decode(msg.arbitration_id, msg.data, msg.is_extended_id, msg.is_remote_frame)
+        if node in waiting and v["State"] == HOLD and v["Final"] == 1 and v["Seq"] == waiting[node]:
+            waiting.pop(node)
+    return sorted(waiting)
 
 
 @pytest.fixture(scope="module")
@@ -133,20 +152,23 @@ def burst():
         fleet = fl.start_fleet(tag)
         robots = {r["id"]: r for r in fleet.robots}
         bus = can.Bus(interface="socketcan", channel=fl.HOST_BUS, ignore_config=True,
-                      can_filters=[{"can_id": ACK_BASE, "can_mask": 0x780, "extended": False}])
+                      can_filters=[{"can_id": ACK_BASE, "can_mask": 0x780, "extended": False},
+                                   {"can_id": STATUS_BASE, "can_mask": 0x780, "extended": False}])
         time.sleep(1.0)  # the robots are up (their start-up check takes 0.25 s)
         first = {n: plan(r, 1, 8, +1) for n, r in robots.items()}
         answers = deliver(bus, first)
         time.sleep(1.0)  # 4 s simulated: about half of the first plan driven
         second = {n: plan(r, 2, 4, -1) for n, r in robots.items()}
         answers += deliver(bus, second)
-        time.sleep(3.0)  # the second plan driven to its end
+        never_held = wait_hold(bus, {n: len(w) - 1 for n, w in second.items()})
+        time.sleep(0.5)  # a few more statuses in the capture, all HOLD
     finally:
         if bus is not None:
             bus.shutdown()
         fl.stop_all(fleet)
         frames, refused = capture.stop() if capture else ([], [])
-    return dict(frames=frames, refused=refused, answers=answers, second=second, fleet=fleet, bridge=bridge.stop())
+    return dict(frames=frames, refused=refused, answers=answers, second=second, fleet=fleet, bridge=bridge.stop(),
+                never_held=never_held)
 
 
 def test_burst_order_rules_hold_at_every_robot(burst):
@@ -186,6 +208,7 @@ def test_burst_every_robot_ends_at_its_second_plan(burst):
             last_status[node] = v
         elif name == "TSC_POSE":
             last_pose[node] = v
+    assert not burst["never_held"], f"never reported HOLD at the end of the second plan: {burst['never_held']}"
     for node, wps in burst["second"].items():
         st = last_status[node]
         assert st["State"] == 3 and st["Seq"] == 3 and st["Final"] == 1, (node, st)  # HOLD at seq 3

@@ -125,8 +125,9 @@ def test_the_control_loop_kept_its_rate(runs):
     for node, f in fig.items():
         j, q = f["junk"], f["quiet"]
         assert j["pose_periods"] > 50 and q["pose_periods"] > 50, (node, f)
-        # the pose period under junk is the quiet one (and the nominal one, give or take the guest)
-        assert abs(j["pose_period_wall_ms_mean"] - q["pose_period_wall_ms_mean"]) < 0.1 * q["pose_period_wall_ms_mean"], (node, f)
+        # junk does not stretch the pose period beyond the quiet one (a loaded guest may make
+        # the quiet periods the slower ones: one-sided), and the median stays the nominal one
+        assert j["pose_period_wall_ms_mean"] < 1.1 * q["pose_period_wall_ms_mean"], (node, f)
         assert abs(j["pose_period_wall_ms_median"] - nominal_ms) < 0.2 * nominal_ms, (node, f)
         # late ticks: no more under junk than in the quiet periods, beyond the guest's noise
         assert j["overruns_per_s"] <= 2.0 * q["overruns_per_s"] + 3.0, (node, f)

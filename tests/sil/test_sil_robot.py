@@ -65,7 +65,7 @@ def test_pty_base_link_drives_to_a_waypoint():
     assert held is not None, "never reached HOLD"
     assert rc == 0, err
     rows = list(csv.DictReader(open(traj)))
-    assert list(rows[0].keys()) == ["t", "x", "y", "theta", "state", "alpha", "rho", "omega"]
+    assert list(rows[0].keys()) == ["t", "x", "y", "theta", "state", "alpha", "rho", "omega", "wall_s"]
     end = rows[-1]
     assert math.hypot(float(end["x"]) - 1.0, float(end["y"]) - 0.5) < 0.04
 

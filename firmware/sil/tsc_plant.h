@@ -99,7 +99,7 @@ typedef struct {
     size_t tx_head, tx_len;
 } tsc_plant_t;
 
-/* Defaults for a profile: Kobuki geometry and limits (DESIGN section 4), 2 kHz sub-steps,
+/* Defaults for a profile: Kobuki geometry and limits (Kobuki documentation), 2 kHz sub-steps,
  * 50 Hz feedback, 0.6 s command timeout, start at the origin, no disturbances.
  * UNICYCLE keeps the geometry (for the encoders) and sets omega_max to pi. */
 void tsc_plant_config_default(tsc_plant_config_t *cfg, tsc_profile_t profile);

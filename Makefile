@@ -92,7 +92,7 @@ $(BUILD)/san/obj/%.o: %.c | $(GEN_HEADERS)
 	$(CC) $(CPPFLAGS) $(CFLAGS) $(XCFLAGS) $(SANFLAGS) -MMD -MP -c $< -o $@
 
 
-.PHONY: all deps test test-unit demo cross bench lint clean help
+.PHONY: all deps test test-long test-unit demo cross bench lint clean help
 
 all: $(ALL_BINS)
 
@@ -104,10 +104,19 @@ deps:
 test-unit: $(UNIT_TESTS) $(SAN_UNIT_TESTS)
 	@set -e; for t in $(UNIT_TESTS) $(SAN_UNIT_TESTS); do echo "== $$t"; CK_DEFAULT_TIMEOUT=120 $$t; done
 
+# Runs each phase of $(1) in order, saying how long each took; stops at the first failure.
+run_phases = set -e; for t in $(1); do s=$$(date +%s); \
+    $(MAKE) --no-print-directory $$t; echo "$(2): $$t passed in $$(( $$(date +%s) - s )) s"; done
+
 ## test: the README's test command: deps, build, then every test phase
 test: deps
 	@$(MAKE) --no-print-directory all
-	@$(MAKE) --no-print-directory test-unit $(TEST_TARGETS)
+	@$(call run_phases,test-unit $(TEST_TARGETS),test)
+
+## test-long: the long batteries make test leaves out (tool start-up in the guest, junk, sanitizers, valgrind)
+test-long: deps
+	@$(MAKE) --no-print-directory all
+	@$(call run_phases,$(LONG_TARGETS),test-long)
 
 demo: deps
 	@$(MAKE) --no-print-directory $(DEMO_TARGETS)

@@ -8,10 +8,16 @@ TEST_TARGETS += test-python
 ## test-sil: four SIL robots and a scripted python-can host on a real vcan bus (tools/vcan-run)
 test-sil: $(BUILD)/firmware/tsc-robot-sil
 	@mkdir -p $(OUT)/test-sil
-	tools/vcan-run --rw $(OUT)/test-sil -- $(PY) -m pytest -q -p no:cacheprovider tests/sil/test_sil_fleet.py tests/sil/test_sil_robot.py tests/sil/test_tools_sil.py \
+	tools/vcan-run --rw $(OUT)/test-sil -- $(PY) -m pytest -q -p no:cacheprovider tests/sil/test_sil_fleet.py tests/sil/test_sil_robot.py \
 	    tests/sil/test_sil_safety.py
 TEST_TARGETS += test-sil
-.PHONY: test-python test-sil
+
+## test-sil-tools: tsc-send, tsc-log, tsc-monitor and tsc-replay against a SIL robot on vcan (each tool start costs about 13 s in the emulated guest), part of make test-long
+test-sil-tools: $(BUILD)/firmware/tsc-robot-sil
+	@mkdir -p $(OUT)/test-sil
+	tools/vcan-run --rw $(OUT)/test-sil -- $(PY) -m pytest -q -p no:cacheprovider tests/sil/test_tools_sil.py
+LONG_TARGETS += test-sil-tools
+.PHONY: test-python test-sil test-sil-tools
 
 # ---- make lint ------------------------------------------------------------------------
 # Product C code (not tests, not the MCU port, which `make cross` compiles with its own

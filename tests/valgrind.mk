@@ -15,4 +15,4 @@ MEMCHECK_CASES += tests/valgrind/plan.sh tests/valgrind/codec.sh tests/valgrind/
 ## test-valgrind: tsc-plan and the codec CLI (and MEMCHECK_PROGRAMS) clean under valgrind memcheck
 test-valgrind: $(MEMCHECK_PROGRAMS)
 	@tests/valgrind/memcheck-run $(BUILD) $(MEMCHECK_CASES)
-TEST_TARGETS += test-valgrind
+LONG_TARGETS += test-valgrind

@@ -1,5 +1,5 @@
 # Virtual-CAN runner (tools/vcan-run, tools/vcan/README.md): its self-test and measurements.
-TEST_TARGETS += test-vcan
+LONG_TARGETS += test-vcan
 BENCH_TARGETS += bench-vcan
 .PHONY: test-vcan bench-vcan
 

@@ -18,18 +18,25 @@ $(eval $(call san_program,$(BUILD)/san/firmware/tsc-robot-sil,$(SIL_ROBOT_SRCS))
 $(eval $(call san_program,$(BUILD)/san/host/tsc-dispatch,$(TSC_DISPATCH_SRCS),-pthread))
 $(eval $(call san_program,$(BUILD)/san/tests/tsc-can-bridge,$(FAULT_BRIDGE_SRCS)))
 
-.PHONY: san-programs test-fault fault-figures
+.PHONY: san-programs test-fault test-fault-long fault-figures
 
 ## san-programs: tsc-robot-sil, tsc-dispatch and tsc-can-bridge under ASan+UBSan, in build/san/
 san-programs: $(SAN_PROGRAMS)
 
-## test-fault: bad input on every command line (native), then the fault scenarios through tsc-can-bridge on two vcan buses and a sanitized fleet run
-test-fault: $(FAULT_BRIDGE) $(SAN_PROGRAMS) $(BUILD)/firmware/tsc-robot-sil $(TSC_DISPATCH) $(BUILD)/host/tsc-plan
+## test-fault: bad input on every command line (native), then the fault scenarios through tsc-can-bridge on two vcan buses
+test-fault: $(FAULT_BRIDGE) $(BUILD)/firmware/tsc-robot-sil $(TSC_DISPATCH) $(BUILD)/host/tsc-plan
 	@mkdir -p $(OUT)/test-fault
 	$(PY) -m pytest -q -p no:cacheprovider tests/fault/test_fault_inputs.py
 	tools/vcan-run --buses 2 --rw $(OUT)/test-fault -- $(PY) -m pytest -q -p no:cacheprovider tests/fault \
-	    --ignore=tests/fault/test_fault_inputs.py
+	    $(addprefix --ignore=,tests/fault/test_fault_inputs.py $(FAULT_LONG))
 TEST_TARGETS += test-fault
+
+## test-fault-long: the long scenarios (junk at half the bus capacity; the sanitized fleet), part of make test-long
+FAULT_LONG := tests/fault/test_fault_junk.py tests/fault/test_fault_san.py
+test-fault-long: $(FAULT_BRIDGE) $(SAN_PROGRAMS) $(BUILD)/firmware/tsc-robot-sil $(TSC_DISPATCH) $(BUILD)/host/tsc-plan
+	@mkdir -p $(OUT)/test-fault
+	tools/vcan-run --buses 2 --rw $(OUT)/test-fault -- $(PY) -m pytest -q -p no:cacheprovider $(FAULT_LONG)
+LONG_TARGETS += test-fault-long
 
 ## fault-figures: the figures of the last test-fault and fuzz runs as Markdown (for tests/fault/RELIABILITY.md)
 fault-figures:

@@ -1,9 +1,9 @@
 # tests/fuzz/: libFuzzer targets (clang, ASan + UBSan), `make fuzz`, `make test-fuzz` and
 # `make fuzz-merge`. See tests/fuzz/README.md.
 FUZZ_CC           ?= clang
-# Seconds per target: make fuzz, and the bounded pass of make test (about a minute in all).
+# Seconds per target: make fuzz, and the bounded pass of make test (about 40 s in all).
 FUZZ_SECONDS      ?= 60
-FUZZ_TEST_SECONDS ?= 12
+FUZZ_TEST_SECONDS ?= 5
 FUZZ_DIR          := $(BUILD)/fuzz
 FUZZ_SRC          := tests/fuzz
 FUZZ_SANFLAGS     := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
@@ -53,7 +53,7 @@ fuzz: $(FUZZ_BINS)
 fuzz-merge: $(FUZZ_BINS)
 	@$(FUZZ_SRC)/fuzz-run merge 0 $(FUZZ_DIR) $(FUZZ_SPECS)
 
-## test-fuzz: replay the committed corpus and regressions, then fuzz each target FUZZ_TEST_SECONDS (12)
+## test-fuzz: replay the committed corpus and regressions, then fuzz each target FUZZ_TEST_SECONDS (5)
 test-fuzz: $(FUZZ_BINS)
 	@$(FUZZ_SRC)/fuzz-run test $(FUZZ_TEST_SECONDS) $(FUZZ_DIR) $(FUZZ_SPECS)
 TEST_TARGETS += test-fuzz

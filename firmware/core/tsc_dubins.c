@@ -1,4 +1,4 @@
-/* Relaxed Dubins distance, closed form of DESIGN section 3. After mirroring the point to the
+/* Relaxed Dubins distance (closed form in firmware/core/README.md). After mirroring the point to the
  * left (y >= 0) the shortest path is a left turn then a straight line (CS) when the point is
  * outside the left turning circle, else a right turn then a left turn (CC). */
 #include "core/tsc_dubins.h"

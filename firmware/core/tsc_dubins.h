@@ -1,6 +1,6 @@
 /* Relaxed Dubins distance: the length of the shortest path with curvature at most 1/r_min
  * from a pose to a point, final heading free (Bui, Soueres, Boissonnat, Laumond 1994; the
- * closed form of DESIGN section 3). It is a lower bound on the path of any forward-moving
+ * closed form is written out in firmware/core/README.md, "Relaxed-Dubins bound"). It is a lower bound on the path of any forward-moving
  * vehicle whose turning radius is at least r_min, so the regulator's paths are measured
  * against it.
  *

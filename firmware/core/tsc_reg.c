@@ -1,4 +1,5 @@
-/* Fixed-time heading regulator: see tsc_reg.h for the contract and DESIGN section 3. */
+/* Fixed-time heading regulator: see tsc_reg.h for the contract and
+ * firmware/core/README.md for the law and why every target is reached. */
 #include "core/tsc_reg.h"
 
 #include <math.h>

@@ -1,4 +1,5 @@
-/* Fixed-time heading regulator (paper eq. 14-16, 22-23, as corrected in DESIGN section 3).
+/* Fixed-time heading regulator (paper eq. 14-16, 22-23, with the corrections of
+ * firmware/core/README.md, "The law").
  *
  * The robot drives at the constant speed lambda; only its turn rate omega is controlled. In
  * polar error coordinates (rho: distance to the target, alpha: bearing of the target minus
@@ -36,7 +37,7 @@
 
 #include "core/tsc_types.h"
 
-/* Kobuki limits (DESIGN section 4): omega_max = min(pi, 2 (0.7 - v) / 0.23). */
+/* Kobuki limits (its documentation: 0.7 m/s per wheel, wheelbase 0.23 m): omega_max = min(pi, 2 (0.7 - v) / 0.23). */
 #define TSC_REG_KOBUKI_WHEEL_MAX_M_S 0.7f
 #define TSC_REG_KOBUKI_WHEELBASE_M 0.23f
 #define TSC_REG_KOBUKI_OMEGA_HW_MAX_RAD_S 3.14159265f

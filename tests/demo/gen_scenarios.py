@@ -4,7 +4,7 @@
     python3 tests/demo/gen_scenarios.py [OUT_DIR]     (default: tests/demo/scenarios)
 
 Standard library only; Python's Mersenne Twister gives the same numbers on every version,
-so the committed CSVs are reproducible. Scenarios (shared/DESIGN.md section 8):
+so the committed CSVs are reproducible. Scenarios (the paper's Fig. 4 simulation and Fig. 6 experiment):
   fig4: 200 uniform clients in 10 m x 10 m (seed 4), 4 robots at the paper's start
         positions, speeds 0.5 0.6 0.7 0.8 m/s, heading pi/4 (the paper gives none).
   fig6: 50 uniform clients in 3 m x 3 m (seed 6), 2 robots at (0.15, 0.75) and

@@ -177,7 +177,7 @@ def scenarios(r):
     return runs
 
 
-# ---- item 1: Fig. 5 ------------------------------------------------------------------------
+# ---- RESULTS.md section 1: Fig. 5 --------------------------------------------------------------
 
 def fig5(r, n, note):
     d = read_csv(r.raw / "fig5.csv")
@@ -230,7 +230,7 @@ def cert(r, n, note):
     return t
 
 
-# ---- item 4: Lemma 1 -----------------------------------------------------------------------
+# ---- RESULTS.md section 4: Lemma 1 -------------------------------------------------------------
 
 def lemma1(r, n, note):
     t = Table("lemma1", f"Lemma 1: does the mean update (eq. 6) raise H? {n['lemma']} instances per setting",
@@ -252,7 +252,7 @@ def lemma1(r, n, note):
     return t
 
 
-# ---- item 3: regulator ---------------------------------------------------------------------
+# ---- RESULTS.md section 3: regulator -----------------------------------------------------------
 
 def reg(r, n, note_ideal, note_plant):
     ti = Table("reg_ideal", f"Regulator on the ideal saturated unicycle (reg_sim), {n['reg']} random targets per row",
@@ -323,7 +323,7 @@ def reg(r, n, note_ideal, note_plant):
     return ti, tp
 
 
-# ---- item 5: deployment --------------------------------------------------------------------
+# ---- RESULTS.md section 5: deployment ----------------------------------------------------------
 
 def deploy(r, n, note):
     t = Table("deploy", f"Deployment through the simulator: paper mode against direct mode, {n['deploy']} instances per setting",
@@ -373,7 +373,7 @@ def deploy(r, n, note):
     return t, dict(first_wp_min=float(fw.min()), first_wp_max=float(fw.max()))
 
 
-# ---- item 2: scenarios ---------------------------------------------------------------------
+# ---- RESULTS.md section 2: scenarios -----------------------------------------------------------
 
 def scenario_tables(r, runs, note):
     t = Table("scenarios", "Fig. 4 and Fig. 6 scenarios through the simulator",
@@ -415,7 +415,7 @@ def scenario_tables(r, runs, note):
     return t
 
 
-# ---- item 6: safety ------------------------------------------------------------------------
+# ---- RESULTS.md section 6: safety --------------------------------------------------------------
 
 SAFETY_SETTINGS = safety.SETTINGS + [safety.CHECK]
 

@@ -1,7 +1,7 @@
 /* Optimizer evaluations on seeded uniform instances, one CSV row per instance (stdout).
  *
- *   eval_opt fig5 TRIALS SEED0 N SIZE_M     the paper's Fig. 5 comparison (issue 9 item 1)
- *   eval_opt lemma1 TRIALS SEED0 N SIZE_M   does the mean update raise H? (item 4)
+ *   eval_opt fig5 TRIALS SEED0 N SIZE_M     the paper's Fig. 5 comparison (RESULTS.md section 1)
+ *   eval_opt lemma1 TRIALS SEED0 N SIZE_M   does the mean update raise H? (section 4)
  *   eval_opt cert TRIALS SEED0 N SIZE_M     each instance's certified lower bound on H
  *
  * Instance k (0-based) has N clients uniform in [0, SIZE_M)^2 from seed SEED0 + k

@@ -1,5 +1,5 @@
 /* QEMU mps2-an386 (Cortex-M4F, AN386 FPGA image) for the PIL images: code in SSRAM1 at 0x0,
- * data in SSRAM2/3 at 0x20000000 (DESIGN section 7). The stack sits at the bottom of RAM so
+ * data in SSRAM2/3 at 0x20000000 (the AN386 memory map, as QEMU models it). The stack sits at the bottom of RAM so
  * an overflow faults instead of running into .data. */
 ENTRY(pil_an386_reset)
 

@@ -1,5 +1,5 @@
 /* Start-up for QEMU's mps2-an386 (Cortex-M4F) running a PIL program with newlib and
- * semihosting (DESIGN section 7): vector table, .data/.bss set-up, FPU enable, argv from the
+ * semihosting (tests/pil/README.md): vector table, .data/.bss set-up, FPU enable, argv from the
  * semihosting command line (qemu -semihosting-config ...,arg=prog,arg=a,arg=b), a fixed heap
  * for newlib's stdio, and fault handlers that end QEMU with a failure instead of hanging.
  * Linked with -nostartfiles, so it also provides _init/_fini. */

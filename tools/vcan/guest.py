@@ -1,4 +1,4 @@
-"""Run one command inside a QEMU guest that has SocketCAN (DESIGN section 6).
+"""Run one command inside a QEMU guest that has SocketCAN (tools/vcan/README.md says how and why).
 
 Per run, a private directory (under $TMPDIR or /tmp) holds what the guest reads and
 writes: guest.conf and cmd.sh (shell-quoted here), rw.list, the exit status, the serial

@@ -37,5 +37,9 @@ lint-py: | $(PY)
 	@$(PY) -m compileall -q tools tests proto > /dev/null
 	@for f in tools/deps.sh tools/deps.d/*.sh .ci/run $(wildcard tests/*/*.sh tests/fuzz/fuzz-run); do bash -n $$f; done
 	@echo "lint-py: Python and shell sources parse"
-LINT_TARGETS += lint-c lint-proto lint-py
-.PHONY: lint-c lint-proto lint-py
+## lint-layers: every #include follows the layer rule (the table in tests/lint/layers.py), transitively
+lint-layers: $(PROTO_GEN_H)
+	@python3 tests/lint/layers.py -I proto -I $(BUILD)/gen -I firmware -I host
+
+LINT_TARGETS += lint-c lint-proto lint-py lint-layers
+.PHONY: lint-c lint-proto lint-py lint-layers

@@ -86,15 +86,6 @@ typedef struct {
     uint32_t peer_forget_ms;        /* a silent peer is avoided this long */
 } tsc_node_config_t;
 
-/* Health figures the port and the base driver report each step (copied into TSC_DIAG). */
-typedef struct {
-    uint8_t can_tx_errors;      /* controller error counters */
-    uint8_t can_rx_errors;
-    uint8_t can_state;          /* TSC_WIRE_CAN_STATE_* */
-    uint32_t bus_off_count;     /* recoveries from bus-off since boot */
-    uint32_t base_bytes_dropped;/* base link bytes the parser threw away */
-    uint32_t loop_overruns;     /* steps that started late by more than a period */
-} tsc_node_health_t;
 
 /* Inputs of one step. rx may be NULL when n_rx is 0; at most TSC_NODE_RX_MAX are read. */
 typedef struct {
@@ -103,7 +94,7 @@ typedef struct {
     bool has_base;              /* a new base sample arrived since the last step */
     tsc_odom_sample_t base;
     bool base_event;            /* bumper, cliff or wheel drop active */
-    tsc_node_health_t health;
+    tsc_health_t health;
 } tsc_node_in_t;
 
 /* Outputs of one step, owned by the caller. */
@@ -173,7 +164,7 @@ typedef struct {
     uint8_t heartbeat_counter;
     uint32_t frames_refused;
     uint32_t encode_errors;
-    tsc_node_health_t health;
+    tsc_health_t health;
     /* peers and the safety filter */
     tsc_peers_t peers;
     tsc_safety_out_t safety;

@@ -1,4 +1,5 @@
-/* Plain data types shared by the firmware core modules (regulator, odometry, node).
+/* Plain data types shared by the firmware layers (core, port, robot) and the host's SocketCAN
+ * edge; nothing here depends on anything but the C library.
  * Float only: the core runs on a Cortex-M4F with a single-precision FPU. */
 #ifndef TSC_TYPES_H
 #define TSC_TYPES_H
@@ -20,6 +21,16 @@ typedef struct {
     float x_m;
     float y_m;
 } tsc_point_t;
+
+/* Health figures the port and the base driver report each step (copied into TSC_DIAG). */
+typedef struct {
+    uint8_t can_tx_errors;      /* controller error counters */
+    uint8_t can_rx_errors;
+    uint8_t can_state;          /* TSC_WIRE_CAN_STATE_* */
+    uint32_t bus_off_count;     /* recoveries from bus-off since boot */
+    uint32_t base_bytes_dropped;/* base link bytes the parser threw away */
+    uint32_t loop_overruns;     /* steps that started late by more than a period */
+} tsc_health_t;
 
 /* Base profiles: what limits the turn rate. */
 typedef enum {

@@ -11,7 +11,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "core/tsc_node.h"
+#include "core/tsc_types.h"
 #include "tsc_codec.h"
 
 #define TSC_PORT_EFULL (-1)  /* transmit queue full: the frame was dropped */
@@ -25,7 +25,7 @@ typedef struct {
     /* Queues one frame: 0 = queued, TSC_PORT_EFULL = dropped, < 0 other error. */
     int (*can_send)(void *can_ctx, const tsc_can_frame_t *f);
     /* Fills the can_* fields of *h (error counters, state, bus-off recoveries). */
-    void (*can_health)(void *can_ctx, tsc_node_health_t *h);
+    void (*can_health)(void *can_ctx, tsc_health_t *h);
 
     void *base_ctx;
     /* Reads up to cap bytes from the base link: count (0 = none), < 0 error. */

@@ -20,6 +20,7 @@
 
 #include "port/linux/tsc_can_linux.h"
 #include "tsc_fault.h"
+#include "tsc_proto.h"
 
 #define PROG "tsc-can-bridge"
 #define RX_BURST 256    /* frames read per socket per wake, so one side cannot starve the other */

@@ -269,9 +269,9 @@ static void build_script(void)
 }
 
 /* CAN health the port reports: error counters rise for a while mid-run. */
-static tsc_node_health_t health_at(uint32_t t_ms)
+static tsc_health_t health_at(uint32_t t_ms)
 {
-    tsc_node_health_t h;
+    tsc_health_t h;
     memset(&h, 0, sizeof h);
     h.can_state = TSC_WIRE_CAN_STATE_ERROR_ACTIVE;
     if (t_ms >= 16500u) {
@@ -307,7 +307,7 @@ static int gen_can_recv(void *ctx, tsc_can_frame_t *f)
     return 1;
 }
 
-static void gen_can_health(void *ctx, tsc_node_health_t *h)
+static void gen_can_health(void *ctx, tsc_health_t *h)
 {
     const gen_t *g = ctx;
     h->can_tx_errors = g->step.health.can_tx_errors;

@@ -13,7 +13,7 @@ static int replay_can_recv(void *ctx, tsc_can_frame_t *f)
     return 1;
 }
 
-static void replay_can_health(void *ctx, tsc_node_health_t *h)
+static void replay_can_health(void *ctx, tsc_health_t *h)
 {
     const pil_port_t *pp = ctx;
     h->can_tx_errors = pp->in->health.can_tx_errors;

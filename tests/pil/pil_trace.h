@@ -43,7 +43,7 @@ typedef struct {
     tsc_can_frame_t rx[TSC_NODE_RX_MAX];
     size_t n_base;
     uint8_t base[PIL_BASE_IN_MAX];
-    tsc_node_health_t health;  /* can_* fields only; the rest is the robot loop's */
+    tsc_health_t health;  /* can_* fields only; the rest is the robot loop's */
 } pil_step_t;
 
 /* Outputs of one step. */

@@ -969,7 +969,7 @@ static int sim_send(void *ctx, const tsc_can_frame_t *f)
     return 0;
 }
 
-static void sim_health(void *ctx, tsc_node_health_t *h)
+static void sim_health(void *ctx, tsc_health_t *h)
 {
     (void)ctx;
     memset(h, 0, sizeof *h);

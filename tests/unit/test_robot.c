@@ -41,7 +41,7 @@ static int can_send(void *ctx, const tsc_can_frame_t *f)
     sent++;
     return 0;
 }
-static void can_health(void *ctx, tsc_node_health_t *h)
+static void can_health(void *ctx, tsc_health_t *h)
 {
     (void)ctx;
     h->can_tx_errors = 0u;

@@ -238,7 +238,7 @@ int tsc_can_linux_send(void *ctx, const tsc_can_frame_t *f)
     return TSC_PORT_EIO;
 }
 
-void tsc_can_linux_health(void *ctx, tsc_node_health_t *h)
+void tsc_can_linux_health(void *ctx, tsc_health_t *h)
 {
     const tsc_can_linux_t *c = ctx;
     h->can_tx_errors = c->tx_errors;

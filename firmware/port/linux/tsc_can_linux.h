@@ -17,7 +17,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "core/tsc_node.h"
+#include "core/tsc_types.h"
 #include "tsc_codec.h"
 
 typedef struct {
@@ -57,7 +57,7 @@ void tsc_can_linux_close(tsc_can_linux_t *c);
  * queue is full (try again later), TSC_PORT_EIO (errno set). */
 int tsc_can_linux_recv(void *ctx, tsc_can_frame_t *f);
 int tsc_can_linux_send(void *ctx, const tsc_can_frame_t *f);
-void tsc_can_linux_health(void *ctx, tsc_node_health_t *h);
+void tsc_can_linux_health(void *ctx, tsc_health_t *h);
 
 /* tsc_can_linux_recv, also telling when the frame was received and whether it is one of
  * this socket's own (meta may be NULL). */

@@ -28,6 +28,8 @@ $(MCU_OBJ)/%.o: %.c | $(GEN_HEADERS)
 # The firmware both Cortex-M4 images run, compiled once: what the PIL holds against the host.
 MCU_FW_SRCS := $(FW_CORE_SRCS) $(KOBUKI_SRCS) $(PROTO_SRCS) firmware/robot/tsc_robot.c
 MCU_PORT_SRCS := $(sort $(wildcard firmware/port/mcu/*.c))
+# The entry point: every target's main lives in firmware/main/.
+MCU_MAIN_SRC := firmware/main/tsc_mcu_main.c
 
 # The node id is compiled into the main; a stamp rebuilds it when MCU_NODE_ID changes.
 MCU_NODE_STAMP := $(BUILD)/mcu/node-id-$(MCU_NODE_ID).stamp
@@ -35,8 +37,8 @@ $(MCU_NODE_STAMP):
 	@mkdir -p $(@D)
 	@rm -f $(BUILD)/mcu/node-id-*.stamp
 	@touch $@
-$(MCU_OBJ)/firmware/port/mcu/tsc_mcu_main.o: MCU_XCFLAGS += -DTSC_MCU_NODE_ID=$(MCU_NODE_ID)
-$(MCU_OBJ)/firmware/port/mcu/tsc_mcu_main.o: $(MCU_NODE_STAMP)
+$(call mcu_objs,$(MCU_MAIN_SRC)): MCU_XCFLAGS += -DTSC_MCU_NODE_ID=$(MCU_NODE_ID)
+$(call mcu_objs,$(MCU_MAIN_SRC)): $(MCU_NODE_STAMP)
 
 MCU_ELF := $(BUILD)/mcu/tsc-robot-stm32f4.elf
 MCU_BIN := $(BUILD)/mcu/tsc-robot-stm32f4.bin
@@ -44,7 +46,7 @@ MCU_LD  := firmware/port/mcu/stm32f407.ld
 
 # newlib-nano for memcpy/memset and libm for sinf/atan2f/...; no syscalls are linked, so any
 # stdio or heap use fails the link.
-$(MCU_ELF): $(call mcu_objs,$(MCU_PORT_SRCS) $(MCU_FW_SRCS)) $(MCU_LD)
+$(MCU_ELF): $(call mcu_objs,$(MCU_MAIN_SRC) $(MCU_PORT_SRCS) $(MCU_FW_SRCS)) $(MCU_LD)
 	@mkdir -p $(@D)
 	$(MCU_CC) $(MCU_LDFLAGS) --specs=nano.specs -T $(MCU_LD) -Wl,-Map=$(@:.elf=.map) -o $@ \
 	    $(filter %.o,$^) -lm

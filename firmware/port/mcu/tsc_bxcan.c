@@ -4,6 +4,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 
+#include "core/tsc_node.h"
 #include "port/mcu/tsc_f4_regs.h"
 #include "port/mcu/tsc_mcu_clock.h"
 #include "port/mcu/tsc_mcu_cpu.h"
@@ -262,7 +263,7 @@ void tsc_bxcan_sce_isr(void)
     TSC_F4_CAN1->MSR = TSC_F4_CAN_MSR_ERRI;
 }
 
-void tsc_bxcan_health(void *ctx, tsc_node_health_t *h)
+void tsc_bxcan_health(void *ctx, tsc_health_t *h)
 {
     const tsc_bxcan_t *c = ctx;
     uint32_t esr = TSC_F4_CAN1->ESR;

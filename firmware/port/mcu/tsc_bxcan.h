@@ -22,7 +22,7 @@
 
 #include <stdint.h>
 
-#include "core/tsc_node.h"
+#include "core/tsc_types.h"
 #include "tsc_codec.h"
 
 #define TSC_BXCAN_BITRATE 500000u
@@ -55,7 +55,7 @@ tsc_bxcan_result_t tsc_bxcan_init(tsc_bxcan_t *c, uint8_t node_id);
 /* Port callbacks (ctx is the tsc_bxcan_t), non-blocking, O(1). */
 int tsc_bxcan_recv(void *ctx, tsc_can_frame_t *f);
 int tsc_bxcan_send(void *ctx, const tsc_can_frame_t *f);
-void tsc_bxcan_health(void *ctx, tsc_node_health_t *h);
+void tsc_bxcan_health(void *ctx, tsc_health_t *h);
 
 /* Interrupt handlers (vector table): CAN1 TX, RX0, SCE. */
 void tsc_bxcan_tx_isr(void);

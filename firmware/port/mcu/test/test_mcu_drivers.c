@@ -257,7 +257,7 @@ START_TEST(can_health_reads_esr_and_counts_bus_off)
 {
     can_setup();
     tsc_f4_can_t *r = &tsc_f4_fake.can1;
-    tsc_node_health_t h;
+    tsc_health_t h;
     memset(&h, 0, sizeof h);
     tsc_bxcan_health(&can, &h);
     ck_assert_uint_eq(h.can_state, TSC_WIRE_CAN_STATE_ERROR_ACTIVE);

@@ -8,7 +8,7 @@ TSC_DSP_SRCS := host/dispatch/tsc_dsp.c host/dispatch/tsc_dsp_fleet.c host/dispa
                 host/traffic/tsc_traffic.c $(TSC_DSP_OPT_SRCS) $(PROTO_SRCS)
 TSC_DISPATCH := $(BUILD)/host/tsc-dispatch
 
-TSC_DISPATCH_SRCS := $(TSC_DSP_SRCS) firmware/port/linux/tsc_can_linux.c host/dispatch/tsc_dispatch_cli.c \
+TSC_DISPATCH_SRCS := $(TSC_DSP_SRCS) $(CAN_LINUX_SRCS) $(CLI_SRCS) host/dispatch/tsc_dispatch_cli.c \
                      host/dispatch/tsc_dispatch_files.c host/dispatch/tsc_dispatch_main.c
 $(eval $(call program,$(TSC_DISPATCH),$(TSC_DISPATCH_SRCS),-pthread))
 

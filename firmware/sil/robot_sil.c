@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include "port/linux/tsc_can_linux.h"
+#include "port/linux/tsc_cli.h"
 #include "port/linux/tsc_serial.h"
 #include "core/tsc_safety.h"
 #include "robot/tsc_robot.h"
@@ -89,19 +90,6 @@ static int fail(const char *fmt, const char *what)
     return 2;
 }
 
-static int parse_double(const char *opt, const char *text, double lo, double hi, double *out)
-{
-    char *end = NULL;
-    errno = 0;
-    double v = strtod(text, &end);
-    if (errno != 0 || end == text || *end != '\0' || !isfinite(v) || v < lo || v > hi) {
-        fprintf(stderr, PROG ": %s: '%s' is not a number in [%g, %g]\n", opt, text, lo, hi);
-        return -1;
-    }
-    *out = v;
-    return 0;
-}
-
 static int parse_uint(const char *opt, const char *text, unsigned lo, unsigned hi, unsigned *out)
 {
     char *end = NULL;
@@ -159,9 +147,9 @@ static int parse_options(int argc, char **argv, options_t *o)
             if (parse_uint("--node", optarg, 1u, 127u, &o->node_id)) return 2;
             break;
         case 'p': if (parse_pose(optarg, o)) return 2; break;
-        case 'v': if (parse_double("--speed", optarg, 0.001, 2.0, &o->speed)) return 2; break;
+        case 'v': if (tsc_cli_option_number(PROG, "--speed", optarg, 0.001, 2.0, NULL, &o->speed)) return 2; break;
         case 'r':
-            if (parse_double("--radius-m", optarg, TSC_SAFETY_RADIUS_MIN_M, TSC_SAFETY_RADIUS_MAX_M, &o->radius_m)) {
+            if (tsc_cli_option_number(PROG, "--radius-m", optarg, TSC_SAFETY_RADIUS_MIN_M, TSC_SAFETY_RADIUS_MAX_M, NULL, &o->radius_m)) {
                 return 2;
             }
             break;
@@ -174,13 +162,13 @@ static int parse_options(int argc, char **argv, options_t *o)
                 return fail("--profile: '%s' is not kobuki or unicycle", optarg);
             }
             break;
-        case 'w': if (parse_double("--omega-max", optarg, 0.001, 20.0, &o->omega_max)) return 2; break;
+        case 'w': if (tsc_cli_option_number(PROG, "--omega-max", optarg, 0.001, 20.0, NULL, &o->omega_max)) return 2; break;
         case 'l':
             if (parse_uint("--loop-hz", optarg, 10u, 1000u, &o->loop_hz)) return 2;
             break;
-        case 's': if (parse_double("--speedup", optarg, 0.01, 1000.0, &o->speedup)) return 2; break;
+        case 's': if (tsc_cli_option_number(PROG, "--speedup", optarg, 0.01, 1000.0, NULL, &o->speedup)) return 2; break;
         case 't': o->traj_path = optarg; break;
-        case 'T': if (parse_double("--traj-period", optarg, 0.001, 60.0, &o->traj_period_s)) return 2; break;
+        case 'T': if (tsc_cli_option_number(PROG, "--traj-period", optarg, 0.001, 60.0, NULL, &o->traj_period_s)) return 2; break;
         case 'b':
             if (strcmp(optarg, "pipe") == 0) {
                 o->base = BASE_PIPE;
@@ -191,13 +179,13 @@ static int parse_options(int argc, char **argv, options_t *o)
                 o->serial_path = optarg;
             }
             break;
-        case 'd': if (parse_double("--duration", optarg, 0.0, 1e7, &o->duration_s)) return 2; break;
+        case 'd': if (tsc_cli_option_number(PROG, "--duration", optarg, 0.0, 1e7, NULL, &o->duration_s)) return 2; break;
         case 'S':
             if (parse_uint("--seed", optarg, 0u, 4294967295u, &o->seed)) return 2;
             break;
-        case 'N': if (parse_double("--noise", optarg, 0.0, 0.5, &o->noise)) return 2; break;
-        case 'L': if (parse_double("--slip", optarg, 0.0, 0.5, &o->slip)) return 2; break;
-        case 'G': if (parse_double("--gyro-noise", optarg, 0.0, 1.0, &o->gyro_noise)) return 2; break;
+        case 'N': if (tsc_cli_option_number(PROG, "--noise", optarg, 0.0, 0.5, NULL, &o->noise)) return 2; break;
+        case 'L': if (tsc_cli_option_number(PROG, "--slip", optarg, 0.0, 0.5, NULL, &o->slip)) return 2; break;
+        case 'G': if (tsc_cli_option_number(PROG, "--gyro-noise", optarg, 0.0, 1.0, NULL, &o->gyro_noise)) return 2; break;
         case 'q': o->quiet = 1; break;
         case 'h': usage(stdout); exit(0);
         default:

@@ -1,5 +1,6 @@
 /* tsc-dispatch's command line (see tsc_dispatch_cli.h). */
 #include "dispatch/tsc_dispatch_cli.h"
+#include "port/linux/tsc_cli.h"
 
 #include <errno.h>
 #include <getopt.h>
@@ -63,36 +64,10 @@ static int usage_error(const char *fmt, const char *what)
     return EXIT_USAGE;
 }
 
-static int parse_num(const char *opt, const char *s, double lo, double hi, double *v)
-{
-    char *end = NULL;
-    errno = 0;
-    double x = strtod(s, &end);
-    if (errno != 0 || end == s || *end != '\0' || !isfinite(x) || x < lo || x > hi) {
-        fprintf(stderr, PROG ": %s: '%s' is not a number in [%g, %g]\n", opt, s, lo, hi);
-        return -1;
-    }
-    *v = x;
-    return 0;
-}
-
-static int parse_u32(const char *opt, const char *s, double lo, double hi, uint32_t *v)
-{
-    double x = 0.0;
-    if (parse_num(opt, s, lo, hi, &x) != 0 || x != floor(x)) {
-        if (x != floor(x)) {
-            fprintf(stderr, PROG ": %s: '%s' is not an integer\n", opt, s);
-        }
-        return -1;
-    }
-    *v = (uint32_t)x;
-    return 0;
-}
-
 static int parse_ms(const char *opt, const char *s, double lo_s, double hi_s, uint32_t *ms)
 {
     double v = 0.0;
-    if (parse_num(opt, s, lo_s, hi_s, &v) != 0) {
+    if (tsc_cli_option_number(PROG, opt, s, lo_s, hi_s, NULL, &v) != 0) {
         return -1;
     }
     *ms = (uint32_t)lround(v * 1000.0);
@@ -144,7 +119,7 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
     case O_LOG: o->log_dir = v; return 0;
     case O_SCENARIO: o->scenario = v; return 0;
     case O_ROBOTS:
-        if (parse_u32("--robots", v, 0.0, 127.0, &u) != 0) return -1;
+        if (tsc_cli_option_u32(PROG, "--robots", v, 0, 127, &u) != 0) return -1;
         if (u == 0u) {
             fprintf(stderr, PROG ": --robots 0: nothing to deploy; at least one robot is needed (1..127)\n");
             return -1;
@@ -161,16 +136,16 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
             return usage_error("--method: '%s' is not global, exact or paper", v);
         }
         return 0;
-    case O_RESTARTS: return parse_u32("--restarts", v, 1.0, 100000.0, &cfg->opt.restarts);
+    case O_RESTARTS: return tsc_cli_option_u32(PROG, "--restarts", v, 1, 100000, &cfg->opt.restarts);
     case O_SEED:
-        if (parse_u32("--seed", v, 0.0, 4294967295.0, &u) != 0) return -1;
+        if (tsc_cli_option_u32(PROG, "--seed", v, 0, 4294967295u, &u) != 0) return -1;
         cfg->opt.seed = u;
         return 0;
-    case O_MAX_ITER: return parse_u32("--max-iter", v, 1.0, 100000.0, &cfg->opt.max_iter);
-    case O_CERTIFY: return parse_num("--certify-seconds", v, 0.0, 3600.0, &cfg->certify_s);
-    case O_THREADS: return parse_u32("--threads", v, 1.0, 64.0, &cfg->opt.threads);
-    case O_TOL: return parse_num("--tolerance", v, 1e-6, 100.0, &cfg->tolerance_m);
-    case O_SPEEDUP: return parse_num("--speedup", v, 0.01, 1000.0, &o->speedup);
+    case O_MAX_ITER: return tsc_cli_option_u32(PROG, "--max-iter", v, 1, 100000, &cfg->opt.max_iter);
+    case O_CERTIFY: return tsc_cli_option_number(PROG, "--certify-seconds", v, 0.0, 3600.0, NULL, &cfg->certify_s);
+    case O_THREADS: return tsc_cli_option_u32(PROG, "--threads", v, 1, 64, &cfg->opt.threads);
+    case O_TOL: return tsc_cli_option_number(PROG, "--tolerance", v, 1e-6, 100.0, NULL, &cfg->tolerance_m);
+    case O_SPEEDUP: return tsc_cli_option_number(PROG, "--speedup", v, 0.01, 1000.0, NULL, &o->speedup);
     case O_PROFILE:
         if (strcmp(v, "kobuki") == 0) {
             cfg->profile = TSC_WIRE_PROFILE_KOBUKI;
@@ -180,26 +155,26 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
             return usage_error("--profile: '%s' is not kobuki or unicycle", v);
         }
         return 0;
-    case O_OMEGA: return parse_num("--omega-max", v, 0.001, 20.0, &cfg->omega_max_rad_s);
+    case O_OMEGA: return tsc_cli_option_number(PROG, "--omega-max", v, 0.001, 20.0, NULL, &cfg->omega_max_rad_s);
     case O_LOOP:
-        if (parse_u32("--loop-hz", v, 10.0, 1000.0, &u) != 0) return -1;
+        if (tsc_cli_option_u32(PROG, "--loop-hz", v, 10, 1000, &u) != 0) return -1;
         cfg->loop_rate_hz = (uint16_t)u;
         return 0;
     case O_GAINS: return parse_gains(v, cfg);
-    case O_ETA: return parse_num("--eta", v, 1e-6, 0.999999, &cfg->eta);
-    case O_ARRIVAL: return parse_num("--arrival", v, 0.001, 1.0, &cfg->arrival_radius_m);
-    case O_SEPARATION: return parse_num("--separation-m", v, 0.0, 10.0, &cfg->separation_m);
-    case O_MARGIN: return parse_num("--margin-m", v, 0.0, 1.0, &cfg->margin_m);
+    case O_ETA: return tsc_cli_option_number(PROG, "--eta", v, 1e-6, 0.999999, NULL, &cfg->eta);
+    case O_ARRIVAL: return tsc_cli_option_number(PROG, "--arrival", v, 0.001, 1.0, NULL, &cfg->arrival_radius_m);
+    case O_SEPARATION: return tsc_cli_option_number(PROG, "--separation-m", v, 0.0, 10.0, NULL, &cfg->separation_m);
+    case O_MARGIN: return tsc_cli_option_number(PROG, "--margin-m", v, 0.0, 1.0, NULL, &cfg->margin_m);
     case O_WATCHDOG:
-        if (parse_u32("--watchdog-ms", v, 50.0, 60000.0, &u) != 0) return -1;
+        if (tsc_cli_option_u32(PROG, "--watchdog-ms", v, 50, 60000, &u) != 0) return -1;
         cfg->watchdog_ms = (uint16_t)u;
         return 0;
     case O_LOST: return parse_ms("--lost-timeout", v, 0.2, 3600.0, &cfg->lost_timeout_ms);
     case O_RTO: return parse_rto(v, cfg);
     case O_CLEAR: cfg->clear_estop = true; return 0;
     case O_UNTIL: o->until_deployed = true; return 0;
-    case O_TIMEOUT: return parse_num("--timeout", v, 0.001, 1e7, &o->timeout_s);
-    case O_PROGRESS: return parse_num("--progress", v, 0.0, 1e6, &o->progress_s);
+    case O_TIMEOUT: return tsc_cli_option_number(PROG, "--timeout", v, 0.001, 1e7, NULL, &o->timeout_s);
+    case O_PROGRESS: return tsc_cli_option_number(PROG, "--progress", v, 0.0, 1e6, NULL, &o->progress_s);
     case O_QUIET: o->quiet = true; return 0;
     default:
         return -1;

@@ -2,6 +2,7 @@
 #include "plan/tsc_plan.h"
 
 #include <errno.h>
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -9,6 +10,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "port/linux/tsc_cli.h"
 #include "opt/tsc_opt.h"
 #include "opt/tsc_opt_cert.h"
 #include "plan/tsc_csv.h"
@@ -37,34 +39,6 @@ typedef struct {
     bool certify;
     double certify_s;
 } args_t;
-
-static int parse_count(const char *s, uint64_t max, uint64_t *v)
-{
-    char *end = NULL;
-    if (s == NULL || s[0] < '0' || s[0] > '9') {
-        return -1;
-    }
-    errno = 0;
-    const unsigned long long x = strtoull(s, &end, 10);
-    if (errno != 0 || *end != '\0' || x > max) {
-        return -1;
-    }
-    *v = (uint64_t)x;
-    return 0;
-}
-
-/* A number of seconds in (0, max]. */
-static int parse_seconds(const char *s, double max, double *v)
-{
-    char *end = NULL;
-    errno = 0;
-    const double x = s != NULL ? strtod(s, &end) : (double)NAN;
-    if (s == NULL || end == s || *end != '\0' || errno != 0 || !(x > 0.0) || !(x <= max)) {
-        return -1;
-    }
-    *v = x;
-    return 0;
-}
 
 static unsigned online_cpus(void)
 {
@@ -104,18 +78,18 @@ static int parse_args(int argc, char **argv, args_t *a, FILE *err)
         } else if (strcmp(opt, "--method") == 0) {
             bad = tsc_opt_method_parse(val, &a->cfg.method);
         } else if (strcmp(opt, "--restarts") == 0) {
-            bad = parse_count(val, COUNT_MAX, &v) != 0 || v == 0;
+            bad = tsc_cli_integer(val, 1, COUNT_MAX, &v) != 0;
             a->cfg.restarts = (uint32_t)v;
         } else if (strcmp(opt, "--max-iter") == 0) {
-            bad = parse_count(val, COUNT_MAX, &v) != 0 || v == 0;
+            bad = tsc_cli_integer(val, 1, COUNT_MAX, &v) != 0;
             a->cfg.max_iter = (uint32_t)v;
         } else if (strcmp(opt, "--seed") == 0) {
-            bad = parse_count(val, UINT64_MAX, &a->cfg.seed);
+            bad = tsc_cli_integer(val, 0, UINT64_MAX, &a->cfg.seed);
         } else if (strcmp(opt, "--threads") == 0) {
-            bad = parse_count(val, THREADS_MAX, &v) != 0 || v == 0;
+            bad = tsc_cli_integer(val, 1, THREADS_MAX, &v) != 0;
             a->cfg.threads = (uint32_t)v;
         } else if (strcmp(opt, "--certify-seconds") == 0) {
-            bad = parse_seconds(val, CERT_SECONDS_MAX, &a->certify_s);
+            bad = tsc_cli_number(val, DBL_MIN, CERT_SECONDS_MAX, &a->certify_s); /* (0, max] */
             a->certify = true;
         } else {
             fprintf(err, "tsc-plan: unknown option %s\n%s", opt, USAGE);

@@ -8,6 +8,7 @@
 #include <sys/stat.h>
 
 #include "dispatch/tsc_dsp_log.h"
+#include "port/linux/tsc_cli.h"
 #include "plan/tsc_csv.h"
 #include "sim/tsc_sim.h"
 
@@ -58,33 +59,6 @@ static int usage_error(const char *what, const char *value)
     return EXIT_USAGE;
 }
 
-static int num(const char *opt, const char *s, double lo, double hi, double *v)
-{
-    char *end = NULL;
-    errno = 0;
-    const double x = strtod(s, &end);
-    if (errno != 0 || end == s || *end != '\0' || !isfinite(x) || x < lo || x > hi) {
-        fprintf(stderr, PROG ": %s: '%s' is not a number in [%g, %g]\n", opt, s, lo, hi);
-        return -1;
-    }
-    *v = x;
-    return 0;
-}
-
-static int u32(const char *opt, const char *s, double lo, double hi, uint32_t *v)
-{
-    double x = 0.0;
-    if (num(opt, s, lo, hi, &x) != 0) {
-        return -1;
-    }
-    if (x != floor(x)) {
-        fprintf(stderr, PROG ": %s: '%s' is not an integer\n", opt, s);
-        return -1;
-    }
-    *v = (uint32_t)x;
-    return 0;
-}
-
 enum {
     O_CLIENTS = 1, O_ROBOTS, O_MODE, O_METHOD, O_RESTARTS, O_SEED, O_MAX_ITER, O_TOL, O_PROFILE,
     O_OMEGA, O_ARRIVAL, O_NOISE, O_PLANT_SEED, O_LATENCY, O_SAMPLE, O_SETTLE, O_NO_STOP,
@@ -110,13 +84,13 @@ static int option(int c, const char *v, options_t *o)
         o->method_given = true;
         return tsc_opt_method_parse(v, &d->opt.method) == 0
                    ? 0 : usage_error("--method: not global, exact or paper", v);
-    case O_RESTARTS: return u32("--restarts", v, 1.0, 100000.0, &d->opt.restarts);
+    case O_RESTARTS: return tsc_cli_option_u32(PROG, "--restarts", v, 1, 100000, &d->opt.restarts);
     case O_SEED:
-        if (u32("--seed", v, 0.0, 4294967295.0, &u) != 0) return -1;
+        if (tsc_cli_option_u32(PROG, "--seed", v, 0, 4294967295u, &u) != 0) return -1;
         d->opt.seed = u;
         return 0;
-    case O_MAX_ITER: return u32("--max-iter", v, 1.0, 100000.0, &d->opt.max_iter);
-    case O_TOL: return num("--tolerance", v, 1e-6, 100.0, &d->tolerance_m);
+    case O_MAX_ITER: return tsc_cli_option_u32(PROG, "--max-iter", v, 1, 100000, &d->opt.max_iter);
+    case O_TOL: return tsc_cli_option_number(PROG, "--tolerance", v, 1e-6, 100.0, NULL, &d->tolerance_m);
     case O_PROFILE:
         if (strcmp(v, "kobuki") == 0 || strcmp(v, "unicycle") == 0) {
             s->profile = v[0] == 'k' ? TSC_PROFILE_KOBUKI : TSC_PROFILE_UNICYCLE;
@@ -125,23 +99,23 @@ static int option(int c, const char *v, options_t *o)
         }
         return usage_error("--profile: not kobuki or unicycle", v);
     case O_OMEGA:
-        if (num("--omega-max", v, 0.001, 20.0, &d->omega_max_rad_s) != 0) return -1;
+        if (tsc_cli_option_number(PROG, "--omega-max", v, 0.001, 20.0, NULL, &d->omega_max_rad_s) != 0) return -1;
         s->unicycle_omega_max_rad_s = d->omega_max_rad_s;
         return 0;
-    case O_ARRIVAL: return num("--arrival", v, 0.001, 1.0, &d->arrival_radius_m);
-    case O_SEPARATION: return num("--separation-m", v, 0.0, 10.0, &d->separation_m);
-    case O_MARGIN: return num("--margin-m", v, 0.0, 1.0, &d->margin_m);
+    case O_ARRIVAL: return tsc_cli_option_number(PROG, "--arrival", v, 0.001, 1.0, NULL, &d->arrival_radius_m);
+    case O_SEPARATION: return tsc_cli_option_number(PROG, "--separation-m", v, 0.0, 10.0, NULL, &d->separation_m);
+    case O_MARGIN: return tsc_cli_option_number(PROG, "--margin-m", v, 0.0, 1.0, NULL, &d->margin_m);
     case O_NOISE:
         if (sscanf(v, "%lf,%lf,%lf%c", &s->wheel_noise_frac, &s->slip_max, &s->gyro_noise_rad,
                    &extra) != 3) {
             return usage_error("--noise: not W,S,G", v);
         }
         return 0;
-    case O_PLANT_SEED: return u32("--plant-seed", v, 0.0, 4294967295.0, &s->plant_seed);
-    case O_LATENCY: return num("--plan-latency", v, 0.0, 3600.0, &s->plan_latency_s);
-    case O_SAMPLE: return num("--sample", v, 0.001, 3600.0, &s->sample_period_s);
-    case O_SETTLE: return num("--settle", v, 0.0, 3600.0, &s->settle_s);
-    case O_MAX_TIME: return num("--max-time", v, 0.001, 1e6, &s->max_time_s);
+    case O_PLANT_SEED: return tsc_cli_option_u32(PROG, "--plant-seed", v, 0, 4294967295u, &s->plant_seed);
+    case O_LATENCY: return tsc_cli_option_number(PROG, "--plan-latency", v, 0.0, 3600.0, NULL, &s->plan_latency_s);
+    case O_SAMPLE: return tsc_cli_option_number(PROG, "--sample", v, 0.001, 3600.0, NULL, &s->sample_period_s);
+    case O_SETTLE: return tsc_cli_option_number(PROG, "--settle", v, 0.0, 3600.0, NULL, &s->settle_s);
+    case O_MAX_TIME: return tsc_cli_option_number(PROG, "--max-time", v, 0.001, 1e6, NULL, &s->max_time_s);
     default: return -1;
     }
 }

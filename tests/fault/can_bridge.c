@@ -19,6 +19,7 @@
 #include <unistd.h>
 
 #include "port/linux/tsc_can_linux.h"
+#include "port/linux/tsc_cli.h"
 #include "tsc_fault.h"
 #include "tsc_proto.h"
 
@@ -172,14 +173,7 @@ static int bad_value(const char *opt, const char *text, const char *what)
 
 static int parse_number(const char *opt, const char *text, double lo, double hi, const char *what, double *out)
 {
-    char *end = NULL;
-    errno = 0;
-    double v = strtod(text, &end);
-    if (errno != 0 || end == text || *end != '\0' || !isfinite(v) || v < lo || v > hi) {
-        return bad_value(opt, text, what);
-    }
-    *out = v;
-    return 0;
+    return tsc_cli_number(text, lo, hi, out) == 0 ? 0 : bad_value(opt, text, what);
 }
 
 static int set_dir_option(options_t *o, const dir_option_t *d, const char *text)

@@ -2,7 +2,7 @@
 # robot and the dispatcher, and the fault scenarios (tests/fault/README.md). Read after
 # firmware/ and host/ (their source lists are defined here) and before tests/valgrind.mk.
 FAULT_CORE_SRCS := tests/fault/tsc_fault.c $(PROTO_SRCS)
-FAULT_BRIDGE_SRCS := tests/fault/can_bridge.c $(FAULT_CORE_SRCS) firmware/port/linux/tsc_can_linux.c
+FAULT_BRIDGE_SRCS := tests/fault/can_bridge.c $(FAULT_CORE_SRCS) $(CAN_LINUX_SRCS) $(CLI_SRCS)
 FAULT_BRIDGE := $(BUILD)/tests/tsc-can-bridge
 
 $(eval $(call program,$(FAULT_BRIDGE),$(FAULT_BRIDGE_SRCS)))

@@ -47,10 +47,10 @@ ALLOWED: Dict[str, Set[str]] = {
     "sil": {"core", "types", "kobuki", "port", "robot", "proto"},
     "firmware-main": {"core", "types", "kobuki", "port", "robot", "sil", "proto"},
     "opt": set(),
-    "plan": {"opt"},
+    "plan": {"opt", "firmware/port/linux/tsc_cli.h"},
     "traffic": set(),
     "dispatch": {"proto", "types", "opt", "plan", "traffic", "firmware/port/tsc_port.h",
-                 "firmware/port/linux/tsc_can_linux.h"},
+                 "firmware/port/linux/tsc_can_linux.h", "firmware/port/linux/tsc_cli.h"},
     "sim": {"proto", "types", "opt", "plan", "traffic", "dispatch", "core", "kobuki", "port", "robot", "sil"},
 }
 

@@ -76,10 +76,11 @@ LINT_TARGETS :=
 DEMO_TARGETS :=
 GEN_HEADERS :=
 
-# In layer order, so a fragment may use the variables of the layers below it.
+# In layer order: a fragment uses only what the fragments before it define, and no fragment
+# includes another.
 FRAGMENT_DIRS := proto firmware/core firmware/kobuki firmware/port firmware/port/linux \
-                 firmware/port/mcu firmware/robot firmware/sil firmware host \
-                 tests/fuzz tests/fault tests tools
+                 firmware/robot firmware/sil firmware/port/mcu tests/pil \
+                 host/opt host/dispatch host/sim tests/eval tests/fuzz tests/fault tests tools
 include $(foreach d,$(FRAGMENT_DIRS),$(sort $(wildcard $(d)/*.mk)))
 
 # Two variants of every object: plain (build/obj) and sanitized (build/san/obj).

@@ -1,41 +1,10 @@
 /* Log formats of the dispatcher (see tsc_dsp_log.h). */
 #include "dispatch/tsc_dsp_log.h"
+#include "plan/tsc_json.h"
 
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-
-/* Shortest %.Ng that reads back to the same double; null when not finite. */
-static void put_num(FILE *f, double v)
-{
-    if (!isfinite(v)) {
-        fputs("null", f);
-        return;
-    }
-    char buf[32];
-    for (int prec = 6; prec <= 17; prec++) {
-        snprintf(buf, sizeof buf, "%.*g", prec, v);
-        if (strtod(buf, NULL) == v) {
-            break;
-        }
-    }
-    fputs(buf, f);
-}
-
-static void put_str(FILE *f, const char *s)
-{
-    fputc('"', f);
-    for (const unsigned char *p = (const unsigned char *)s; *p != '\0'; p++) {
-        if (*p == '"' || *p == '\\') {
-            fprintf(f, "\\%c", *p);
-        } else if (*p < 0x20u) {
-            fprintf(f, "\\u%04x", *p);
-        } else {
-            fputc(*p, f);
-        }
-    }
-    fputc('"', f);
-}
 
 static double t_s(uint64_t us)
 {
@@ -45,18 +14,18 @@ static double t_s(uint64_t us)
 static void put_pose(FILE *f, double x, double y, double theta)
 {
     fputc('[', f);
-    put_num(f, x);
+    tsc_json_number(f, x);
     fputs(", ", f);
-    put_num(f, y);
+    tsc_json_number(f, y);
     fputs(", ", f);
-    put_num(f, theta);
+    tsc_json_number(f, theta);
     fputc(']', f);
 }
 
 static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients, double status_s)
 {
     fprintf(f, "    {\"id\": %u, \"speed\": ", r->node);
-    put_num(f, r->speed_m_s > 0.0 ? r->speed_m_s : r->reported_speed_m_s);
+    tsc_json_number(f, r->speed_m_s > 0.0 ? r->speed_m_s : r->reported_speed_m_s);
     fputs(", \"start\": ", f);
     put_pose(f, r->start_x_m, r->start_y_m, r->start_theta_rad);
     fputs(", \"final\": ", f);
@@ -67,25 +36,25 @@ static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients, double 
     fprintf(f, ", \"transmissions\": %u, \"retransmissions\": %u, \"nacks\": %u, \"loop_overruns\": %u",
             r->link.transmissions, r->link.retransmissions, r->link.nacks, r->loop_overruns);
     fputs(",\n     \"radius_m\": ", f);
-    put_num(f, r->radius_m);
+    tsc_json_number(f, r->radius_m);
     fprintf(f, ", \"avoid_episodes\": %u, \"avoid_s\": ", r->avoid_episodes);
-    put_num(f, status_s * r->avoid_periods);
+    tsc_json_number(f, status_s * r->avoid_periods);
     fputs(", \"blocked_s\": ", f);
-    put_num(f, status_s * r->blocked_periods);
+    tsc_json_number(f, status_s * r->blocked_periods);
     fprintf(f, ", \"start_delays\": %u, \"start_delay_s\": ", r->delays);
-    put_num(f, r->delay_s);
+    tsc_json_number(f, r->delay_s);
     fprintf(f, ", \"detours\": %u, \"targets_moved\": %u", r->detours, r->targets_moved);
     fputs(",\n     \"waypoints\": [", f);
     for (size_t k = 0; k < r->n_wps; k++) {
         const tsc_dsp_wp_record_t *w = &r->wps[k];
         fputs(k > 0u ? ",\n       " : "\n       ", f);
         fputs("{\"t\": ", f);
-        put_num(f, t_s(w->t_us));
+        tsc_json_number(f, t_s(w->t_us));
         fprintf(f, ", \"epoch\": %u, \"seq\": %u, \"final\": %s, \"x\": ", w->epoch, w->seq,
                 w->final ? "true" : "false");
-        put_num(f, w->x_m);
+        tsc_json_number(f, w->x_m);
         fputs(", \"y\": ", f);
-        put_num(f, w->y_m);
+        tsc_json_number(f, w->y_m);
         fputc('}', f);
     }
     fputs("]}", f);
@@ -95,13 +64,13 @@ static void put_closest(FILE *f, const tsc_dsp_log_meta_t *meta, const tsc_dsp_t
 {
     const tsc_dsp_closest_t *c = meta->truth != NULL ? meta->truth : &d->closest;
     fputs("  \"min_separation_m\": ", f);
-    put_num(f, c->have ? c->distance_m : (double)NAN);
+    tsc_json_number(f, c->have ? c->distance_m : (double)NAN);
     fputs(",\n  \"min_separation\": ", f);
     if (c->have) {
         fputs("{\"t\": ", f);
-        put_num(f, t_s(c->t_us));
+        tsc_json_number(f, t_s(c->t_us));
         fprintf(f, ", \"pair\": [%u, %u], \"contact_m\": ", c->a, c->b);
-        put_num(f, c->contact_m);
+        tsc_json_number(f, c->contact_m);
         fprintf(f, ", \"source\": \"%s\"}", meta->truth != NULL ? "ground truth" : "measured poses");
     } else {
         fputs("null", f);
@@ -126,11 +95,11 @@ static void put_clients(FILE *f, const tsc_dsp_clients_t *c)
     for (size_t j = 0; j < c->n; j++) {
         fputs(j == 0u ? "" : (j % 8u == 0u ? ",\n    " : ", "), f);
         fputc('[', f);
-        put_num(f, c->x_m[j]);
+        tsc_json_number(f, c->x_m[j]);
         fputs(", ", f);
-        put_num(f, c->y_m[j]);
+        tsc_json_number(f, c->y_m[j]);
         fputs(", ", f);
-        put_num(f, c->w[j]);
+        tsc_json_number(f, c->w[j]);
         fputc(']', f);
     }
     fputs("],\n", f);
@@ -143,7 +112,7 @@ static void put_events(FILE *f, const tsc_dsp_t *d)
         const tsc_dsp_event_t *e = &d->events[k];
         fputs(k > 0u ? ",\n    " : "\n    ", f);
         fputs("{\"t\": ", f);
-        put_num(f, t_s(e->t_us));
+        tsc_json_number(f, t_s(e->t_us));
         fprintf(f, ", \"type\": \"%s\", \"id\": ", tsc_dsp_event_name(e->type));
         if (e->node != 0u) {
             fprintf(f, "%u", e->node);
@@ -151,7 +120,7 @@ static void put_events(FILE *f, const tsc_dsp_t *d)
             fputs("null", f);
         }
         fputs(", \"detail\": ", f);
-        put_str(f, e->detail);
+        tsc_json_string(f, e->detail);
         fputc('}', f);
     }
     fputs("]\n", f);
@@ -163,11 +132,11 @@ static void put_H(FILE *f, const tsc_dsp_t *d)
     for (size_t k = 0; k < d->n_H; k++) {
         fputs(k == 0u ? "" : (k % 4u == 0u ? ",\n    " : ", "), f);
         fputc('[', f);
-        put_num(f, t_s(d->H[k].t_us));
+        tsc_json_number(f, t_s(d->H[k].t_us));
         fputs(", ", f);
-        put_num(f, d->H[k].measured_s);
+        tsc_json_number(f, d->H[k].measured_s);
         fputs(", ", f);
-        put_num(f, d->H[k].planned_s);
+        tsc_json_number(f, d->H[k].planned_s);
         fputc(']', f);
     }
     fputs("],\n", f);
@@ -191,14 +160,14 @@ static void put_cert(FILE *f, const tsc_dsp_t *d)
         return;
     }
     fputs("  \"certificate\": {\"lower_bound_s\": ", f);
-    put_num(f, c->lower_bound_s);
+    tsc_json_number(f, c->lower_bound_s);
     fputs(", \"gap\": ", f);
-    put_num(f, c->gap);
+    tsc_json_number(f, c->gap);
     fprintf(f, ", \"proven_optimal\": %s, \"improved\": %s, \"iterations\": %u, \"columns\": %zu, "
                "\"nodes\": %zu, \"time_s\": ",
             c->proven_optimal ? "true" : "false", c->improved ? "true" : "false", (unsigned)c->iterations,
             c->columns, c->nodes);
-    put_num(f, c->time_s);
+    tsc_json_number(f, c->time_s);
     fputc('}', f);
 }
 
@@ -216,14 +185,14 @@ int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *m
         weight += d->clients.w[j];
     }
     fputs("{\n  \"scenario\": ", f);
-    put_str(f, meta->scenario);
+    tsc_json_string(f, meta->scenario);
     fprintf(f, ",\n  \"mode\": \"%s\",\n  \"method\": \"%s\",\n  \"speedup\": ", tsc_dsp_mode_name(d->cfg.mode),
             tsc_opt_method_name(d->cfg.opt.method));
-    put_num(f, meta->speedup);
+    tsc_json_number(f, meta->speedup);
     fputs(",\n  \"interface\": ", f);
-    put_str(f, meta->interface);
+    tsc_json_string(f, meta->interface);
     fprintf(f, ",\n  \"expected_robots\": %u,\n  \"tolerance_m\": ", d->cfg.expected_robots);
-    put_num(f, d->cfg.tolerance_m);
+    tsc_json_number(f, d->cfg.tolerance_m);
     fputs(",\n", f);
     put_clients(f, &d->clients);
     fputs("  \"assignment\": [", f);
@@ -247,18 +216,18 @@ int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *m
     fputs("\n  ],\n", f);
     put_H(f, d);
     fputs("  \"deployment_time_s\": ", f);
-    put_num(f, deployment_s(d, meta->now_us));
+    tsc_json_number(f, deployment_s(d, meta->now_us));
     fprintf(f, ",\n  \"deployed\": %s,\n  \"H_final_s\": ", d->deployed ? "true" : "false");
-    put_num(f, H);
+    tsc_json_number(f, H);
     fputs(",\n  \"H_planned_s\": ", f);
-    put_num(f, d->have_plan_H ? d->H_planned_s : (double)NAN);
+    tsc_json_number(f, d->have_plan_H ? d->H_planned_s : (double)NAN);
     fputs(",\n", f);
     put_cert(f, d);
     fputs(",\n  \"mean_arrival_s\": ", f);
-    put_num(f, H / weight);
+    tsc_json_number(f, H / weight);
     fprintf(f, ",\n  \"epochs\": %u,\n  \"epoch\": %u,\n  \"bad_frames\": %u,\n  \"duration_s\": ", d->epochs,
             d->epoch, d->bad_frames);
-    put_num(f, t_s(meta->now_us - d->t0_us));
+    tsc_json_number(f, t_s(meta->now_us - d->t0_us));
     fputs(",\n", f);
     put_closest(f, meta, d);
     put_events(f, d);

@@ -1,29 +1,17 @@
 /* JSON writer for a plan. */
 #include "plan/tsc_plan_json.h"
+#include "plan/tsc_json.h"
 
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
-/* Shortest of %.15g, %.16g, %.17g that reads back exactly (finite values only). */
-static void put_num(FILE *f, double v)
-{
-    char buf[32];
-    for (int prec = 15; prec <= 17; prec++) {
-        (void)snprintf(buf, sizeof buf, "%.*g", prec, v);
-        if (strtod(buf, NULL) == v) {
-            break;
-        }
-    }
-    fputs(buf, f);
-}
-
 static void put_point(FILE *f, double x, double y)
 {
     fputc('[', f);
-    put_num(f, x);
+    tsc_json_number(f, x);
     fputs(", ", f);
-    put_num(f, y);
+    tsc_json_number(f, y);
     fputc(']', f);
 }
 
@@ -49,7 +37,7 @@ static void put_robot(FILE *f, const tsc_plan_json_t *p, size_t i)
 {
     const tsc_opt_result_t *r = p->res;
     fprintf(f, "    {\"id\": %u, \"speed\": ", (unsigned)p->id[i]);
-    put_num(f, p->speed_m_s[i]);
+    tsc_json_number(f, p->speed_m_s[i]);
     fputs(", \"start\": ", f);
     put_point(f, p->start_x_m[i], p->start_y_m[i]);
     fputs(", \"waypoints\": [", f);
@@ -67,10 +55,10 @@ static void put_robot(FILE *f, const tsc_plan_json_t *p, size_t i)
 static void put_cert(FILE *f, const tsc_opt_cert_result_t *c)
 {
     fputs("  \"lower_bound\": ", f);
-    put_num(f, c->lower_bound_s);
+    tsc_json_number(f, c->lower_bound_s);
     fputs(",\n  \"gap\": ", f);
     if (isfinite(c->gap)) {
-        put_num(f, c->gap);
+        tsc_json_number(f, c->gap);
     } else {
         fputs("null", f);
     }
@@ -79,7 +67,7 @@ static void put_cert(FILE *f, const tsc_opt_cert_result_t *c)
                "\"time_s\": ",
             c->proven_optimal ? "true" : "false", (unsigned)c->iterations, (unsigned)c->lp_solves,
             c->columns, c->nodes, (unsigned long long)c->boxes);
-    put_num(f, c->time_s);
+    tsc_json_number(f, c->time_s);
     fprintf(f, ", \"improved\": %s, \"lp_converged\": %s},\n", c->improved ? "true" : "false",
             c->lp_converged ? "true" : "false");
 }
@@ -88,18 +76,18 @@ int tsc_plan_json_write(FILE *f, const tsc_plan_json_t *p)
 {
     const tsc_opt_result_t *r = p->res;
     fprintf(f, "{\n  \"method\": \"%s\",\n  \"H\": ", tsc_opt_method_name(p->method));
-    put_num(f, r->H_s);
+    tsc_json_number(f, r->H_s);
     fputs(",\n  \"H_start\": ", f);
-    put_num(f, r->H_start_s);
+    tsc_json_number(f, r->H_start_s);
     fputs(",\n  \"mean_arrival_s\": ", f);
-    put_num(f, r->H_s / r->weight_total);
+    tsc_json_number(f, r->H_s / r->weight_total);
     fprintf(f, ",\n  \"iterations\": %u,\n  \"converged\": %s,\n  \"trace\": [",
             (unsigned)r->iterations, r->converged ? "true" : "false");
     for (uint32_t k = 0; r->trace_s != NULL && k < r->iterations; k++) {
         if (k > 0) {
             fputs(", ", f);
         }
-        put_num(f, r->trace_s[k]);
+        tsc_json_number(f, r->trace_s[k]);
     }
     fputs("],\n", f);
     if (p->cert != NULL) {

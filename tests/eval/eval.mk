@@ -1,4 +1,4 @@
-# Evaluation: included by host/sim.mk, after every fragment it uses.
+# Evaluation: read after host/sim/sim.mk, the last fragment it uses.
 EVAL_DIR := $(BUILD)/eval
 EVAL_BASE_SRCS := tests/eval/eval_base.c $(REG_SIM_SRCS) $(REG_SRCS)
 

@@ -1,5 +1,5 @@
-# Processor-in-the-loop, included by firmware/port/mcu/mcu.mk (whose cross
-# toolchain variables it uses; the top level globs tests/*.mk only).
+# Processor-in-the-loop: read right after firmware/port/mcu/mcu.mk, whose cross toolchain
+# variables and source lists it uses.
 #
 #   pil-gen      host: scripted scenario in closed loop with the plant -> input trace + outputs
 #   pil-replay   host build and Cortex-M4F build (QEMU mps2-an386, semihosting) of one

@@ -1,6 +1,6 @@
 # Cortex-M4F cross build: the STM32F407 robot controller image (`make cross`), its
 # image checks, and the processor-in-the-loop test (tests/pil/pil.mk) in `make test`.
-# Parsed before firmware/robot and firmware/sil: uses only proto, core and kobuki variables.
+# Read after firmware/robot and firmware/sil: uses the proto, core, kobuki and robot lists.
 
 MCU_CC      := arm-none-eabi-gcc
 MCU_SIZE    := arm-none-eabi-size
@@ -26,7 +26,7 @@ $(MCU_OBJ)/%.o: %.c | $(GEN_HEADERS)
 	$(MCU_CC) $(MCU_CPPFLAGS) $(MCU_CFLAGS) $(MCU_XCFLAGS) -MMD -MP -c $< -o $@
 
 # The firmware both Cortex-M4 images run, compiled once: what the PIL holds against the host.
-MCU_FW_SRCS := $(FW_CORE_SRCS) $(KOBUKI_SRCS) $(PROTO_SRCS) firmware/robot/tsc_robot.c
+MCU_FW_SRCS := $(FW_CORE_SRCS) $(KOBUKI_SRCS) $(PROTO_SRCS) $(FW_ROBOT_SRCS)
 MCU_PORT_SRCS := $(sort $(wildcard firmware/port/mcu/*.c))
 # The entry point: every target's main lives in firmware/main/.
 MCU_MAIN_SRC := firmware/main/tsc_mcu_main.c
@@ -61,7 +61,6 @@ $(eval $(call unit_test,test_mcu_drivers,$(MCU_DRIVER_TEST_SRCS)))
 $(BUILD)/obj/firmware/port/mcu/%.o $(BUILD)/san/obj/firmware/port/mcu/%.o: XCFLAGS += -DTSC_F4_FAKE_PERIPHERALS
 $(BUILD)/obj/firmware/port/mcu/test/%.o $(BUILD)/san/obj/firmware/port/mcu/test/%.o: XCFLAGS += $(CHECK_CFLAGS)
 
-include tests/pil/pil.mk
 
 .PHONY: mcu-image mcu-check test-mcu
 ## mcu-image: the STM32F407 image (build/mcu/tsc-robot-stm32f4.elf/.bin), its size against the budget

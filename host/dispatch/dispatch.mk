@@ -1,8 +1,6 @@
 # Dispatcher: core library, tsc-dispatch, its Check test, virtual-CAN tests, make demo.
-#
-# host/opt.mk sorts after this fragment, so its source lists are not defined yet here: the
-# optimizer library is every host/opt/tsc_opt*.c, the CSV reader host/plan/tsc_csv.c.
-TSC_DSP_OPT_SRCS := $(sort $(wildcard host/opt/tsc_opt*.c)) host/plan/tsc_csv.c
+# Uses the optimizer's, the CSV reader's and the JSON writer's lists (host/opt/opt.mk).
+TSC_DSP_OPT_SRCS := $(TSC_OPT_SRCS) $(TSC_CSV_SRCS) $(TSC_JSON_SRCS)
 TSC_DSP_SRCS := host/dispatch/tsc_dsp.c host/dispatch/tsc_dsp_fleet.c host/dispatch/tsc_dsp_plan.c host/dispatch/tsc_dsp_link.c host/dispatch/tsc_dsp_job.c \
                 host/dispatch/tsc_dsp_clients.c host/dispatch/tsc_dsp_log.c host/dispatch/tsc_dsp_term.c \
                 host/traffic/tsc_traffic.c $(TSC_DSP_OPT_SRCS) $(PROTO_SRCS)

@@ -5,7 +5,9 @@ TSC_OPT_SRCS := host/opt/tsc_opt.c host/opt/tsc_opt_assign.c host/opt/tsc_opt_me
                 host/opt/tsc_opt_local.c host/opt/tsc_opt_global.c host/opt/tsc_opt_par.c \
                 host/opt/tsc_opt_cert.c host/opt/tsc_opt_cert_price.c
 TSC_CSV_SRCS := host/plan/tsc_csv.c
-TSC_PLAN_SRCS := $(TSC_OPT_SRCS) $(TSC_CSV_SRCS) $(CLI_SRCS) host/plan/tsc_plan_json.c host/plan/tsc_plan.c
+TSC_JSON_SRCS := host/plan/tsc_json.c
+TSC_PLAN_SRCS := $(TSC_OPT_SRCS) $(TSC_CSV_SRCS) $(TSC_JSON_SRCS) $(CLI_SRCS) host/plan/tsc_plan_json.c \
+                 host/plan/tsc_plan.c
 
 # The optimizer's certificate solves its LP with CLP and its integer program with CBC (COIN-OR,
 # tools/deps.sh) and prices on pthreads. The optimizer is linked into many programs (the

@@ -277,6 +277,19 @@ static void on_host_heartbeat(tsc_node_t *n, const tsc_can_frame_t *f)
     }
 }
 
+/* The queue's refusal as the TSC_WAYPOINT_ACK.Result the host reads. */
+static uint8_t wpq_reason(int rc)
+{
+    switch (rc) {
+    case 0: return TSC_WIRE_RESULT_OK;
+    case TSC_WPQ_EDUPLICATE: return TSC_WIRE_RESULT_DUPLICATE;
+    case TSC_WPQ_ESTALE_EPOCH: return TSC_WIRE_RESULT_STALE_EPOCH;
+    case TSC_WPQ_EOUT_OF_ORDER: return TSC_WIRE_RESULT_OUT_OF_ORDER;
+    case TSC_WPQ_EFULL: return TSC_WIRE_RESULT_QUEUE_FULL;
+    default: return TSC_WIRE_RESULT_AFTER_FINAL; /* TSC_WPQ_EAFTER_FINAL, the last refusal */
+    }
+}
+
 static uint8_t waypoint_state_reason(const tsc_node_t *n)
 {
     switch (n->state) {
@@ -305,7 +318,7 @@ static void on_waypoint(tsc_node_t *n, const tsc_can_frame_t *f, tsc_node_out_t 
         uint16_t epoch_before = n->queue.epoch;
         bool had_epoch = n->queue.have_epoch;
         tsc_point_t p = {m.x_m, m.y_m};
-        reason = (uint8_t)tsc_wpq_offer(&n->queue, m.plan_epoch, m.seq, m.final, p);
+        reason = wpq_reason(tsc_wpq_offer(&n->queue, m.plan_epoch, m.seq, m.final, p));
         if (reason == TSC_WIRE_RESULT_OK) {
             if (!had_epoch || n->queue.epoch != epoch_before) {
                 n->tracking_target = false; /* a new plan replaced the queue */

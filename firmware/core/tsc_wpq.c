@@ -24,38 +24,37 @@ static void push(tsc_wpq_t *q, uint8_t seq, bool final, tsc_point_t point)
     q->final_queued = final;
 }
 
-tsc_wpq_result_t tsc_wpq_offer(tsc_wpq_t *q, uint16_t epoch, uint8_t seq, bool final,
-                               tsc_point_t point)
+int tsc_wpq_offer(tsc_wpq_t *q, uint16_t epoch, uint8_t seq, bool final, tsc_point_t point)
 {
     int16_t age = (int16_t)(uint16_t)(epoch - q->epoch);
     if (!q->have_epoch || age > 0) {
         if (seq != 0u) {
-            return TSC_WPQ_OUT_OF_ORDER;
+            return TSC_WPQ_EOUT_OF_ORDER;
         }
         q->have_epoch = true;
         q->epoch = epoch;
         q->head = 0u;
         q->count = 0u;
         push(q, seq, final, point);
-        return TSC_WPQ_OK;
+        return 0;
     }
     if (age < 0) {
-        return TSC_WPQ_STALE_EPOCH;
+        return TSC_WPQ_ESTALE_EPOCH;
     }
     if (seq < q->next_seq) {
-        return TSC_WPQ_DUPLICATE;
+        return TSC_WPQ_EDUPLICATE;
     }
     if (seq > q->next_seq) {
-        return TSC_WPQ_OUT_OF_ORDER;
+        return TSC_WPQ_EOUT_OF_ORDER;
     }
     if (q->final_queued) {
-        return TSC_WPQ_AFTER_FINAL;
+        return TSC_WPQ_EAFTER_FINAL;
     }
     if (q->count == TSC_WPQ_CAPACITY) {
-        return TSC_WPQ_QUEUE_FULL;
+        return TSC_WPQ_EFULL;
     }
     push(q, seq, final, point);
-    return TSC_WPQ_OK;
+    return 0;
 }
 
 const tsc_wpq_item_t *tsc_wpq_front(const tsc_wpq_t *q)

@@ -2,12 +2,12 @@
  *
  * Rules (what the host may rely on):
  *   - Epochs compare in 16-bit serial arithmetic: e is newer than cur if (int16_t)(e - cur) > 0.
- *   - A waypoint of the current epoch with seq == next expected seq is queued (OK), unless the
- *     queue is full (QUEUE_FULL) or the epoch's final waypoint was already queued (AFTER_FINAL).
- *   - seq below the next expected one: DUPLICATE (acknowledged, ignored: never executed twice).
- *   - seq above it: OUT_OF_ORDER (a gap; the host retransmits).
- *   - An older epoch: STALE_EPOCH. A newer epoch (or the first one ever) is adopted by its
- *     seq 0 only, which replaces the whole queue; a newer epoch's seq > 0 is OUT_OF_ORDER.
+ *   - A waypoint of the current epoch with seq == next expected seq is queued (0), unless the
+ *     queue is full (EFULL) or the epoch's final waypoint was already queued (EAFTER_FINAL).
+ *   - seq below the next expected one: EDUPLICATE (acknowledged, ignored: never executed twice).
+ *   - seq above it: EOUT_OF_ORDER (a gap; the host retransmits).
+ *   - An older epoch: ESTALE_EPOCH. A newer epoch (or the first one ever) is adopted by its
+ *     seq 0 only, which replaces the whole queue; a newer epoch's seq > 0 is EOUT_OF_ORDER.
  * Every refusal leaves the queue unchanged. Pure, no heap, O(1) per call.
  */
 #ifndef TSC_WPQ_H
@@ -20,14 +20,15 @@
 
 #define TSC_WPQ_CAPACITY 16u
 
-typedef enum {
-    TSC_WPQ_OK = 0,
-    TSC_WPQ_DUPLICATE = 1,
-    TSC_WPQ_STALE_EPOCH = 2,
-    TSC_WPQ_OUT_OF_ORDER = 3,
-    TSC_WPQ_QUEUE_FULL = 4,
-    TSC_WPQ_AFTER_FINAL = 5
-} tsc_wpq_result_t;
+/* tsc_wpq_offer's refusals: negative, as every module's error codes. The node maps each to
+ * its TSC_WAYPOINT_ACK.Result explicitly (tsc_node.c). */
+enum {
+    TSC_WPQ_EDUPLICATE = -1,
+    TSC_WPQ_ESTALE_EPOCH = -2,
+    TSC_WPQ_EOUT_OF_ORDER = -3,
+    TSC_WPQ_EFULL = -4,
+    TSC_WPQ_EAFTER_FINAL = -5
+};
 
 typedef struct {
     tsc_point_t point;
@@ -48,9 +49,8 @@ typedef struct {
 /* Empty, no epoch yet. */
 void tsc_wpq_init(tsc_wpq_t *q);
 
-/* Offers a received waypoint; see the rules above. */
-tsc_wpq_result_t tsc_wpq_offer(tsc_wpq_t *q, uint16_t epoch, uint8_t seq, bool final,
-                               tsc_point_t point);
+/* Offers a received waypoint; see the rules above. 0 = queued, else a TSC_WPQ_E* refusal. */
+int tsc_wpq_offer(tsc_wpq_t *q, uint16_t epoch, uint8_t seq, bool final, tsc_point_t point);
 
 /* Front item, or NULL when empty. */
 const tsc_wpq_item_t *tsc_wpq_front(const tsc_wpq_t *q);

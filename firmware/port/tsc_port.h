@@ -14,8 +14,10 @@
 #include "core/tsc_types.h"
 #include "tsc_codec.h"
 
-#define TSC_PORT_EFULL (-1)  /* transmit queue full: the frame was dropped */
-#define TSC_PORT_EIO (-2)    /* the device failed (details are the target's to report) */
+enum {
+    TSC_PORT_EFULL = -1, /* transmit queue full: the frame was dropped */
+    TSC_PORT_EIO = -2    /* the device failed (details are the target's to report) */
+};
 
 typedef struct {
     void *can_ctx;

@@ -1,6 +1,6 @@
 # Cortex-M4F cross build: the STM32F407 robot controller image (`make cross`), its
 # image checks, and the processor-in-the-loop test (tests/pil/pil.mk) in `make test`.
-# Parsed before firmware/robot and firmware/sil: uses only proto, core and kobuki variables.
+# Read after firmware/robot and firmware/sil: uses the proto, core, kobuki and robot lists.
 
 MCU_CC      := arm-none-eabi-gcc
 MCU_SIZE    := arm-none-eabi-size
@@ -26,8 +26,10 @@ $(MCU_OBJ)/%.o: %.c | $(GEN_HEADERS)
 	$(MCU_CC) $(MCU_CPPFLAGS) $(MCU_CFLAGS) $(MCU_XCFLAGS) -MMD -MP -c $< -o $@
 
 # The firmware both Cortex-M4 images run, compiled once: what the PIL holds against the host.
-MCU_FW_SRCS := $(FW_CORE_SRCS) $(KOBUKI_SRCS) $(PROTO_SRCS) firmware/robot/tsc_robot.c
+MCU_FW_SRCS := $(FW_CORE_SRCS) $(KOBUKI_SRCS) $(PROTO_SRCS) $(FW_ROBOT_SRCS)
 MCU_PORT_SRCS := $(sort $(wildcard firmware/port/mcu/*.c))
+# The entry point: every target's main lives in firmware/main/.
+MCU_MAIN_SRC := firmware/main/tsc_mcu_main.c
 
 # The node id is compiled into the main; a stamp rebuilds it when MCU_NODE_ID changes.
 MCU_NODE_STAMP := $(BUILD)/mcu/node-id-$(MCU_NODE_ID).stamp
@@ -35,8 +37,8 @@ $(MCU_NODE_STAMP):
 	@mkdir -p $(@D)
 	@rm -f $(BUILD)/mcu/node-id-*.stamp
 	@touch $@
-$(MCU_OBJ)/firmware/port/mcu/tsc_mcu_main.o: MCU_XCFLAGS += -DTSC_MCU_NODE_ID=$(MCU_NODE_ID)
-$(MCU_OBJ)/firmware/port/mcu/tsc_mcu_main.o: $(MCU_NODE_STAMP)
+$(call mcu_objs,$(MCU_MAIN_SRC)): MCU_XCFLAGS += -DTSC_MCU_NODE_ID=$(MCU_NODE_ID)
+$(call mcu_objs,$(MCU_MAIN_SRC)): $(MCU_NODE_STAMP)
 
 MCU_ELF := $(BUILD)/mcu/tsc-robot-stm32f4.elf
 MCU_BIN := $(BUILD)/mcu/tsc-robot-stm32f4.bin
@@ -44,7 +46,7 @@ MCU_LD  := firmware/port/mcu/stm32f407.ld
 
 # newlib-nano for memcpy/memset and libm for sinf/atan2f/...; no syscalls are linked, so any
 # stdio or heap use fails the link.
-$(MCU_ELF): $(call mcu_objs,$(MCU_PORT_SRCS) $(MCU_FW_SRCS)) $(MCU_LD)
+$(MCU_ELF): $(call mcu_objs,$(MCU_MAIN_SRC) $(MCU_PORT_SRCS) $(MCU_FW_SRCS)) $(MCU_LD)
 	@mkdir -p $(@D)
 	$(MCU_CC) $(MCU_LDFLAGS) --specs=nano.specs -T $(MCU_LD) -Wl,-Map=$(@:.elf=.map) -o $@ \
 	    $(filter %.o,$^) -lm
@@ -59,7 +61,6 @@ $(eval $(call unit_test,test_mcu_drivers,$(MCU_DRIVER_TEST_SRCS)))
 $(BUILD)/obj/firmware/port/mcu/%.o $(BUILD)/san/obj/firmware/port/mcu/%.o: XCFLAGS += -DTSC_F4_FAKE_PERIPHERALS
 $(BUILD)/obj/firmware/port/mcu/test/%.o $(BUILD)/san/obj/firmware/port/mcu/test/%.o: XCFLAGS += $(CHECK_CFLAGS)
 
-include tests/pil/pil.mk
 
 .PHONY: mcu-image mcu-check test-mcu
 ## mcu-image: the STM32F407 image (build/mcu/tsc-robot-stm32f4.elf/.bin), its size against the budget

@@ -8,6 +8,7 @@ and half the default margin (from their true poses and from the poses they broad
 candump -L capture of the whole run must decode against proto/tsc.dbc with zero unknown or
 undecodable frames.
 """
+import bisect
 import csv
 import math
 import os
@@ -50,13 +51,16 @@ def sim_s(wall_s):
 class Host:
     """The scripted host. The heartbeat runs in the kernel (python-can send_periodic on the
     socketcan interface uses the broadcast manager), so it keeps its rate however slow this
-    Python process is under emulation; the receive thread only stores frames, which are
-    decoded when asked for."""
+    Python process is under emulation; the receive thread only stores frames, binned by
+    message (the id without its node bits), and a message's frames are decoded only when it
+    is asked for: decoding all of them (about 300 frames/s from four robots at speed-up 4)
+    starved the robots and the receive thread of the emulated guest's CPU."""
 
     def __init__(self, bus):
         self.bus = bus
-        self.raw = []  # (wall time, can.Message)
-        self.decoded = {}  # (name, node) -> [(wall time, values)], filled lazily from raw
+        self.raw = []  # (wall time, can.Message), not yet binned
+        self.pending = {}  # message frame id -> [(wall time, can.Message)] not yet decoded
+        self.decoded = {}  # (name, node) -> [(wall time, values)]
         self.refused = []
         self.lock = threading.Lock()
         self.stop = threading.Event()
@@ -73,26 +77,34 @@ class Host:
                 with self.lock:
                     self.raw.append((time.monotonic(), msg))
 
-    def _decode_new(self):
+    def _decode_new(self, name=None):
+        """Decodes what arrived of message `name` (of every message when None)."""
         with self.lock:
             fresh, self.raw = self.raw, []
         for t, msg in fresh:
-            try:
-                name, node, values = proto.decode(msg.arbitration_id, msg.data, msg.is_extended_id,
-                                                  msg.is_remote_frame)
-            except proto.ProtoError as err:
-                self.refused.append((msg, str(err)))
-                continue
-            self.decoded.setdefault((name, node), []).append((t, values))
+            self.pending.setdefault(msg.arbitration_id & ~proto.NODE_MASK, []).append((t, msg))
+        bins = list(self.pending) if name is None else [proto.message(name).frame_id]
+        for b in bins:
+            for t, msg in self.pending.pop(b, []):
+                try:
+                    got, node, values = proto.decode(msg.arbitration_id, msg.data, msg.is_extended_id,
+                                                     msg.is_remote_frame)
+                except proto.ProtoError as err:
+                    self.refused.append((msg, str(err)))
+                    continue
+                self.decoded.setdefault((got, node), []).append((t, values))
 
     def send(self, name, values, node=0):
         fid, data = proto.encode(name, values, node)
         self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
 
     def seen(self, name, node=None, since=0.0):
-        self._decode_new()
+        """[(wall time, values)] of message `name` (from `node`) received at `since` or later,
+        in time order. Each list is already in arrival order: only its tail is copied."""
+        self._decode_new(name)
         keys = [k for k in self.decoded if k[0] == name and (node is None or k[1] == node)]
-        return sorted(((t, v) for k in keys for t, v in self.decoded[k] if t >= since), key=lambda tv: tv[0])
+        tails = [rows[bisect.bisect_left(rows, since, key=lambda tv: tv[0]):] for rows in map(self.decoded.get, keys)]
+        return tails[0] if len(tails) == 1 else sorted((tv for tail in tails for tv in tail), key=lambda tv: tv[0])
 
     def wait_for(self, what, timeout_s, poll_s=0.05):
         deadline = time.monotonic() + timeout_s

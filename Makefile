@@ -20,7 +20,15 @@ endif
 WARN     := -Wall -Wextra -Wconversion -Wdouble-promotion -Wshadow -Werror
 CSTD     := -std=c99
 OPT      ?= -O2 -g
-CPPFLAGS := -D_POSIX_C_SOURCE=200809L -Iproto -I$(BUILD)/gen -Ifirmware -Ihost
+CPPFLAGS := -D_POSIX_C_SOURCE=200809L
+# Include paths by layer: proto sees itself and the generated tables; firmware adds its own
+# tree; host adds firmware's (the SocketCAN edge, the command-line parser, the robot loop for
+# tsc-sim) and its own; tests and tools see all. So a firmware file that includes a host
+# header does not compile; tests/lint/layers.py checks the finer edges inside each tree.
+PROTO_INC    := -Iproto -I$(BUILD)/gen
+FIRMWARE_INC := $(PROTO_INC) -Ifirmware
+HOST_INC     := $(FIRMWARE_INC) -Ihost
+layer_inc = $(if $(filter proto/% $(BUILD)/gen/%,$(1)),$(PROTO_INC),$(if $(filter firmware/%,$(1)),$(FIRMWARE_INC),$(HOST_INC)))
 CFLAGS   := $(CSTD) $(WARN) $(OPT)
 SANFLAGS := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 LDLIBS   := -lm
@@ -87,10 +95,10 @@ include $(foreach d,$(FRAGMENT_DIRS),$(sort $(wildcard $(d)/*.mk)))
 # Generated headers come first: any object may include them.
 $(BUILD)/obj/%.o: %.c | $(GEN_HEADERS)
 	@mkdir -p $(@D)
-	$(CC) $(CPPFLAGS) $(CFLAGS) $(XCFLAGS) -MMD -MP -c $< -o $@
+	$(CC) $(CPPFLAGS) $(call layer_inc,$<) $(CFLAGS) $(XCFLAGS) -MMD -MP -c $< -o $@
 $(BUILD)/san/obj/%.o: %.c | $(GEN_HEADERS)
 	@mkdir -p $(@D)
-	$(CC) $(CPPFLAGS) $(CFLAGS) $(XCFLAGS) $(SANFLAGS) -MMD -MP -c $< -o $@
+	$(CC) $(CPPFLAGS) $(call layer_inc,$<) $(CFLAGS) $(XCFLAGS) $(SANFLAGS) -MMD -MP -c $< -o $@
 
 
 .PHONY: all deps test test-long test-unit demo cross bench lint clean help

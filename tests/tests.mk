@@ -28,8 +28,7 @@ LINT_CLANG_FLAGS := $(CSTD) $(WARN) -Wmissing-prototypes -Wstrict-prototypes -Wc
 
 ## lint-c: clang -fsyntax-only over the product C code
 lint-c: $(PROTO_GEN_H)
-	@set -e; for f in $(LINT_C_SRCS) $(PROTO_GEN_C); do \
-	  clang $(CPPFLAGS) $(LINT_CLANG_FLAGS) $$f; done; echo "lint-c: $(words $(LINT_C_SRCS) $(PROTO_GEN_C)) files clean under clang"
+	@set -e; $(foreach f,$(LINT_C_SRCS) $(PROTO_GEN_C),clang $(CPPFLAGS) $(call layer_inc,$(f)) $(LINT_CLANG_FLAGS) $(f);) echo "lint-c: $(words $(LINT_C_SRCS) $(PROTO_GEN_C)) files clean under clang"
 
 ## lint-proto: the DBC loads strictly, the generator's rules hold, proto/README.md and tsc_fleet.dbc are fresh
 lint-proto: | $(PY)

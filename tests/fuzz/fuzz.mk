@@ -30,7 +30,7 @@ $(FUZZ_DIR)/obj/firmware/%.o: FUZZ_XCFLAGS += -fno-math-errno
 
 $(FUZZ_DIR)/obj/%.o: %.c | $(GEN_HEADERS)
 	@mkdir -p $(@D)
-	$(FUZZ_CC) $(CPPFLAGS) $(FUZZ_CFLAGS) $(FUZZ_XCFLAGS) -fsanitize=fuzzer-no-link -MMD -MP -c $< -o $@
+	$(FUZZ_CC) $(CPPFLAGS) $(call layer_inc,$<) $(FUZZ_CFLAGS) $(FUZZ_XCFLAGS) -fsanitize=fuzzer-no-link -MMD -MP -c $< -o $@
 
 define fuzz_target
 $(FUZZ_DIR)/$(1): $(call fuzz_objs,$(FUZZ_SRCS_$(1)))

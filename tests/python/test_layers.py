@@ -60,3 +60,22 @@ def test_an_include_that_resolves_nowhere_is_reported(tmp_path):
     r = run(tmp_path)
     assert r.returncode == 1
     assert 'firmware/kobuki/tsc_kobuki.c:1: cannot resolve #include "kobuki/missing.h"' in r.stderr
+
+
+def compile_command(obj: str) -> list:
+    """The compiler command make would run for one object (make -n, nothing built)."""
+    r = subprocess.run(["make", "-s", "-n", "-B", "--no-print-directory", obj], cwd=ROOT,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    line = next(ln for ln in r.stdout.splitlines() if " -c " in ln and obj in ln)
+    return line.split()
+
+
+def test_each_layer_is_compiled_with_only_the_include_paths_below_it():
+    # proto sees itself and the generated tables; firmware adds its own tree; host adds both
+    proto = compile_command("build/obj/proto/tsc_codec.o")
+    firmware = compile_command("build/obj/firmware/core/tsc_wpq.o")
+    host = compile_command("build/obj/host/opt/tsc_opt.o")
+    assert "-Iproto" in proto and "-Ifirmware" not in proto and "-Ihost" not in proto
+    assert "-Ifirmware" in firmware and "-Ihost" not in firmware
+    assert "-Ifirmware" in host and "-Ihost" in host

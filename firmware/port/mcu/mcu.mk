@@ -71,11 +71,15 @@ CROSS_TARGETS += mcu-image
 
 # The symbol check must also flag an image that has stdio and a heap: the PIL image has both.
 ## mcu-check: the image has no heap or stdio, no double-precision math, and its vectors in place
-mcu-check: mcu-image $(PIL_M4_REPLAY)
+mcu-check: mcu-image
 	@$(PY) firmware/port/mcu/check_image.py symbols $(MCU_ELF)
 	@$(PY) firmware/port/mcu/check_image.py vectors $(MCU_ELF)
-	@if $(PY) firmware/port/mcu/check_image.py symbols $(PIL_M4_REPLAY) >/dev/null; then \
-	    echo "mcu-check: the symbol check missed stdio/heap in $(PIL_M4_REPLAY)" >&2; exit 1; fi
+	@# tests/pil/pil.mk, read after this fragment, defines the PIL image: built from the recipe.
+	@$(MAKE) --no-print-directory $(PIL_M4_REPLAY)
+	@out=$$($(PY) firmware/port/mcu/check_image.py symbols $(PIL_M4_REPLAY)); \
+	  case "$$out" in "mcu image symbols: heap/stdio: none"*|"") \
+	    echo "mcu-check: the symbol check missed stdio/heap in $(PIL_M4_REPLAY)" >&2; exit 1;; esac; \
+	  echo "mcu-check: the symbol check flags the stdio and heap of $(PIL_M4_REPLAY), as it must"
 
 ## test-mcu: image checks, then the processor-in-the-loop equivalence test
 test-mcu: mcu-check test-pil

@@ -310,6 +310,11 @@ static void sample(tsc_sim_t *s, uint64_t now_us)
     s->samples[k] = (tsc_sim_sample_t){(double)now_us * 1e-6, true_H(s, px, py, NULL, NULL)};
     s->n_samples++;
     s->next_sample_us = now_us + (uint64_t)(s->cfg.sample_period_s * 1e6);
+    if (s->cfg.progress != NULL) {
+        const tsc_sim_progress_t p = {s->samples[k].t_s, s->cfg.max_time_s, s->dsp->host_state,
+                                      s->deployed, s->stats.jobs, s->samples[k].H_s};
+        s->cfg.progress(s->cfg.progress_ctx, &p);
+    }
 }
 
 /* ---- the floor ------------------------------------------------------------------------ */

@@ -42,6 +42,18 @@
 /* Sees every frame put on the bus, at its simulated time (from_host: sent by the dispatcher). */
 typedef void (*tsc_sim_tap_fn)(void *ctx, uint64_t t_us, const tsc_can_frame_t *f, bool from_host);
 
+/* Where a run is, for a progress display: given to cfg->progress after every ground-truth
+ * sample (every sample_period_s of simulated time). */
+typedef struct {
+    double t_s, max_time_s;         /* simulated time now, and where the run gives up */
+    uint8_t host_state;             /* the dispatcher's, TSC_WIRE_HOST_STATE_* */
+    bool deployed;                  /* deployment reported (then settle_s and the stop follow) */
+    uint32_t jobs;                  /* planning jobs run so far */
+    double H_s;                     /* H at the true positions of this sample */
+} tsc_sim_progress_t;
+
+typedef void (*tsc_sim_progress_fn)(void *ctx, const tsc_sim_progress_t *p);
+
 /* A robot as it is switched on: node id, true start pose, configured speed, footprint. The
  * node's odometry starts at the true pose. */
 typedef struct {
@@ -64,6 +76,8 @@ typedef struct {
     double max_time_s;              /* give up when not finished by then */
     tsc_sim_tap_fn tap;             /* NULL: none */
     void *tap_ctx;
+    tsc_sim_progress_fn progress;   /* NULL: none; the caller decides what to show, and when */
+    void *progress_ctx;
 } tsc_sim_config_t;
 
 /* One ground-truth sample. */
@@ -92,7 +106,7 @@ typedef struct tsc_sim tsc_sim_t;
 
 /* Defaults: tsc_dsp_config_default (direct mode, global), Kobuki, unicycle omega_max pi,
  * no disturbances, no planning latency, samples every 0.1 s, settle 1 s, stop at the end,
- * max 600 s, no tap. */
+ * max 600 s, no tap, no progress. */
 void tsc_sim_config_default(tsc_sim_config_t *cfg);
 
 /* A simulator for the clients (n >= 1; copied) and m robots (1..TSC_SIM_ROBOTS_MAX; copied).

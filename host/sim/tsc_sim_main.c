@@ -6,10 +6,13 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
 
 #include "dispatch/tsc_dsp_log.h"
 #include "plan/tsc_csv.h"
 #include "sim/tsc_sim.h"
+#include "tsc_proto.h"
 
 #define PROG "tsc-sim"
 #define EXIT_USAGE 2
@@ -345,6 +348,40 @@ static int write_logs(const tsc_sim_t *s, const options_t *o)
     return rc | write_truth(s, o->out);
 }
 
+/* ---- progress ------------------------------------------------------------------------- */
+
+/* A progress line on stderr, only when stderr is a terminal (pipes and logs stay clean):
+ * simulated time against --max-time and the dispatcher's state, redrawn in place at most
+ * every PROGRESS_PERIOD_S of wall time, erased at the end. */
+#define PROGRESS_PERIOD_S 0.25
+
+typedef struct {
+    double start_s, last_s;
+    bool drawn;
+} progress_t;
+
+static double wall_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static void progress(void *ctx, const tsc_sim_progress_t *p)
+{
+    progress_t *pr = ctx;
+    const double now = wall_s();
+    if (pr->drawn && now - pr->last_s < PROGRESS_PERIOD_S) {
+        return;
+    }
+    pr->drawn = true;
+    pr->last_s = now;
+    fprintf(stderr, "\r" PROG ": %.1f of at most %.0f s simulated, %s%s, %u plans, H %.3f s, %.1f s\033[K",
+            p->t_s, p->max_time_s, tsc_wire_host_state_name(p->host_state),
+            p->deployed ? " (deployed, settling)" : "", p->jobs, p->H_s, now - pr->start_s);
+    fflush(stderr);
+}
+
 static const char *base_name(const char *path)
 {
     const char *slash = strrchr(path, '/');
@@ -377,6 +414,11 @@ int main(int argc, char **argv)
         o.cfg.tap = t.bus != NULL ? tap : NULL;
         o.cfg.tap_ctx = &t;
     }
+    progress_t pr = {wall_s(), 0.0, false};
+    if (isatty(STDERR_FILENO)) {
+        o.cfg.progress = progress;
+        o.cfg.progress_ctx = &pr;
+    }
     char err[256];
     tsc_sim_t *s = tsc_sim_new(&o.cfg, &clients, robots, m, err, sizeof err);
     tsc_dsp_clients_free(&clients);
@@ -386,6 +428,10 @@ int main(int argc, char **argv)
         return EXIT_USAGE;
     }
     int rc = tsc_sim_run(s);
+    if (pr.drawn) {
+        fputs("\r\033[K", stderr);
+        fflush(stderr);
+    }
     if (rc < 0) {
         fprintf(stderr, PROG ": out of memory\n");
     }

@@ -1,5 +1,8 @@
-"""Headless Debian chromium under Playwright, and a tsc-web process to point it at."""
+"""Headless Debian chromium under Playwright, a tsc-web process to point it at, and the
+checks of what the page draws against the bus (poses) and tsc-plan (H)."""
 import json
+import math
+import os
 import socket
 import subprocess
 import sys
@@ -10,6 +13,11 @@ from pathlib import Path
 
 from playwright.sync_api import sync_playwright
 
+from tsc_tools import proto
+
+ROOT = Path(__file__).resolve().parents[2]
+PLAN = ROOT / "build" / "host" / "tsc-plan"
+SCEN = ROOT / "tests" / "demo" / "scenarios"
 CHROMIUM = "/usr/bin/chromium"
 # Headless as root, and quiet on a closed network: without the background-networking flags
 # chromium's own update and sync requests are refused and slow everything down.
@@ -24,7 +32,7 @@ def free_port():
         return s.getsockname()[1]
 
 
-def wait_state(port, timeout_s, proc=None):
+def wait_state(port: int, timeout_s: float, proc=None) -> dict:
     """tsc-web's /api/state once it answers."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -39,10 +47,12 @@ def wait_state(port, timeout_s, proc=None):
 
 
 @contextmanager
-def tsc_web(args, port):
+def tsc_web(args, port, start_timeout_s=20.0):
+    """tsc-web on 127.0.0.1:port, once it answers (in the QEMU guest its imports alone take
+    tens of seconds: give a start_timeout_s to match)."""
     proc = subprocess.Popen([str(TSC_WEB), "--port", str(port)] + args, stderr=subprocess.PIPE, text=True)
     try:
-        wait_state(port, 20, proc)
+        wait_state(port, start_timeout_s, proc)
         yield proc
     finally:
         proc.terminate()
@@ -50,10 +60,15 @@ def tsc_web(args, port):
 
 
 @contextmanager
-def browser(user_data_dir):
+def browser(user_data_dir, launch_timeout_s=30.0):
+    """A fresh chromium profile in user_data_dir (a local file system: chromium binds unix
+    sockets next to it, which 9p cannot hold), with HOME there too, so nothing of the
+    user's home is read or written."""
+    env = dict(os.environ, HOME=str(user_data_dir))
     with sync_playwright() as p:
         ctx = p.chromium.launch_persistent_context(str(user_data_dir), executable_path=CHROMIUM, args=ARGS,
-                                                   headless=True, viewport={"width": 1400, "height": 800})
+                                                   headless=True, viewport={"width": 1400, "height": 800},
+                                                   env=env, timeout=launch_timeout_s * 1000)
         try:
             yield ctx
         finally:
@@ -73,3 +88,45 @@ DRAWN_JS = """() => {
   }
   return out;
 }"""
+
+
+def decoded(frames, name: str) -> list:
+    """[(t, node, values)] of one message, in bus order (only its frames are decoded)."""
+    out = []
+    for m in frames:
+        msg, _ = proto.find(m.arbitration_id)
+        if msg is not None and msg.name == name:
+            _, node, v = proto.decode(m.arbitration_id, bytes(m.data))
+            out.append((m.timestamp, node, v))
+    return out
+
+
+def last_poses(frames) -> dict:
+    """{node: (x, y, theta, speed)}: each robot's last TSC_POSE and heartbeat speed."""
+    frames = list(frames)
+    pose = {node: (v["X_m"], v["Y_m"], v["Theta_rad"]) for _, node, v in decoded(frames, "TSC_POSE")}
+    speed = {node: v["Speed_m_s"] for _, node, v in decoded(frames, "TSC_ROBOT_HEARTBEAT")}
+    return {n: (*pose[n], speed[n]) for n in pose if n in speed}
+
+
+def plan_H(clients_csv: Path, poses: dict, tmp_path: Path) -> float:
+    """tsc-plan's cost of exactly these poses (H_start)."""
+    robots = tmp_path / "robots.csv"
+    robots.write_text("id,x,y,theta,speed\n" + "".join(f"{n},{x!r},{y!r},{t!r},{v!r}\n"
+                                                     for n, (x, y, t, v) in sorted(poses.items())))
+    out = subprocess.run([str(PLAN), "--clients", str(clients_csv), "--robots", str(robots), "--method", "exact"],
+                         capture_output=True, text=True, check=True).stdout
+    return json.loads(out)["H_start"]
+
+
+def check_page(page, poses: dict, clients_csv: Path, tmp_path: Path):
+    """Drawn poses within 1 cm, H within 0.1 % of tsc-plan; returns (worst offset m, H error)."""
+    drawn = page.evaluate(DRAWN_JS)
+    assert sorted(int(n) for n in drawn) == sorted(poses)
+    worst = max(math.hypot(drawn[str(n)][0] - p[0], drawn[str(n)][1] - p[1]) for n, p in poses.items())
+    assert worst <= 0.01, f"a robot is drawn {worst * 100:.2f} cm from its bus pose"
+    H_page = float(page.text_content("#H"))
+    H_plan = plan_H(clients_csv, poses, tmp_path)
+    err = abs(H_page - H_plan) / H_plan
+    assert err <= 1e-3, f"page H {H_page} vs tsc-plan {H_plan}"
+    return worst, err

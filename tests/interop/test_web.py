@@ -3,57 +3,15 @@
 The robots the page draws must sit at the log's last poses within 1 cm, and its H readout
 must match tsc-plan's H at those poses (H_start) within 0.1 %. The live-bus case, with SIL
 robots on vcan and STOP ALL, is tests/interop/test_web_live.py."""
-import json
-import math
 import subprocess
-import sys
-from pathlib import Path
 
 import can
 import pytest
 
-from browser import DRAWN_JS, TSC_WEB, browser, free_port, tsc_web, wait_state
-from conftest import ROOT, RUNS, RUNS_DIR, SCENARIO_OF, run_dir
-from tsc_tools import proto
+from browser import SCEN, TSC_WEB, browser, check_page, free_port, last_poses, tsc_web
+from conftest import RUNS, RUNS_DIR, SCENARIO_OF, run_dir
 
-PLAN = ROOT / "build" / "host" / "tsc-plan"
-SCEN = ROOT / "tests" / "demo" / "scenarios"
 SHOTS = RUNS_DIR.parent
-
-
-def last_poses(frames):
-    """{node: (x, y, theta, speed)} at the end of a run, from its frames."""
-    pose, speed = {}, {}
-    for m in frames:
-        name, node, v = proto.decode(m.arbitration_id, bytes(m.data))
-        if name == "TSC_POSE":
-            pose[node] = (v["X_m"], v["Y_m"], v["Theta_rad"])
-        elif name == "TSC_ROBOT_HEARTBEAT":
-            speed[node] = v["Speed_m_s"]
-    return {n: (*pose[n], speed[n]) for n in pose}
-
-
-def plan_H(clients_csv, poses, tmp_path):
-    """tsc-plan's cost of exactly these poses (H_start)."""
-    robots = tmp_path / "robots.csv"
-    robots.write_text("id,x,y,theta,speed\n" + "".join(f"{n},{x!r},{y!r},{t!r},{v!r}\n"
-                                                     for n, (x, y, t, v) in sorted(poses.items())))
-    out = subprocess.run([str(PLAN), "--clients", str(clients_csv), "--robots", str(robots), "--method", "exact"],
-                         capture_output=True, text=True, check=True).stdout
-    return json.loads(out)["H_start"]
-
-
-def check_page(page, poses, clients_csv, tmp_path):
-    """Drawn poses within 1 cm, H within 0.1 % of tsc-plan; returns (worst offset m, H error)."""
-    drawn = page.evaluate(DRAWN_JS)
-    assert sorted(int(n) for n in drawn) == sorted(poses)
-    worst = max(math.hypot(drawn[str(n)][0] - p[0], drawn[str(n)][1] - p[1]) for n, p in poses.items())
-    assert worst <= 0.01, f"a robot is drawn {worst * 100:.2f} cm from its bus pose"
-    H_page = float(page.text_content("#H"))
-    H_plan = plan_H(clients_csv, poses, tmp_path)
-    err = abs(H_page - H_plan) / H_plan
-    assert err <= 1e-3, f"page H {H_page} vs tsc-plan {H_plan}"
-    return worst, err
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Long commands show progress on a terminal and nothing in a pipe (tsc-plan, the tqdm helper)."""
+"""Long commands show progress on a terminal and nothing in a pipe (tsc-plan, tsc-sim, the tqdm helper)."""
 import fcntl
 import os
 import pty
@@ -7,7 +7,7 @@ import subprocess
 import sys
 import termios
 
-from conftest import build_tool
+from conftest import ROOT, build_tool
 
 CODE = "from tsc_tools.cli import progress\nfor _ in progress(range(3), desc='steps'): pass\n"
 
@@ -50,6 +50,18 @@ def test_tsc_plan_progress_only_on_a_terminal(tmp_path):
     assert "tsc-plan: solving" in tty and tty.endswith("\r\x1b[K"), tty[-200:]  # the line is erased at the end
     piped = subprocess.run(argv, capture_output=True, text=True)
     assert piped.returncode == 0 and piped.stderr == ""
+
+
+def test_tsc_sim_progress_only_on_a_terminal():
+    scen = ROOT / "tests" / "demo" / "scenarios"
+    argv = [str(build_tool("host/tsc-sim")), "--clients", str(scen / "fig4-clients.csv"),
+            "--robots", str(scen / "fig4-robots.csv"), "--profile", "unicycle"]
+    rc, tty = run_with_stderr_on_a_terminal(argv)
+    assert rc == 0
+    assert tty.startswith("\rtsc-sim: 0.0 of at most 600 s simulated, DISCOVERING, 0 plans, H "), tty[:200]
+    assert tty.endswith("\r\x1b[K"), tty[-200:]  # erased before the summary line (on stdout)
+    piped = subprocess.run(argv, capture_output=True, text=True)
+    assert piped.returncode == 0 and piped.stderr == "" and "deployed at" in piped.stdout
 
 
 def test_python_progress_only_on_a_terminal():

@@ -10,6 +10,7 @@ import json
 import os
 import re
 import shutil
+import socket
 import subprocess
 import sys
 import time
@@ -225,7 +226,44 @@ def _native_in_guest_job():
     return vcan_run(["-q", "--timeout", "150", "--", "sh", "-c", inner])
 
 
-_JOBS = (_pycan_job, _concurrent_job, _io_job, _native_in_guest_job, _status_job, _timeout_job)
+def _slcan_job():
+    """--slcan: python-can's slcan interface here, on the guest's vcan0 through slcand and
+    can-gw. The guest sends 123#0102 until a frame 7A5 comes back (candump -n 1 ends)."""
+    if NATIVE:
+        return None
+    import can  # the venv's: pyserial for socket:// URLs
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    script = ("candump -L -n 1 vcan0,7A5:7FF >/tmp/got & d=$!; "
+              "while kill -0 $d 2>/dev/null; do cansend vcan0 123#0102; sleep 0.2; done; cat /tmp/got")
+    proc = subprocess.Popen([RUN, "-q", "--slcan", str(port), "--timeout", "300", "--", "sh", "-c", script],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=REPO)
+    got, bus = None, None
+    for _ in range(100):  # QEMU listens once it has started
+        try:
+            bus = can.Bus(interface="slcan", channel="socket://127.0.0.1:%d" % port, bitrate=500000,
+                          sleep_after_open=0)
+            break
+        except can.CanError:
+            time.sleep(0.2)
+    try:
+        deadline = time.monotonic() + 300
+        while bus is not None and got is None and time.monotonic() < deadline and proc.poll() is None:
+            m = bus.recv(0.5)
+            if m is not None and m.arbitration_id == 0x123:
+                got = m
+                bus.send(can.Message(arbitration_id=0x7A5, data=b"\xca\xfe", is_extended_id=False))
+    finally:
+        if bus is not None:
+            bus.shutdown()
+        else:
+            proc.kill()
+    out, err = proc.communicate(timeout=300)
+    return got, out, err, proc.returncode
+
+
+_JOBS = (_pycan_job, _concurrent_job, _io_job, _native_in_guest_job, _status_job, _timeout_job, _slcan_job)
 _started = {}
 
 
@@ -293,6 +331,15 @@ def test_python_can_round_trip_periodic_and_separate_buses():
                   "frame arrives on the other bus", "frame does not leak"):
         assert "ok " + check in out, out
     assert "FAIL" not in out
+
+
+def test_slcan_adapter_carries_frames_both_ways():
+    if NATIVE:
+        pytest.skip("--slcan is a guest feature; natively the buses are opened directly")
+    got, out, err, rc = job("_slcan_job")
+    assert rc == 0, err
+    assert got is not None and bytes(got.data) == b"\x01\x02" and not got.is_extended_id, got
+    assert re.fullmatch(rb"\(\d+\.\d+\) vcan0 7A5#CAFE\n", out), out
 
 
 def test_timeout_kills_and_says_so():

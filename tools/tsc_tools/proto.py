@@ -42,6 +42,7 @@ def message(name):
     return database().get_message_by_name(name)
 
 
+@lru_cache(maxsize=4096)  # every 11-bit id, standard or not: decoding is on every tool's hot path
 def find(frame_id, is_extended=False, is_remote=False):
     """(message, node) for a received frame id, or (None, None) if no message matches."""
     if is_extended or is_remote or frame_id > 0x7FF:

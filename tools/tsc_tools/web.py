@@ -35,6 +35,7 @@ from .fleet import Fleet
 
 STATIC = Path(__file__).resolve().parent / "web"
 PUSH_PERIOD_S = 0.1
+PUSH_SHARE = 0.25  # on a machine too slow for a snapshot every 100 ms, push less often instead
 TRAIL_POINTS = 400
 TRAIL_STEP_M = 0.02  # a trail point per 2 cm moved
 LOST_AFTER_S = 1.5  # no frame from a robot for this long: an event, and shown as lost
@@ -275,9 +276,10 @@ class Server:
     async def pusher(self):
         view = self.view
         last_check = 0.0
+        gap_s = 0.0  # least time between two pushes: PUSH_SHARE of it goes into building one
         while True:
             try:
-                await asyncio.wait_for(view.changed.wait(), PUSH_PERIOD_S)
+                await asyncio.wait_for(view.changed.wait(), max(PUSH_PERIOD_S, gap_s))
             except asyncio.TimeoutError:
                 pass
             view.changed.clear()
@@ -288,9 +290,14 @@ class Server:
                     self.retry_at = time.monotonic() + 2.0
                     self.open_bus()
             if self.sockets:
-                text = json.dumps(view.snapshot())
+                # Built in a worker thread: a STOP ALL arriving meanwhile is handled at once
+                # rather than after the snapshot (which takes a while on a slow machine).
+                t = time.monotonic()
+                text = await asyncio.to_thread(lambda: json.dumps(view.snapshot()))
+                gap_s = (time.monotonic() - t) / PUSH_SHARE
                 await asyncio.gather(*(s.send_str(text) for s in list(self.sockets) if not s.closed),
                                      return_exceptions=True)
+                await asyncio.sleep(max(0.0, t + gap_s - time.monotonic()))
 
     async def on_startup(self, app):
         self.view.loop = asyncio.get_running_loop()

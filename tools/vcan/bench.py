@@ -22,6 +22,8 @@ ME = os.path.relpath(os.path.abspath(__file__), REPO)
 REPEAT = 3
 LOOP_N = 1_000_000
 WORKERS = 5
+GUEST_RUNS = 5 * REPEAT  # trivial, python-can, cpu+lateness, and -smp 1 and 2 interleaved
+BAR = None  # the tqdm bar of the host part (drawn only on a terminal)
 
 
 def cpu_loop():
@@ -73,7 +75,13 @@ def run(args):
     r = subprocess.run([RUN] + args, capture_output=True, text=True, cwd=REPO)
     if r.returncode != 0:
         sys.exit("bench-vcan: %s failed (%d):\n%s" % (args, r.returncode, r.stderr))
+    BAR.update()
     return time.monotonic() - t, r.stdout, r.stderr
+
+
+def say(line):
+    """A result line on stdout, around the bar."""
+    BAR.write(line, file=sys.stdout)
 
 
 def boot_to_command(stderr):
@@ -82,16 +90,19 @@ def boot_to_command(stderr):
 
 
 def main():
+    global BAR
+    from tsc_tools.cli import progress  # host part only: the guest part stays light to import
+    BAR = progress(desc="bench-vcan: guest runs", total=GUEST_RUNS, unit="run")
     load = os.getloadavg()[0]
     walls, boots = [], []
     for _ in range(REPEAT):
         wall, _, err = run(["-v", "--", "true"])
         walls.append(wall)
         boots.append(boot_to_command(err))
-    print("bench-vcan: mode %s, host cpus %d, load average %.1f, %d repeats (medians)"
-          % ("vm" if "vm (" in err else "native", os.cpu_count(), load, REPEAT))
-    print("trivial command: whole run %.2f s, boot to command %.2f s"
-          % (statistics.median(walls), statistics.median(boots)))
+    say("bench-vcan: mode %s, host cpus %d, load average %.1f, %d repeats (medians)"
+        % ("vm" if "vm (" in err else "native", os.cpu_count(), load, REPEAT))
+    say("trivial command: whole run %.2f s, boot to command %.2f s"
+        % (statistics.median(walls), statistics.median(boots)))
 
     walls, lines = [], []
     for _ in range(REPEAT):
@@ -99,28 +110,29 @@ def main():
         walls.append(wall)
         lines.append(out.split())
     med = lambda k: statistics.median(float(l[l.index(k) + 1]) for l in lines)  # noqa: E731
-    print("python-can: whole run %.2f s; in the guest import+open %.2f s, round trip median %.3f ms "
-          "(max %.3f ms over 200)" % (statistics.median(walls), med("import+open"),
-                                      1e3 * med("rtt_median"), 1e3 * med("rtt_max")))
+    say("python-can: whole run %.2f s; in the guest import+open %.2f s, round trip median %.3f ms "
+        "(max %.3f ms over 200)" % (statistics.median(walls), med("import+open"),
+                                    1e3 * med("rtt_median"), 1e3 * med("rtt_max")))
 
     native_cpu = statistics.median(cpu_loop() for _ in range(REPEAT))
     runs = [run(["--", PY, ME, "--guest", "cpu+lateness"])[1].split() for _ in range(REPEAT)]
     guest_cpu = statistics.median(float(r[r.index("cpu") + 1]) for r in runs)
     late = statistics.median(float(r[r.index("lateness") + 1]) for r in runs)
-    print("CPU-bound Python loop: guest %.3f s, native %.3f s: guest/native %.1fx"
-          % (guest_cpu, native_cpu, guest_cpu / native_cpu))
-    print("100 Hz sleep loop in an otherwise idle guest (Python): worst lateness %.2f ms over 3 s"
-          % (1e3 * late))
+    say("CPU-bound Python loop: guest %.3f s, native %.3f s: guest/native %.1fx"
+        % (guest_cpu, native_cpu, guest_cpu / native_cpu))
+    say("100 Hz sleep loop in an otherwise idle guest (Python): worst lateness %.2f ms over 3 s"
+        % (1e3 * late))
 
     par = {1: [], 2: []}
     for _ in range(REPEAT):  # interleaved, so a load change on the machine hits both
         for smp in (1, 2):
             par[smp].append(float(run(["--smp", str(smp), "--", PY, ME, "--guest", "parallel"])[1].split()[1]))
     p1, p2 = statistics.median(par[1]), statistics.median(par[2])
-    print("%d CPU-bound processes in the guest: -smp 1 %.2f s, -smp 2 %.2f s: speed-up %.2fx"
-          % (WORKERS, p1, p2, p1 / p2))
-    print("bench-vcan: load average at the end %.1f (other work on this machine skews all of it)"
-          % os.getloadavg()[0])
+    say("%d CPU-bound processes in the guest: -smp 1 %.2f s, -smp 2 %.2f s: speed-up %.2fx"
+        % (WORKERS, p1, p2, p1 / p2))
+    say("bench-vcan: load average at the end %.1f (other work on this machine skews all of it)"
+        % os.getloadavg()[0])
+    BAR.close()
 
 
 if __name__ == "__main__":

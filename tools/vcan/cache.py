@@ -35,7 +35,7 @@ REQUIRED_MODULES = [
     "virtio_ring", "virtio", "virtio_pci_modern_dev", "virtio_pci_legacy_dev", "virtio_pci",
     "9pnet", "9pnet_virtio", "netfs", "fscache", "9p",
     "virtio_console",
-    "can", "can-dev", "can-raw", "vcan", "can-bcm",
+    "can", "can-dev", "can-raw", "vcan", "can-bcm", "slcan",
 ]
 OPTIONAL_MODULES = ["can-gw"]
 
@@ -304,7 +304,8 @@ def ensure(root, quiet=False, refresh=False):
             package = pinned.splitlines()[0].strip()
             abi = package[len("linux-image-"):]
         kdir = os.path.join(root, abi)
-        if not os.path.isfile(os.path.join(kdir, "vmlinux")):
+        if not os.path.isfile(os.path.join(kdir, "vmlinux")) or \
+                not _has_required(_read(os.path.join(kdir, "modules.order"))):
             got = _fetch_kernel(root, package, kdir, quiet)
             if got != abi:
                 raise CacheError("%s unpacked kernel %s, expected %s" % (package, got, abi))
@@ -320,6 +321,13 @@ def ensure(root, quiet=False, refresh=False):
         return image
 
 
+def _has_required(order):
+    """A cached module list holds every REQUIRED_MODULES entry (a cache made before one
+    was added is fetched again)."""
+    have = set((order or "").replace("-", "_").split())
+    return bool(have) and all(m.replace("-", "_") in have for m in REQUIRED_MODULES)
+
+
 def _ready(root, pin):
     """The cached Image if everything is present and current, else None (cheap: stats,
     two small reads and a hash of init.sh)."""
@@ -329,7 +337,7 @@ def _ready(root, pin):
     abi = pinned.splitlines()[0].strip()[len("linux-image-"):]
     kdir = os.path.join(root, abi)
     order = _read(os.path.join(kdir, "modules.order"))
-    if not order or not os.path.isfile(os.path.join(kdir, "vmlinux")):
+    if not _has_required(order) or not os.path.isfile(os.path.join(kdir, "vmlinux")):
         return None
     image = Image(root, abi, order.split())
     if not os.path.isfile(image.initrd):

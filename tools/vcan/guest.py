@@ -30,7 +30,7 @@ class Options:
     """What the caller chose (see tools/vcan-run --help)."""
 
     def __init__(self, buses, rw_dirs, smp, mem_mb, timeout_s, verbose, forward_stdin, keep,
-                 txqueuelen):
+                 txqueuelen, slcan_port=None):
         self.buses = buses
         self.rw_dirs = rw_dirs
         self.smp = smp
@@ -40,6 +40,7 @@ class Options:
         self.forward_stdin = forward_stdin
         self.keep = keep
         self.txqueuelen = txqueuelen
+        self.slcan_port = slcan_port
 
 
 def _say(msg):
@@ -126,6 +127,10 @@ def qemu_argv(image, rundir, opts):
     for i, d in enumerate(opts.rw_dirs):
         argv += ["-virtfs", "local,path=%s,mount_tag=rw%d,security_model=%s,multidevs=remap"
                  % (_opt(d), i, sm)]
+    if opts.slcan_port is not None:
+        # The guest's second UART (ttyS1) on a TCP server here; init.sh puts slcand on it.
+        argv += ["-chardev", "socket,id=slcan,host=127.0.0.1,port=%d,server=on,wait=off,nodelay=on"
+                 % opts.slcan_port, "-serial", "chardev:slcan"]
     for name in PORTS:
         argv += ["-chardev", "socket,id=c_%s,path=%s" % (name, _opt(os.path.join(rundir, name + ".sock"))),
                  "-device", "virtserialport,bus=vs.0,chardev=c_%s,name=%s" % (name, name)]
@@ -361,6 +366,7 @@ def run(image, argv, opts):
             "TXQUEUELEN=%d" % opts.txqueuelen,
             "ROOT_CACHE=cache=loose",  # read-only: page cache is safe, imports 2x faster
             "FORWARD_STDIN=%d" % (1 if opts.forward_stdin else 0),
+            "SLCAN_TTY=%s" % ("/dev/ttyS1" if opts.slcan_port is not None else ""),
             "GUEST_HOSTNAME=%s" % shlex.quote(socket.gethostname()),
             "NONCE=%s" % shlex.quote(marker.decode()[1:])]
     _write(os.path.join(rundir, "guest.conf"), "\n".join(conf) + "\n")

@@ -45,6 +45,20 @@ ln -sf /proc/self/fd/1 /root/dev/stdout
 ln -sf /proc/self/fd/2 /root/dev/stderr
 mount -t tmpfs -o mode=1777 tmp /root/tmp || fail "cannot mount /tmp"
 mount -t tmpfs -o mode=755 run /root/run || fail "cannot mount /run"
+# --slcan: the first bus also as an SLCAN adapter on ttyS1 (a TCP socket on the host):
+# the kernel's slcan line discipline makes it the netdev slcan0, can-gw routes both ways
+# (a routed frame is not routed again: can-gw's max_hops is 1).
+if [ -n "$SLCAN_TTY" ]; then
+	set -- $BUSES
+	chroot /root /usr/bin/slcand -o -c -s6 -S 115200 "$SLCAN_TTY" slcan0 || fail "slcand on $SLCAN_TTY failed"
+	for _ in 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20; do
+		[ -e /sys/class/net/slcan0 ] && break
+		sleep 0.1
+	done
+	ip link set slcan0 up || fail "slcan0 did not come up"
+	chroot /root /usr/bin/cangw -A -s slcan0 -d "$1" -e && chroot /root /usr/bin/cangw -A -s "$1" -d slcan0 -e ||
+		fail "cangw between slcan0 and $1 failed (no can-gw module?)"
+fi
 # Writable exports, parents first (the host sorts them); mount points under the guest's
 # tmpfs (/tmp, /run) do not exist yet.
 while read -r tag dir; do

@@ -3,7 +3,9 @@
 const PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"];
 const NS = "http://www.w3.org/2000/svg";
 const $ = (id) => document.getElementById(id);
-const view = { state: null, connected: false, stopClickedAt: null, allEstopAt: null };
+// STOP ALL times, performance.now() ms: the click event, tsc-web's reply that the TSC_ESTOP is
+// on the bus, and the first snapshot with every robot in ESTOP.
+const view = { state: null, connected: false, stopClickedAt: null, stopSentAt: null, allEstopAt: null };
 window.tscView = view;  // for tests and the console
 
 function colorOf(node, nodes) { return PALETTE[nodes.indexOf(node) % PALETTE.length]; }
@@ -134,7 +136,18 @@ function draw(s) {
   $("fps").textContent = fmt(s.load.frames_s, 0);
   drawField(s); drawHistory(s); drawTable(s); drawEvents(s);
   if (view.stopClickedAt !== null && view.allEstopAt === null && s.robots.length &&
-      s.robots.every((r) => r.state === "ESTOP")) view.allEstopAt = performance.now();
+      s.robots.every((r) => r.state === "ESTOP")) {
+    view.allEstopAt = performance.now();
+    stopNote();
+  }
+}
+
+function stopNote() {
+  const ms = (t) => `${(t - view.stopClickedAt).toFixed(0)} ms`;
+  const parts = [];
+  if (view.stopSentAt !== null) parts.push(`STOP ALL on the bus ${ms(view.stopSentAt)} after the click`);
+  if (view.allEstopAt !== null) parts.push(`every robot ESTOP here after ${ms(view.allEstopAt)}`);
+  $("stop-note").textContent = parts.join("; ");
 }
 
 function connect() {
@@ -143,7 +156,11 @@ function connect() {
   ws.onopen = () => { view.connected = true; };
   ws.onmessage = (m) => {
     const s = JSON.parse(m.data);
-    if (s.reply) { if (!s.ok) banner(`STOP ALL not sent: ${s.error}`, true); return; }
+    if (s.reply) {
+      if (!s.ok) banner(`STOP ALL not sent: ${s.error}`, true);
+      else { view.stopSentAt = performance.now(); stopNote(); }
+      return;
+    }
     draw(s);
   };
   ws.onclose = () => {
@@ -153,9 +170,10 @@ function connect() {
   };
 }
 
-$("stop-all").addEventListener("click", () => {
-  view.stopClickedAt = performance.now();
-  view.allEstopAt = null;
+$("stop-all").addEventListener("click", (e) => {
+  view.stopClickedAt = e.timeStamp;  // when the browser took the click, on performance.now()'s clock
+  view.stopSentAt = view.allEstopAt = null;
+  $("stop-note").textContent = "";
   if (view.ws && view.ws.readyState === WebSocket.OPEN) view.ws.send(JSON.stringify({ cmd: "stop_all" }));
   else banner("STOP ALL not sent: no connection to tsc-web", true);
 });

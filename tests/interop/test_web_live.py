@@ -1,7 +1,8 @@
 """tsc-web against live SIL robots on a real vcan bus, in headless Chromium.
 
-The robots run in tools/vcan-run (fleet_bus.py: the fig4 scenario's four SIL robots on
-vcan0 at speed-up 1, and a candump of vcan0 with kernel timestamps into OUT/bus.log).
+The robots run in the session's tools/vcan-run guest (conftest.py, fleet_bus.py: the fig4
+scenario's four SIL robots on vcan0 at speed-up 1, and a candump of vcan0 with kernel
+timestamps into out/test-interop/live/bus.log).
 `vcan-run --slcan PORT` makes vcan0 an SLCAN serial adapter on 127.0.0.1:PORT here, and
 tsc-web runs here on it (`-i slcan -c socket://127.0.0.1:PORT`, as on a USB-serial CAN
 adapter), with chromium. Everything runs in the guest too, but under TCG chromium took
@@ -19,87 +20,23 @@ ESTOP too. The figures go to OUT/web-live.json and on stdout."""
 import io
 import json
 import math
-import os
-import queue
-import subprocess
-import sys
-import threading
 import time
-from pathlib import Path
 
 import can
 import pytest
 
-from browser import ROOT, SCEN, browser, check_page, decoded, free_port, last_poses, tsc_web
+from browser import SCEN, browser, check_page, decoded, free_port, last_poses, tsc_web
+from conftest import LIVE_OUT as OUT
+from conftest import shared_guest
 from fleet_bus import fleet_rows
 from tsc_tools import proto
 
-OUT = Path(os.environ.get("TSC_WEB_LIVE_OUT", ROOT / "out" / "test-interop" / "live"))
-VCAN_RUN = ROOT / "tools" / "vcan-run"
 CLIENTS = SCEN / "fig4-clients.csv"
 STOP_BUDGET_MS = 200.0
 STATE_ESTOP = 4
 EPOCH = 1
-WAYPOINT_M = 20.0  # 25-40 s of TRACKING: time enough for the page to show it
-GUEST_READY_S = 600  # boot and start-up; about 30 s, minutes when the machine is loaded
+WAYPOINT_M = 5.0  # 6-10 s of TRACKING: time enough for the page to show it
 PAGE_TIMEOUT_MS = 90_000
-PINGS = 20
-
-
-class Guest:
-    """fleet_bus.py in tools/vcan-run (always the QEMU guest: --slcan needs it), spoken to
-    line by line."""
-
-    def __init__(self, slcan_port):
-        OUT.mkdir(parents=True, exist_ok=True)
-        self.stderr = open(OUT / "vcan-run.log", "w")
-        self.proc = subprocess.Popen(
-            [str(VCAN_RUN), "-q", "--force-vm", "--slcan", str(slcan_port), "--rw", str(OUT), "--timeout", "900",
-             "--", sys.executable, str(Path(__file__).with_name("fleet_bus.py")), "--out", str(OUT)],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.stderr, text=True, bufsize=1, cwd=ROOT)
-        self.lines = queue.Queue()
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self):
-        for line in self.proc.stdout:
-            self.lines.put(line.strip())
-        self.lines.put(None)
-
-    def answer(self, timeout_s):
-        try:
-            line = self.lines.get(timeout=timeout_s)
-        except queue.Empty:
-            raise AssertionError(f"the bus side said nothing in {timeout_s} s") from None
-        assert line is not None, f"the bus side ended: {(OUT / 'vcan-run.log').read_text()}"
-        assert not line.startswith("error"), line
-        return line
-
-    def ask(self, line, timeout_s=60):
-        self.proc.stdin.write(line + "\n")
-        self.proc.stdin.flush()
-        return self.answer(timeout_s)
-
-    def clock_offset(self):
-        """(guest clock - this clock, uncertainty) in s, from the ping with the shortest
-        round trip: the guest read its clock somewhere inside that round trip."""
-        best = None
-        for _ in range(PINGS):
-            t1 = time.time()
-            tg = float(self.ask("ping").split()[1])
-            t2 = time.time()
-            if best is None or t2 - t1 < best[1]:
-                best = (tg - (t1 + t2) / 2, t2 - t1)
-        return best[0], best[1] / 2
-
-    def close(self):
-        if self.proc.poll() is None:
-            self.proc.stdin.close()
-            try:
-                self.proc.wait(60)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self.stderr.close()
 
 
 def bus_frames(guest):
@@ -181,19 +118,18 @@ def page_caught_up(page, poses):
 
 @pytest.fixture(scope="module")
 def live(tmp_path_factory):
-    slcan_port, web_port = free_port(), free_port()
-    guest = Guest(slcan_port)
-    try:
-        with browser(tmp_path_factory.mktemp("chromium-live")) as ctx:
-            assert guest.answer(GUEST_READY_S) == "ready"
-            with tsc_web(["-i", "slcan", "-c", f"socket://127.0.0.1:{slcan_port}", "-b", "500000",
-                          "--clients", str(CLIENTS)], web_port):
-                yield guest, ctx, web_port
-            codes = guest.ask("quit").split()[1:]
-            assert codes == ["0"] * len(fleet_rows()), (OUT / "robots.log").read_text()
-    finally:
-        guest.close()
-    assert guest.proc.returncode == 0, (OUT / "vcan-run.log").read_text()
+    guest = shared_guest()
+    guest.demo_done()  # the session's guest runs the demo first (its result is the demo tests')
+    with browser(tmp_path_factory.mktemp("chromium-live")) as ctx:
+        assert guest.ask("fleet", 120) == "ready"
+        web_port = free_port()
+        with tsc_web(["-i", "slcan", "-c", f"socket://127.0.0.1:{guest.slcan_port}", "-b", "500000",
+                      "--clients", str(CLIENTS)], web_port):
+            yield guest, ctx, web_port
+        codes = guest.ask("quit").split()[1:]
+        assert codes == ["0"] * len(fleet_rows()), (OUT / "robots.log").read_text()
+    guest.close()
+    assert guest.proc.returncode == 0, (OUT.parent / "vcan-run.log").read_text()
 
 
 def test_live_page_poses_H_and_stop_all(live, tmp_path):
@@ -204,7 +140,8 @@ def test_live_page_poses_H_and_stop_all(live, tmp_path):
 
     # 1. At rest: drawn where the bus says, with tsc-plan's H of those poses.
     page_shows(page, nodes, "IDLE")
-    assert page.text_content("#source").startswith("live: ") and page.is_enabled("#stop-all")
+    assert page.text_content("#source") == f"live: interface slcan, channel socket://127.0.0.1:{guest.slcan_port}"
+    assert page.is_enabled("#stop-all")
     at_start = rest(guest, nodes)
     page_caught_up(page, at_start)
     worst_rest, err_rest = check_page(page, at_start, CLIENTS, tmp_path)

@@ -6,7 +6,9 @@
 An aiohttp server on python-can: frames (from the bus, or a recorded log played at its own
 timing times --speed) feed tsc_tools.fleet.Fleet; every 100 ms, and at once when a robot
 changes state, the page gets a JSON snapshot over a websocket (`/ws`; the same snapshot is
-`GET /api/state`). The snapshot has the field (robots with footprint, heading, trail and
+`GET /api/state`). Snapshots are built in a worker thread, so a STOP ALL never waits for
+one, and never more than a quarter of the time: on a machine too slow for one every 100 ms
+they come less often. The snapshot has the field (robots with footprint, heading, trail and
 waypoints; clients with the robot serving them), each robot's state, speed, plan epoch and
 last-heard age, H(t) and the mean arrival time (tsc_tools.coverage, from the poses and
 speeds heard), the bus load and the event stream (nacks, losses, estops, refused frames).
@@ -203,8 +205,9 @@ class Server:
                 self.view.bus_error = f"cannot open the bus ({_bus_text(self.bus_ns)}): {cause}"
             return False
         self.bus = bus
+        known = bus.channel_info not in ("", "unknown")  # slcan, for one, leaves it "unknown"
         with self.view.lock:
-            self.view.bus_error, self.view.bus_name = "", bus.channel_info
+            self.view.bus_error, self.view.bus_name = "", bus.channel_info if known else _bus_text(self.bus_ns)
         self.notifier = can.Notifier(bus, [self.view.feed], timeout=0.2)
         return True
 

@@ -5,6 +5,7 @@
 #include <math.h>
 
 #include "opt/tsc_opt.h"
+#include "opt/tsc_opt_cert.h"
 
 /* Clients handled per assignment block (stack buffers of this length). */
 #define TSC_OPT_BLOCK 256u
@@ -42,11 +43,21 @@ static inline void tsc_opt_wz_clear(tsc_opt_wz_t *a, size_t m)
     }
 }
 
+/* Passes over the clients are cut into at most this many lanes, contiguous ranges of
+ * blocks, each with its own sums, combined in lane order; the lane count depends on n alone
+ * (one lane per TSC_OPT_LANE_MIN clients, one below 2 TSC_OPT_LANE_MIN), so the results do not
+ * depend on the threads. Many short lanes: a helper thread that loses its core holds up the
+ * pass by one lane only. */
+#define TSC_OPT_LANES 32u
+#define TSC_OPT_LANE_MIN 32768u
+
 /* Work of a paper/exact run: per-robot arrays, carved from the caller's buffer. */
 typedef struct {
     double *is2;       /* [m] */
     tsc_opt_wz_t *acc; /* [m] */
     uint8_t *active;   /* [m] */
+    tsc_opt_wz_t *lane_acc; /* [lanes * m] */
+    size_t *lane_count;     /* [lanes * m] */
 } tsc_opt_lwork_t;
 
 /* One local (paper/exact) run: positions in/out, optional iterates and trace. */
@@ -100,8 +111,11 @@ void tsc_opt_sqrt_inv(const double *q, size_t len, double *d, double *inv);
  * else takes one Vardi-Zhang step. *gap gets the certified gap at the old point. */
 bool tsc_opt_wz_step(const tsc_opt_wz_t *a, double tol_rel, double *x, double *y, double *gap);
 
-size_t tsc_opt_lwork_size(size_t m);
-void tsc_opt_lwork_carve(tsc_opt_lwork_t *lw, void *work, size_t m);
+/* Lanes of a pass over n clients. */
+size_t tsc_opt_lanes(size_t n);
+/* Work of a local run on at most n clients. */
+size_t tsc_opt_lwork_size(size_t m, size_t n);
+void tsc_opt_lwork_carve(tsc_opt_lwork_t *lw, void *work, size_t m, size_t n);
 
 /* Paper (use_median false) or exact run on `c` from (px, py), in place. assign [n],
  * count [m]; way_x/way_y [max_iter * m] and trace [max_iter] may be NULL. */
@@ -142,5 +156,45 @@ static inline size_t tsc_opt_align(size_t bytes)
     const size_t a = sizeof(double) * 2u;
     return (bytes + a - 1u) / a * a;
 }
+
+/* ---- the certificate's pricing (tsc_opt_cert_price.c) ---------------------------------- */
+
+/* One square of the branch and bound: center, half side, bound, value at the center, and
+ * its clients (those whose cone meets it) at [off, off + len) of the arena. */
+typedef struct {
+    double cx, cy, h, ub, val;
+    size_t off, len;
+} tsc_opt_box_t;
+
+/* Reusable pricing scratch (one per thread). */
+typedef struct {
+    size_t n_cap;
+    size_t n_act;                /* clients with pi > 0 in the last run */
+    double *x, *y, *a, *pi, *r2; /* the clients with pi > 0: position, w / speed, pi, radius^2 */
+    double *sx, *sy, *sw;        /* an active set, for the median polish */
+    tsc_opt_box_t *heap;
+    size_t heap_n, heap_cap;
+    uint32_t *arena;
+    size_t arena_n, arena_cap;
+} tsc_opt_pricer_t;
+
+/* Where a pricing stops early (its bound stays valid). */
+typedef struct {
+    double (*clock)(void *ctx); /* NULL: no deadline */
+    void *clock_ctx;
+    double deadline_s;
+    uint64_t max_boxes;
+} tsc_opt_price_limits_t;
+
+int tsc_opt_pricer_init(tsc_opt_pricer_t *p, size_t n);
+void tsc_opt_pricer_free(tsc_opt_pricer_t *p);
+/* tsc_opt_cert_price with scratch p (n <= p->n_cap), limits, and n_start points whose g seeds
+ * the incumbent (e.g. the previous round's maximisers). */
+int tsc_opt_pricer_run(tsc_opt_pricer_t *p, const tsc_opt_clients_t *c, double speed_m_s,
+                       const double *pi, double tol_abs, const double *start_x,
+                       const double *start_y, size_t n_start, const tsc_opt_price_limits_t *lim,
+                       tsc_opt_cert_price_t *out);
+/* g at a point for the duals of the last tsc_opt_pricer_run. Cost O(n). */
+double tsc_opt_pricer_g(const tsc_opt_pricer_t *p, double x_m, double y_m);
 
 #endif

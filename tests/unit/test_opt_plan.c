@@ -173,6 +173,48 @@ START_TEST(bad_input_leaves_no_file)
 }
 END_TEST
 
+/* --certify: the bound and the verdict in the JSON and on stderr, the two agreeing (whether
+ * the budget sufficed for a proof depends on the machine: tests/unit/test_opt_cert.c checks
+ * the proofs themselves, without a clock) */
+START_TEST(certify_reports_the_bound)
+{
+    ck_assert_int_eq(plan("--clients", clients_path, "--robots", robots_path, "--certify-seconds",
+                          "1", "--out", out_path),
+                     0);
+    const char *json = read_file(out_path);
+    ck_assert_ptr_nonnull(json);
+    const bool proven = strstr(json, "\"proven_optimal\": true") != NULL;
+    ck_assert(proven || strstr(json, "\"proven_optimal\": false") != NULL);
+    ck_assert_ptr_nonnull(strstr(json, "\"lower_bound\": "));
+    ck_assert_ptr_nonnull(strstr(json, "\"gap\": "));
+    ck_assert_ptr_nonnull(strstr(json, "\"certificate\": {\"iterations\": "));
+    ck_assert_ptr_nonnull(strstr(errbuf, proven ? ", optimal (lower bound " : ", within "));
+    /* paper's plan is far from it: "within X %" */
+    ck_assert_int_eq(plan("--clients", clients_path, "--robots", robots_path, "--method",
+                          "paper", "--certify-seconds", "0.3"),
+                     0);
+    ck_assert_ptr_nonnull(strstr(errbuf, " % (lower bound "));
+    ck_assert_ptr_nonnull(strstr(errbuf, ", within "));
+    ck_assert_int_eq(plan("--clients", clients_path, "--robots", robots_path, "--certify",
+                          "--threads", "2", NULL),
+                     0);
+    ck_assert_ptr_nonnull(strstr(errbuf, "tsc-plan: H "));
+    ck_assert_ptr_nonnull(strstr(errbuf, " (lower bound "));
+    /* bad values */
+    static const char *bad[][2] = {{"--certify-seconds", "0"}, {"--certify-seconds", "-1"},
+                                   {"--certify-seconds", "nan"}, {"--certify-seconds", "2s"},
+                                   {"--threads", "0"}, {"--threads", "65"}, {"--threads", "x"}};
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        ck_assert_int_eq(plan("--clients", clients_path, "--robots", robots_path, bad[k][0],
+                              bad[k][1], NULL, NULL),
+                         2);
+        char want[96];
+        snprintf(want, sizeof want, "bad value for %s: \"%s\"", bad[k][0], bad[k][1]);
+        ck_assert_ptr_nonnull(strstr(errbuf, want));
+    }
+}
+END_TEST
+
 START_TEST(usage_and_io_errors)
 {
     ck_assert_int_eq(plan("--clients", clients_path, NULL, NULL, NULL, NULL, NULL, NULL), 2);
@@ -208,7 +250,7 @@ START_TEST(json_numbers_are_shortest_round_trip)
     tsc_opt_result_t res = {fx, fy, fx, fy, tr, assign, count, 1, 1, 7.5, 9.0, 3.0, true};
     uint32_t id[1] = {42};
     double sp[1] = {0.7}, sx[1] = {0.0}, sy[1] = {-2.0};
-    const tsc_plan_json_t p = {TSC_OPT_EXACT, &res, 3, 1, id, sp, sx, sy};
+    const tsc_plan_json_t p = {TSC_OPT_EXACT, &res, 3, 1, id, sp, sx, sy, NULL};
     char buf[2048];
     FILE *f = fmemopen(buf, sizeof buf, "w");
     ck_assert_int_eq(tsc_plan_json_write(f, &p), 0);
@@ -232,6 +274,7 @@ int main(void)
     tcase_add_test(tc, same_seed_same_plan);
     tcase_add_test(tc, bad_input_leaves_no_file);
     tcase_add_test(tc, usage_and_io_errors);
+    tcase_add_test(tc, certify_reports_the_bound);
     tcase_add_test(tc, json_numbers_are_shortest_round_trip);
     suite_add_tcase(s, tc);
     SRunner *sr = srunner_create(s);

@@ -17,6 +17,8 @@ void tsc_opt_config_default(tsc_opt_config_t *cfg, tsc_opt_method_t method)
     cfg->median_steps = 2;
     cfg->sample_cap = 2000;
     cfg->threads = 1;
+    cfg->progress = NULL;
+    cfg->progress_ctx = NULL;
 }
 
 static bool config_ok(const tsc_opt_config_t *cfg)

@@ -58,6 +58,22 @@ typedef struct {
     const double *speed_m_s;
 } tsc_opt_robots_t;
 
+/* Where a solve is, for a progress display: global's search starts (done of total), then the
+ * passes over all clients (paper/exact, and global's final refinement: done of at most total,
+ * max_iter). H_s: the best H so far (search) or the H of the last pass. */
+typedef enum { TSC_OPT_STAGE_STARTS = 0, TSC_OPT_STAGE_PASSES = 1 } tsc_opt_stage_t;
+
+typedef struct {
+    tsc_opt_stage_t stage;
+    uint32_t done;
+    uint32_t total;
+    double H_s;
+} tsc_opt_progress_t;
+
+/* Called on the thread that called tsc_opt_solve, between steps (after each batch of starts,
+ * after each pass), never from a helper thread; it must not call tsc_opt. */
+typedef void (*tsc_opt_progress_fn)(void *ctx, const tsc_opt_progress_t *p);
+
 typedef struct {
     tsc_opt_method_t method;
     uint32_t max_iter;     /* paper/exact: cap on center updates (>= 1) */
@@ -68,6 +84,8 @@ typedef struct {
     uint32_t sample_cap;   /* global: search on at most this many clients, then refine on all */
     uint32_t threads;      /* 1..64: global's starts and the passes over >= 2^16 clients are
                               shared out; the results are the same for any count */
+    tsc_opt_progress_fn progress; /* NULL: none; does not change the result */
+    void *progress_ctx;
 } tsc_opt_config_t;
 
 /* Outputs, all caller-owned. rows = tsc_opt_rows(cfg).
@@ -92,7 +110,7 @@ typedef struct {
 } tsc_opt_result_t;
 
 /* Defaults for a method: max_iter 100, restarts 32, seed 1, median_tol 1e-7,
- * median_steps 2, sample_cap 2000, threads 1. */
+ * median_steps 2, sample_cap 2000, threads 1, no progress hook. */
 void tsc_opt_config_default(tsc_opt_config_t *cfg, tsc_opt_method_t method);
 
 /* Rows needed in trace_s and per robot in way_x_m/way_y_m: max_iter for paper/exact,

@@ -432,7 +432,8 @@ static void run_start(void *ctx, size_t task, unsigned worker)
     gwork_t *w = &b->g->w[worker];
     const size_t m = b->r->m;
     tsc_opt_config_t cfg = *b->cfg;
-    cfg.threads = 1u; /* the starts are what runs in parallel */
+    cfg.threads = 1u;       /* the starts are what runs in parallel */
+    cfg.progress = NULL;    /* reported per batch, from the calling thread */
     if (b->first + task == 0u) {
         memcpy(w->px, b->r->x_m, m * sizeof *w->px);
         memcpy(w->py, b->r->y_m, m * sizeof *w->py);
@@ -461,8 +462,16 @@ void tsc_opt_global(const tsc_opt_config_t *cfg, const tsc_opt_clients_t *c,
     double bestH = HUGE_VAL;
     double *bx = g.w[0].qx, *by = g.w[0].qy; /* the best, once the batches are done */
     double *best_x = res->final_x_m, *best_y = res->final_y_m;
-    for (uint32_t first = 0; first < cfg->restarts; first += BATCH) {
-        const uint32_t len = cfg->restarts - first < BATCH ? cfg->restarts - first : BATCH;
+    tsc_opt_progress_t pg = {TSC_OPT_STAGE_STARTS, 0u, cfg->restarts, res->H_start_s};
+    if (cfg->progress != NULL) {
+        cfg->progress(cfg->progress_ctx, &pg);
+    }
+    /* With a progress hook, smaller batches so that it hears more often; the seeds are drawn
+     * in the same order either way, so the result does not change. */
+    const uint32_t batch = cfg->progress != NULL && 2u * cfg->threads < BATCH ? 2u * cfg->threads
+                                                                              : BATCH;
+    for (uint32_t first = 0; first < cfg->restarts; first += batch) {
+        const uint32_t len = cfg->restarts - first < batch ? cfg->restarts - first : batch;
         /* Seeds drawn in start order from the one stream: the same whatever the threads. */
         for (uint32_t t = 0; t < len; t++) {
             if (first + t > 0u) {
@@ -481,6 +490,11 @@ void tsc_opt_global(const tsc_opt_config_t *cfg, const tsc_opt_clients_t *c,
             if (res->trace_s != NULL) {
                 res->trace_s[first + t] = bestH;
             }
+        }
+        if (cfg->progress != NULL) {
+            pg.done = first + len;
+            pg.H_s = bestH;
+            cfg->progress(cfg->progress_ctx, &pg);
         }
     }
     memcpy(bx, best_x, m * sizeof *bx);

@@ -278,6 +278,10 @@ void tsc_opt_local(const tsc_opt_config_t *cfg, bool use_median, const tsc_opt_c
             trace[k - 1] = H;
         }
         st->H_s = H;
+        if (cfg->progress != NULL) {
+            const tsc_opt_progress_t pg = {TSC_OPT_STAGE_PASSES, k, cfg->max_iter, H};
+            cfg->progress(cfg->progress_ctx, &pg);
+        }
         bool still;
         if (k == cfg->max_iter) { /* a fixed point reached on the last allowed pass counts */
             converged = changes == 0 &&

@@ -142,6 +142,7 @@ static int parse_args(int argc, char **argv, args_t *a, FILE *err)
 typedef struct {
     bool on;
     double start_s, last_s;
+    double stage_s; /* when the passes over all clients began */
 } progress_t;
 
 static double now_s(void)
@@ -156,6 +157,7 @@ static void progress_init(progress_t *p, FILE *err)
     p->on = isatty(fileno(err)) != 0;
     p->start_s = now_s();
     p->last_s = p->start_s;
+    p->stage_s = p->start_s;
 }
 
 /* Reading: done of total bytes, with elapsed time and the ETA at the rate so far. */
@@ -173,12 +175,40 @@ static void progress_read(progress_t *p, FILE *err, const char *path, double don
     fflush(err);
 }
 
-static void progress_say(const progress_t *p, FILE *err, const char *what)
+/* Solving: the optimizer's hook (tsc_opt_progress_fn), the stage, its count and the ETA. */
+typedef struct {
+    progress_t *p;
+    FILE *err;
+    size_t n;
+} progress_solve_t;
+
+static void progress_solve(void *ctx, const tsc_opt_progress_t *pg)
 {
-    if (p->on) {
-        fprintf(err, "\rtsc-plan: %s, %.1f s\033[K", what, now_s() - p->start_s);
-        fflush(err);
+    const progress_solve_t *ps = ctx;
+    progress_t *p = ps->p;
+    const double t = now_s();
+    if (t - p->last_s < PROGRESS_PERIOD_S && pg->done != 0u) {
+        return;
     }
+    if (pg->stage == TSC_OPT_STAGE_STARTS) {
+        fprintf(ps->err, "\rtsc-plan: searching, start %u of %u, best H %.6g s, %.1f s\033[K",
+                pg->done, pg->total, pg->H_s, t - p->start_s);
+    } else {
+        /* Per pass the cost is the same, so the ETA of the remaining passes is an upper bound:
+         * the optimizer may stop at a fixed point earlier. */
+        fprintf(ps->err, "\rtsc-plan: refining on %zu clients, pass %u of at most %u, H %.6g s, %.1f s",
+                ps->n, pg->done, pg->total, pg->H_s, t - p->start_s);
+        if (pg->done > 0u) {
+            const double pass_s = (t - p->stage_s) / (double)pg->done;
+            fprintf(ps->err, ", ETA at most %.0f s", pass_s * (double)(pg->total - pg->done));
+        }
+        fputs("\033[K", ps->err);
+    }
+    if (pg->stage == TSC_OPT_STAGE_PASSES && pg->done == 0u) {
+        p->stage_s = t;
+    }
+    p->last_s = t;
+    fflush(ps->err);
 }
 
 static void progress_end(const progress_t *p, FILE *err)
@@ -338,7 +368,7 @@ static int certify(const args_t *a, const tsc_opt_clients_t *c, const tsc_opt_ro
 }
 
 static int plan(const args_t *a, const tsc_csv_clients_t *cl, const tsc_csv_robots_t *rb,
-                const progress_t *p, FILE *out, FILE *err)
+                progress_t *p, FILE *out, FILE *err)
 {
     const size_t n = cl->n, m = rb->n;
     if (m > TSC_OPT_MAX_ROBOTS) {
@@ -363,10 +393,13 @@ static int plan(const args_t *a, const tsc_csv_clients_t *cl, const tsc_csv_robo
     const tsc_opt_robots_t r = {m, rb->x_m, rb->y_m, rb->speed_m_s};
     tsc_opt_result_t res = {b.final_x, b.final_y, b.way_x, b.way_y, b.trace, b.assign,
                             b.count, 0, 0, 0.0, 0.0, 0.0, false};
-    if (n >= PROGRESS_MIN_CLIENTS) {
-        progress_say(p, err, "solving");
+    tsc_opt_config_t cfg = a->cfg;
+    progress_solve_t ps = {p, err, n};
+    if (p->on && n >= PROGRESS_MIN_CLIENTS) {
+        cfg.progress = progress_solve;
+        cfg.progress_ctx = &ps;
     }
-    const int rc = tsc_opt_solve(&a->cfg, &c, &r, b.work, work_size, &res);
+    const int rc = tsc_opt_solve(&cfg, &c, &r, b.work, work_size, &res);
     progress_end(p, err);
     tsc_opt_cert_result_t cert;
     if (rc != TSC_OPT_OK) {

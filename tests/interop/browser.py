@@ -101,6 +101,34 @@ def decoded(frames, name: str) -> list:
     return out
 
 
+def silences(frames, lost_after_s: float) -> dict:
+    """{node: [(from, to)]}: the spans longer than lost_after_s in which a robot sent nothing
+    (to: its next frame, or None past the log's end)."""
+    heard = {}
+    for m in frames:
+        msg, node = proto.find(m.arbitration_id)
+        if msg is not None and node and proto.is_per_node(msg) and "ROBOT" in msg.senders:
+            heard.setdefault(node, []).append(m.timestamp)
+    out = {}
+    for node, ts in heard.items():
+        spans = [(a, b) for a, b in zip(ts, ts[1:]) if b - a > lost_after_s] + [(ts[-1], None)]
+        out[node] = spans
+    return out
+
+
+def false_losses(events: list, frames, lost_after_s: float) -> list:
+    """The page's "not heard" events that no silence of that robot in the log explains."""
+    spans = silences(frames, lost_after_s)
+    bad = []
+    for e in events:
+        if e["kind"] == "loss" and "not heard" in e["text"]:
+            node = int(e["text"].split()[1].rstrip(":"))
+            if not any(a + lost_after_s <= e["t"] + 1e-6 and (b is None or e["t"] <= b)
+                       for a, b in spans.get(node, [])):
+                bad.append(e)
+    return bad
+
+
 def last_poses(frames) -> dict:
     """{node: (x, y, theta, speed)}: each robot's last TSC_POSE and heartbeat speed."""
     frames = list(frames)

@@ -8,7 +8,8 @@ import subprocess
 import can
 import pytest
 
-from browser import SCEN, TSC_WEB, browser, check_page, free_port, last_poses, tsc_web
+from browser import SCEN, TSC_WEB, browser, check_page, false_losses, free_port, last_poses, tsc_web
+from tsc_tools.web import LOST_AFTER_S
 from conftest import RUNS, RUNS_DIR, SCENARIO_OF, run_dir
 
 SHOTS = RUNS_DIR.parent
@@ -24,7 +25,8 @@ def chromium(tmp_path_factory):
 def test_replay_draws_the_bus_poses_and_tsc_plan_H(name, chromium, tmp_path):
     run = run_dir(name)
     clients = SCEN / f"{SCENARIO_OF[name]}-clients.csv"
-    poses = last_poses(can.LogReader(str(run / "bus.log")))
+    frames = list(can.LogReader(str(run / "bus.log")))
+    poses = last_poses(frames)
     port = free_port()
     with tsc_web(["--replay", str(run / "bus.log"), "--speed", "20", "--clients", str(clients)], port):
         page = chromium.new_page()
@@ -36,6 +38,10 @@ def test_replay_draws_the_bus_poses_and_tsc_plan_H(name, chromium, tmp_path):
         assert page.text_content("#source") == "replay (finished)"
         rows = page.eval_on_selector_all("#robots tbody tr", "rs => rs.map(r => r.cells[1].textContent)")
         assert len(rows) == len(poses) and all(s in ("HOLD", "IDLE", "TRACKING") for s in rows), rows
+        # The replay's clock never runs ahead of the frames it has played, so a robot is only
+        # reported lost where the log really has it silent (20x on a busy machine falls behind).
+        events = page.evaluate("() => window.tscView.state.events")
+        assert not false_losses(events, frames, LOST_AFTER_S), false_losses(events, frames, LOST_AFTER_S)
         page.screenshot(path=str(SHOTS / f"web-replay-{name}.png"))
         page.close()
     print(f"\n{name}: replay drawn within {worst * 1000:.2f} mm of the bus poses, H within {err * 100:.4f} %")

@@ -1,11 +1,15 @@
 """Long commands show progress on a terminal and nothing in a pipe (tsc-plan, tsc-sim, the tqdm helper)."""
 import fcntl
+import json
 import os
 import pty
+import re
 import struct
 import subprocess
 import sys
 import termios
+
+import pytest
 
 from conftest import ROOT, build_tool
 
@@ -41,15 +45,26 @@ def run_with_stderr_on_a_terminal(argv):
     return proc.wait(), b"".join(chunks).decode()
 
 
-def test_tsc_plan_progress_only_on_a_terminal(tmp_path):
+@pytest.mark.parametrize("method", ["exact", "global"])
+def test_tsc_plan_progress_only_on_a_terminal(tmp_path, method):
     clients, robots = big_inputs(tmp_path)
     argv = [str(build_tool("host/tsc-plan")), "--clients", str(clients), "--robots", str(robots),
-            "--method", "exact", "--out", str(tmp_path / "plan.json")]
+            "--method", method, "--out", str(tmp_path / "plan.json")]
     rc, tty = run_with_stderr_on_a_terminal(argv)
     assert rc == 0
-    assert "tsc-plan: solving" in tty and tty.endswith("\r\x1b[K"), tty[-200:]  # the line is erased at the end
+    H = json.loads((tmp_path / "plan.json").read_text())["H"]
+    # The optimizer's own stages, each first step always shown; the last pass's H is the plan's.
+    if method == "global":
+        assert "tsc-plan: searching, start 0 of 32, best H " in tty, tty[-400:]
+    else:
+        assert "searching" not in tty
+    assert "tsc-plan: refining on 300000 clients, pass 0 of at most 100, H " in tty, tty[-400:]
+    passes = re.findall(r"pass (\d+) of at most 100, H (\S+) s", tty)
+    assert [int(k) for k, _ in passes] == sorted(int(k) for k, _ in passes)
+    assert tty.endswith("\r\x1b[K"), tty[-200:]  # the line is erased at the end
     piped = subprocess.run(argv, capture_output=True, text=True)
     assert piped.returncode == 0 and piped.stderr == ""
+    assert json.loads((tmp_path / "plan.json").read_text())["H"] == H  # the same plan either way
 
 
 def test_tsc_sim_progress_only_on_a_terminal():

@@ -1,6 +1,7 @@
 /* Check tests of the optimizer library (host/opt). */
 #include <check.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -503,6 +504,77 @@ START_TEST(global_sampled_on_many_clients)
 }
 END_TEST
 
+/* What a progress hook heard: calls per stage, order, and on which thread. */
+typedef struct {
+    pthread_t caller;
+    unsigned calls[2];
+    bool in_order, same_thread;
+    tsc_opt_progress_t last[2];
+} heard_t;
+
+static void hear(void *ctx, const tsc_opt_progress_t *p)
+{
+    heard_t *h = ctx;
+    const tsc_opt_progress_t *prev = &h->last[p->stage];
+    if (p->stage == TSC_OPT_STAGE_STARTS && h->calls[TSC_OPT_STAGE_PASSES] > 0u) {
+        h->in_order = false; /* the search comes before the passes */
+    }
+    if (h->calls[p->stage] > 0u && p->done <= prev->done) {
+        h->in_order = false;
+    }
+    h->same_thread = h->same_thread && pthread_equal(pthread_self(), h->caller);
+    h->last[p->stage] = *p;
+    h->calls[p->stage]++;
+}
+
+START_TEST(progress_hook_reports_and_changes_nothing)
+{
+    enum { N = 3000 };
+    double *x = malloc(N * sizeof *x), *y = malloc(N * sizeof *y);
+    rng_state = 5;
+    uniform(x, y, N, 10.0);
+    const tsc_opt_clients_t c = {N, x, y, NULL};
+    for (unsigned threads = 1; threads <= 3; threads += 2) {
+        for (int method = TSC_OPT_EXACT; method <= TSC_OPT_GLOBAL; method++) {
+            tsc_opt_config_t cfg;
+            tsc_opt_config_default(&cfg, (tsc_opt_method_t)method);
+            cfg.restarts = 9; /* not a multiple of the hooked batches (2 threads) */
+            cfg.sample_cap = 400;
+            cfg.threads = threads;
+            run_t quiet, hooked;
+            run(&quiet, cfg.method, &c, &paper_robots, &cfg);
+            heard_t h = {pthread_self(), {0u, 0u}, true, true, {{0}, {0}}};
+            cfg.progress = hear;
+            cfg.progress_ctx = &h;
+            run(&hooked, cfg.method, &c, &paper_robots, &cfg);
+            ck_assert_mem_eq(quiet.res.final_x_m, hooked.res.final_x_m, 4 * sizeof(double));
+            ck_assert_mem_eq(quiet.res.final_y_m, hooked.res.final_y_m, 4 * sizeof(double));
+            ck_assert_mem_eq(quiet.res.assign, hooked.res.assign, N * sizeof(uint32_t));
+            ck_assert(h.in_order && h.same_thread);
+            /* Every pass over all clients is reported: k = 0 .. iterations. */
+            const tsc_opt_progress_t *pass = &h.last[TSC_OPT_STAGE_PASSES];
+            ck_assert_uint_ge(h.calls[TSC_OPT_STAGE_PASSES], 1u);
+            ck_assert_uint_eq(pass->total, cfg.max_iter);
+            ck_assert_double_eq(pass->H_s, hooked.res.H_s);
+            if (method == TSC_OPT_GLOBAL) {
+                const tsc_opt_progress_t *st = &h.last[TSC_OPT_STAGE_STARTS];
+                ck_assert_uint_eq(st->done, 9u);
+                ck_assert_uint_eq(st->total, 9u);
+                /* 0, then per batch of 2 threads (1 thread: 2; 3 threads: 6) */
+                ck_assert_uint_eq(h.calls[TSC_OPT_STAGE_STARTS], threads == 1u ? 6u : 3u);
+            } else {
+                ck_assert_uint_eq(h.calls[TSC_OPT_STAGE_STARTS], 0u);
+                ck_assert_uint_eq(h.calls[TSC_OPT_STAGE_PASSES], hooked.res.iterations + 1u);
+            }
+            run_free(&quiet);
+            run_free(&hooked);
+        }
+    }
+    free(x);
+    free(y);
+}
+END_TEST
+
 START_TEST(kernel_matches_scalar_and_breaks_ties_low)
 {
     double x[TSC_OPT_BLOCK], y[TSC_OPT_BLOCK], px[40], py[40], sp[40], is2[40];
@@ -630,6 +702,7 @@ int main(void)
     tcase_add_test(tc, weights_equal_duplicates);
     tcase_add_test(tc, global_deterministic_and_no_worse_than_exact);
     tcase_add_test(tc, global_sampled_on_many_clients);
+    tcase_add_test(tc, progress_hook_reports_and_changes_nothing);
     tcase_add_test(tc, kernel_matches_scalar_and_breaks_ties_low);
     tcase_add_test(tc, sqrt_inv_matches_scalar);
     tcase_add_test(tc, refuses_bad_input);

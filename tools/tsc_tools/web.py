@@ -70,14 +70,18 @@ class View:
         self.lost = set()
         self.changed = asyncio.Event()
         self.loop = None
-        self.now_offset = None  # replay: wall - log time
+        # Replay: (log time of the last frame fed, time.monotonic() then, the next frame's log
+        # time, speed). The clock runs on from a frame at the replay's speed but never past the
+        # next frame, so a replay that falls behind (a busy machine) shows no false losses.
+        self.replay_clock = None
 
     def now(self) -> float:
         """Bus time now: the wall clock live, the log's clock in a replay."""
         if self.mode == "replay":
-            if self.now_offset is None:
+            if self.replay_clock is None or self.finished:
                 return self.fleet.last_t or 0.0
-            return self.fleet.last_t if self.finished else time.time() - self.now_offset
+            t, fed, next_t, speed = self.replay_clock
+            return min(t + (time.monotonic() - fed) * speed, next_t)
         return time.time()
 
     def event(self, t, kind, text):
@@ -224,14 +228,13 @@ class Server:
                 self.view.bus_error = f"{self.replay}: no frames"
             return
         t0, start = frames[0].timestamp, time.monotonic()
-        with self.view.lock:
-            self.view.now_offset = time.time() - t0
-        for msg in frames:
+        for k, msg in enumerate(frames):
             wait = start + (msg.timestamp - t0) / self.speed - time.monotonic()
             if wait > 0 and self.stop.wait(wait):
                 return
-            with self.view.lock:  # the log clock, scaled: now() follows the replay
-                self.view.now_offset = time.time() - (t0 + (time.monotonic() - start) * self.speed)
+            next_t = frames[k + 1].timestamp if k + 1 < len(frames) else msg.timestamp
+            with self.view.lock:
+                self.view.replay_clock = (msg.timestamp, time.monotonic(), next_t, self.speed)
             self.view.feed(msg)
         with self.view.lock:
             self.view.finished = True

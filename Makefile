@@ -16,7 +16,7 @@ ifeq ($(origin CC),default)
 CC := gcc
 endif
 
-# Shared warning discipline (issue 2): C99, warnings as errors.
+# Shared warning discipline: C99, warnings as errors.
 WARN     := -Wall -Wextra -Wconversion -Wdouble-promotion -Wshadow -Werror
 CSTD     := -std=c99
 OPT      ?= -O2 -g
@@ -110,11 +110,11 @@ test: deps
 	@$(MAKE) --no-print-directory test-unit $(TEST_TARGETS)
 
 demo: deps
-	@if [ -z "$(DEMO_TARGETS)" ]; then echo "make demo: not built yet (issue 7)"; exit 1; fi
+	@if [ -z "$(DEMO_TARGETS)" ]; then echo "make demo: not built yet"; exit 1; fi
 	@$(MAKE) --no-print-directory $(DEMO_TARGETS)
 
 cross:
-	@if [ -z "$(CROSS_TARGETS)" ]; then echo "make cross: not built yet (issue 4)"; exit 1; fi
+	@if [ -z "$(CROSS_TARGETS)" ]; then echo "make cross: not built yet"; exit 1; fi
 	@$(MAKE) --no-print-directory $(CROSS_TARGETS)
 
 bench: all

@@ -1,4 +1,4 @@
-# Dispatcher (issue 7): core library, tsc-dispatch, its Check test, virtual-CAN tests, make demo.
+# Dispatcher: core library, tsc-dispatch, its Check test, virtual-CAN tests, make demo.
 #
 # host/opt.mk sorts after this fragment, so its source lists are not defined yet here: the
 # optimizer library is every host/opt/tsc_opt*.c, the CSV reader host/plan/tsc_csv.c.

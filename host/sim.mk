@@ -1,4 +1,4 @@
-# In-process closed-loop simulator (issue 9): the dispatcher core and the robots' firmware on
+# In-process closed-loop simulator: the dispatcher core and the robots' firmware on
 # simulated bases over an in-memory bus; tsc-sim; the evaluation built on it (tests/eval).
 #
 # The robot side is linked as the SIL robot links it (firmware/sil/sil.mk), the dispatcher

@@ -1,4 +1,4 @@
-# Regulator and relaxed-Dubins bound (issue 3): unit test and benchmark.
+# Regulator and relaxed-Dubins bound: unit test and benchmark.
 REG_SRCS := firmware/core/tsc_reg.c firmware/core/tsc_dubins.c
 REG_SIM_SRCS := tests/bench/reg/reg_sim.c
 

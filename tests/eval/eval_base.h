@@ -1,4 +1,4 @@
-/* Evaluation helpers (issue 9): seeded instances of the paper's settings and the two
+/* Evaluation helpers: seeded instances of the paper's settings and the two
  * baseline coverage methods of its Fig. 5 comparison. Host code, double precision, no state.
  *
  * Baselines, both run from the given positions, in place:

@@ -1,4 +1,4 @@
-/* Deployment evaluation (issue 9 item 5): paper mode against direct mode through the
+/* Deployment evaluation: paper mode against direct mode through the
  * in-process simulator (host/sim), one CSV row per instance and mode (stdout).
  *
  *   eval_deploy fig4|fig6 INSTANCES SEED0

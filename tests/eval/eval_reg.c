@@ -1,4 +1,4 @@
-/* Regulator evaluation (issue 9 item 3): random single-waypoint runs, one CSV row per target.
+/* Regulator evaluation: random single-waypoint runs, one CSV row per target.
  *
  *   eval_reg ideal|plant kobuki|unicycle SPEED_M_S paper|ours N SEED
  *

@@ -1,4 +1,4 @@
-# Processor-in-the-loop (issue 4), included by firmware/port/mcu/mcu.mk (whose cross
+# Processor-in-the-loop, included by firmware/port/mcu/mcu.mk (whose cross
 # toolchain variables it uses; the top level globs tests/*.mk only).
 #
 #   pil-gen      host: scripted scenario in closed loop with the plant -> input trace + outputs

@@ -5,6 +5,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "core/tsc_dubins.h"
 #include "core/tsc_reg.h"
@@ -67,13 +68,33 @@ static double bound_m(const bench_case_t *c, float r_min_m)
     return (double)tsc_dubins_pose_to_point_m(&p, t, r_min_m);
 }
 
-static void run_row(const bench_case_t *cases, float speed, tsc_reg_law_t law, bench_row_t *row)
+/* A progress line on stderr while a row runs, only on a terminal (pipes and logs stay clean). */
+static bool progress_on;
+
+static void progress(const char *law, float speed, int done)
+{
+    if (progress_on) {
+        if (done < N_CASES) {
+            fprintf(stderr, "\rbench-reg: %s at %.1f m/s, target %d of %d\033[K", law,
+                    (double)speed, done, N_CASES);
+        } else {
+            fputs("\r\033[K", stderr);
+        }
+        fflush(stderr);
+    }
+}
+
+static void run_row(const bench_case_t *cases, float speed, tsc_reg_law_t law, const char *name,
+                    bench_row_t *row)
 {
     const tsc_reg_params_t op = params(speed, law, (float)ARRIVE_OP_M);
     const tsc_reg_params_t precise = params(speed, law, (float)ARRIVE_PRECISE_M);
     const float r_min = speed / tsc_reg_omega_max_rad_s(TSC_PROFILE_KOBUKI, speed, 0.0f);
     double worst = 0.0;
     for (int i = 0; i < N_CASES; i++) {
+        if (i % 250 == 0) {
+            progress(name, speed, i);
+        }
         const bench_case_t *c = &cases[i];
         const double bound = bound_m(c, r_min);
         /* Cap: three times the bound plus two turning circles and a metre. */
@@ -97,6 +118,7 @@ static void run_row(const bench_case_t *cases, float speed, tsc_reg_law_t law, b
             row->worst_alpha_rad = remainder(atan2(dy, dx) - c->start.theta_rad, 2.0 * PI);
         }
     }
+    progress(name, speed, N_CASES);
 }
 
 static void print_row(float speed, const char *name, bench_row_t *row)
@@ -153,6 +175,7 @@ int main(void)
     static bench_case_t cases[N_CASES];
     static double ratios[N_CASES];
     make_cases(cases, N_CASES);
+    progress_on = isatty(STDERR_FILENO) != 0;
     const tsc_reg_params_t shown = params(0.5f, TSC_REG_LAW_FIXED_TIME, (float)ARRIVE_OP_M);
     printf("bench-reg: %d random targets (seed 0x%X): rho0 uniform in [0.05, 5] m, bearing and "
            "heading uniform.\n", N_CASES, SEED);
@@ -176,7 +199,7 @@ int main(void)
     for (int s = 0; s < 2; s++) {
         for (int l = 0; l < 2; l++) {
             bench_row_t row = {.ratio = ratios};
-            run_row(cases, speeds[s], laws[l], &row);
+            run_row(cases, speeds[s], laws[l], names[l], &row);
             print_row(speeds[s], names[l], &row);
         }
     }

@@ -87,7 +87,7 @@ function drawHistory(s) {
   if (hi - lo < 1e-9) { hi += 1; lo -= 1; }
   svg.setAttribute("viewBox", "0 0 600 120");
   svg.setAttribute("preserveAspectRatio", "none");
-  const pts = h.map((p) => `${(600 * (p[0] - t0)) / Math.max(t1 - t0, 1e-9)},${110 - (100 * (p[1] - lo)) / (hi - lo)}`);
+  const pts = h.map((p) => `${(600 * (p[0] - t0)) / Math.max(t1 - t0, 1e-9)},${114 - (96 * (p[1] - lo)) / (hi - lo)}`);
   el("polyline", { points: pts.join(" "), fill: "none", stroke: "#333", "stroke-width": 1.5 }, svg);
   const label = el("text", { x: 4, y: 12, "font-size": 11 }, svg);
   label.textContent = `H(t): ${lo.toFixed(1)} .. ${hi.toFixed(1)} s over ${(t1 - t0).toFixed(1)} s`;

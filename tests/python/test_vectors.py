@@ -62,3 +62,17 @@ def test_decode_refused(vec):
         proto.decode(vec.frame_id, vec.payload, vec.extended, vec.remote, expect=expect)
     assert err.value.reason == vec.reason
     assert (err.value.signal or "-") == vec.signal
+
+
+# Which messages each answer's BadSignal (a 1-based signal index) must be able to name: a
+# refusal whose index does not fit its own range cannot be encoded, and goes unanswered.
+ANSWERED = {"TSC_ACK": ("TSC_CONFIG", "TSC_ESTOP", "TSC_POSE_FIX"), "TSC_WAYPOINT_ACK": ("TSC_WAYPOINT",)}
+
+
+@pytest.mark.parametrize("answer", sorted(ANSWERED))
+def test_bad_signal_can_name_every_signal_it_answers_for(answer):
+    db = proto.database()
+    bad = db.get_message_by_name(answer).get_signal_by_name("BadSignal")
+    for name in ANSWERED[answer]:
+        count = len(db.get_message_by_name(name).signals)
+        assert bad.maximum >= count, f"{answer}.BadSignal max {bad.maximum} < {count} signals of {name}"

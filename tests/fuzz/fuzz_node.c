@@ -307,9 +307,12 @@ static void check_command(const tsc_node_view_t *v, bool base_event)
     const float w_max = tsc_reg_omega_max_rad_s(cfg->reg.profile, vel > 0.0f ? vel : speed,
                                                 cfg->reg.omega_max_rad_s);
     FUZZ_CHECK(isfinite(vel) && isfinite(w), "command v %g omega %g", (double)vel, (double)w);
-    FUZZ_CHECK(vel == 0.0f || vel == speed || (braking && vel > 0.0f && vel < speed),
-               "v %.9g, configured %.9g%s", (double)vel, (double)speed,
-               braking ? " (braking)" : "");
+    /* The safety filter (v->avoiding) slows, steers or backs off (giving way, at a fraction
+     * of the speed): never faster than configured either way (tsc_safety.h). */
+    FUZZ_CHECK(vel == 0.0f || vel == speed || (braking && vel > 0.0f && vel < speed) ||
+                   (v->avoiding && fabsf(vel) <= speed),
+               "v %.9g, configured %.9g%s%s", (double)vel, (double)speed,
+               braking ? " (braking)" : "", v->avoiding ? " (avoiding)" : "");
     FUZZ_CHECK(fabsf(w) <= w_max, "|omega| %.9g > omega_max %.9g at v %.9g", (double)w,
                (double)w_max, (double)vel);
     const bool moving = vel != 0.0f || w != 0.0f;

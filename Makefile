@@ -110,11 +110,9 @@ test: deps
 	@$(MAKE) --no-print-directory test-unit $(TEST_TARGETS)
 
 demo: deps
-	@if [ -z "$(DEMO_TARGETS)" ]; then echo "make demo: not built yet"; exit 1; fi
 	@$(MAKE) --no-print-directory $(DEMO_TARGETS)
 
 cross:
-	@if [ -z "$(CROSS_TARGETS)" ]; then echo "make cross: not built yet"; exit 1; fi
 	@$(MAKE) --no-print-directory $(CROSS_TARGETS)
 
 bench: all

@@ -6,7 +6,9 @@
 An aiohttp server on python-can: frames (from the bus, or a recorded log played at its own
 timing times --speed) feed tsc_tools.fleet.Fleet; every 100 ms, and at once when a robot
 changes state, the page gets a JSON snapshot over a websocket (`/ws`; the same snapshot is
-`GET /api/state`). The snapshot has the field (robots with footprint, heading, trail and
+`GET /api/state`). Snapshots are built in a worker thread, so a STOP ALL never waits for
+one, and never more than a quarter of the time: on a machine too slow for one every 100 ms
+they come less often. The snapshot has the field (robots with footprint, heading, trail and
 waypoints; clients with the robot serving them), each robot's state, speed, plan epoch and
 last-heard age, H(t) and the mean arrival time (tsc_tools.coverage, from the poses and
 speeds heard), the bus load and the event stream (nacks, losses, estops, refused frames).
@@ -35,6 +37,7 @@ from .fleet import Fleet
 
 STATIC = Path(__file__).resolve().parent / "web"
 PUSH_PERIOD_S = 0.1
+PUSH_SHARE = 0.25  # on a machine too slow for a snapshot every 100 ms, push less often instead
 TRAIL_POINTS = 400
 TRAIL_STEP_M = 0.02  # a trail point per 2 cm moved
 LOST_AFTER_S = 1.5  # no frame from a robot for this long: an event, and shown as lost
@@ -67,14 +70,18 @@ class View:
         self.lost = set()
         self.changed = asyncio.Event()
         self.loop = None
-        self.now_offset = None  # replay: wall - log time
+        # Replay: (log time of the last frame fed, time.monotonic() then, the next frame's log
+        # time, speed). The clock runs on from a frame at the replay's speed but never past the
+        # next frame, so a replay that falls behind (a busy machine) shows no false losses.
+        self.replay_clock = None
 
     def now(self) -> float:
         """Bus time now: the wall clock live, the log's clock in a replay."""
         if self.mode == "replay":
-            if self.now_offset is None:
+            if self.replay_clock is None or self.finished:
                 return self.fleet.last_t or 0.0
-            return self.fleet.last_t if self.finished else time.time() - self.now_offset
+            t, fed, next_t, speed = self.replay_clock
+            return min(t + (time.monotonic() - fed) * speed, next_t)
         return time.time()
 
     def event(self, t, kind, text):
@@ -202,8 +209,9 @@ class Server:
                 self.view.bus_error = f"cannot open the bus ({_bus_text(self.bus_ns)}): {cause}"
             return False
         self.bus = bus
+        known = bus.channel_info not in ("", "unknown")  # slcan, for one, leaves it "unknown"
         with self.view.lock:
-            self.view.bus_error, self.view.bus_name = "", bus.channel_info
+            self.view.bus_error, self.view.bus_name = "", bus.channel_info if known else _bus_text(self.bus_ns)
         self.notifier = can.Notifier(bus, [self.view.feed], timeout=0.2)
         return True
 
@@ -220,14 +228,13 @@ class Server:
                 self.view.bus_error = f"{self.replay}: no frames"
             return
         t0, start = frames[0].timestamp, time.monotonic()
-        with self.view.lock:
-            self.view.now_offset = time.time() - t0
-        for msg in frames:
+        for k, msg in enumerate(frames):
             wait = start + (msg.timestamp - t0) / self.speed - time.monotonic()
             if wait > 0 and self.stop.wait(wait):
                 return
-            with self.view.lock:  # the log clock, scaled: now() follows the replay
-                self.view.now_offset = time.time() - (t0 + (time.monotonic() - start) * self.speed)
+            next_t = frames[k + 1].timestamp if k + 1 < len(frames) else msg.timestamp
+            with self.view.lock:
+                self.view.replay_clock = (msg.timestamp, time.monotonic(), next_t, self.speed)
             self.view.feed(msg)
         with self.view.lock:
             self.view.finished = True
@@ -275,9 +282,10 @@ class Server:
     async def pusher(self):
         view = self.view
         last_check = 0.0
+        gap_s = 0.0  # least time between two pushes: PUSH_SHARE of it goes into building one
         while True:
             try:
-                await asyncio.wait_for(view.changed.wait(), PUSH_PERIOD_S)
+                await asyncio.wait_for(view.changed.wait(), max(PUSH_PERIOD_S, gap_s))
             except asyncio.TimeoutError:
                 pass
             view.changed.clear()
@@ -288,9 +296,14 @@ class Server:
                     self.retry_at = time.monotonic() + 2.0
                     self.open_bus()
             if self.sockets:
-                text = json.dumps(view.snapshot())
+                # Built in a worker thread: a STOP ALL arriving meanwhile is handled at once
+                # rather than after the snapshot (which takes a while on a slow machine).
+                t = time.monotonic()
+                text = await asyncio.to_thread(lambda: json.dumps(view.snapshot()))
+                gap_s = (time.monotonic() - t) / PUSH_SHARE
                 await asyncio.gather(*(s.send_str(text) for s in list(self.sockets) if not s.closed),
                                      return_exceptions=True)
+                await asyncio.sleep(max(0.0, t + gap_s - time.monotonic()))
 
     async def on_startup(self, app):
         self.view.loop = asyncio.get_running_loop()

@@ -3,5 +3,5 @@
 ## tools-doc: regenerate tools/doc/tsc-plot-fixture.png from the synthetic run fixture
 .PHONY: tools-doc
 tools-doc:
-	$(PY) -m tsc_tools.fixture $(OUT)/tools-fixture
+	$(PY) tests/python/runfixture.py $(OUT)/tools-fixture
 	$(PY) -m tsc_tools.plot $(OUT)/tools-fixture -o tools/doc/tsc-plot-fixture.png --size 1350x450

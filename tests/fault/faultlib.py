@@ -1,6 +1,6 @@
 """Helpers of the fault scenarios: the bridge process, a fleet behind it, bus captures.
 
-The robots and the dispatcher are started with the helpers of tests/sil/test_dispatch.py
+The robots and the dispatcher are started with the helpers of tests/sil/dispatchkit.py
 (imported, not copied): its Fleet on the robot-side bus, its Dispatch on the host-side bus,
 each with the plain or the sanitized binaries. Everything runs inside tools/vcan-run --buses 2.
 """
@@ -11,7 +11,6 @@ import re
 import shutil
 import signal
 import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -20,10 +19,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 BUILD = ROOT / "build"
 OUT = Path(os.environ.get("TSC_FAULT_OUT", ROOT / "out" / "test-fault"))
-# test_dispatch writes its robots' trajectories under TSC_DISPATCH_OUT: keep them with ours.
+# dispatchkit writes its robots' trajectories under TSC_DISPATCH_OUT: keep them with ours.
 os.environ.setdefault("TSC_DISPATCH_OUT", str(OUT))
-sys.path.insert(0, str(ROOT / "tests" / "sil"))
-import test_dispatch as td  # noqa: E402
+import dispatchkit as td  # noqa: E402  (tests/sil is on pytest's pythonpath: tests/pytest.ini)
 
 HOST_BUS, ROBOT_BUS = "vcan0", "vcan1"
 BRIDGE = BUILD / "tests" / "tsc-can-bridge"
@@ -43,7 +41,7 @@ SANITIZER_ERRORS = re.compile(r"ERROR: AddressSanitizer|ERROR: LeakSanitizer|run
 
 @contextlib.contextmanager
 def _td_globals(**values):
-    """test_dispatch reads its bus and binaries from module globals when a Fleet or a Dispatch
+    """dispatchkit reads its bus and binaries from module globals when a Fleet or a Dispatch
     starts: set them for that moment."""
     old = {k: getattr(td, k) for k in values}
     for k, v in values.items():
@@ -67,7 +65,7 @@ def start_fleet(tag, robot=td.ROBOT):
 
 
 def start_dispatch(args, log_dir=None, dispatch=td.DISPATCH, stdin=subprocess.DEVNULL):
-    """tsc-dispatch on the host-side bus, with test_dispatch's common options."""
+    """tsc-dispatch on the host-side bus, with dispatchkit's common options."""
     with _td_globals(CHANNEL=HOST_BUS, DISPATCH=dispatch):
         return td.Dispatch(args, log_dir, stdin=stdin)
 

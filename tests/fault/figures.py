@@ -8,7 +8,6 @@ wrote; FUZZ_LOG_DIR (default build/fuzz/logs) the libFuzzer logs of `make test-f
 """
 import json
 import re
-import statistics
 import sys
 from pathlib import Path
 

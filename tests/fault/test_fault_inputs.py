@@ -330,9 +330,9 @@ def test_tools_refuse_negative_times(argv):
 
 @pytest.fixture(autouse=True, scope="module")
 def fixture_log():
-    """The tools' synthetic run (tools/tsc_tools/fixture.py) as input, made if missing."""
+    """The tools' synthetic run (tests/python/runfixture.py) as input, made if missing."""
     if not FIXTURE_LOG.exists():
-        subprocess.run([sys.executable, "-m", "tsc_tools.fixture", str(FIXTURE_LOG.parent)], check=True)
+        subprocess.run([sys.executable, str(ROOT / "tests" / "python" / "runfixture.py"), str(FIXTURE_LOG.parent)], check=True)
     for binary in (ROBOT, DISPATCH, PLAN, BRIDGE):
         assert binary.exists(), f"{binary} is missing: run make all"
     MPL.mkdir(parents=True, exist_ok=True)

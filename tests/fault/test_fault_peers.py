@@ -4,7 +4,7 @@ Two SIL robots meet head-on, one on each bus (robot 1 with the scripted host on 
 on vcan1), so every pose one hears of the other crossed tsc-can-bridge, which drops 20 % of
 the TSC_POSE frames (--only TSC_POSE: commands, statuses and heartbeats cross unharmed). No
 dispatcher: only the robots' safety filters, on what is left of each other's poses, keep them
-apart (test_sil_safety's scenario, assertions and measurement: the poses as each robot sent
+apart (tests/sil/safetykit.py's scenario, assertions and measurement: the poses as each robot sent
 them, on its own bus).
 """
 import math
@@ -13,7 +13,7 @@ import os
 import faultlib as fl
 
 os.environ.setdefault("TSC_SIL_OUT", str(fl.OUT))
-import test_sil_safety as ss  # noqa: E402  (after TSC_SIL_OUT: it names the output folder)
+import safetykit as ss  # noqa: E402  (after TSC_SIL_OUT: it names the output folder)
 
 LOSS = 0.2
 

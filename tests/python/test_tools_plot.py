@@ -8,7 +8,8 @@ import subprocess
 import can
 import pytest
 
-from tsc_tools import fixture, log, plot
+import runfixture as fixture
+from tsc_tools import log, plot
 
 
 def png_size(path):

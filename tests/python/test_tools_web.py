@@ -3,7 +3,8 @@ import time
 
 import can
 
-from tsc_tools import fixture, web
+import runfixture as fixture
+from tsc_tools import web
 
 
 def test_replay_clock_never_runs_ahead_of_the_frames_played(tmp_path):

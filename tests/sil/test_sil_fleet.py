@@ -8,29 +8,19 @@ and half the default margin (from their true poses and from the poses they broad
 candump -L capture of the whole run must decode against proto/tsc.dbc with zero unknown or
 undecodable frames.
 """
-import bisect
-import csv
 import math
-import os
 import signal
 import subprocess
-import threading
 import time
-from pathlib import Path
 
 import can
 import pytest
 
-from tsc_tools import proto, separation
-from test_dispatch import assert_separated, read_bus_log
+from tsc_tools import separation
+from dispatchkit import assert_separated, read_bus_log
+from silhost import CHANNEL, EPOCH, OUT, ROBOT, SPEEDUP, Host, read_traj
 
-ROOT = Path(__file__).resolve().parents[2]
-ROBOT = ROOT / "build" / "firmware" / "tsc-robot-sil"
-OUT = Path(os.environ.get("TSC_SIL_OUT", ROOT / "out" / "test-sil"))
-CHANNEL = os.environ.get("TSC_CAN", "vcan0")
-SPEEDUP = 4.0
 ARRIVAL_M = 0.02  # the node's default (TSC_REG_DEFAULT_ARRIVAL_M)
-EPOCH = 1
 
 # node id: (start pose, speed m/s, intermediate waypoint, final waypoint), Kobuki profile.
 # The paths keep clear of each other (the straight legs of two robots at least 0.8 m apart and
@@ -46,86 +36,6 @@ FLEET = {
 
 def sim_s(wall_s):
     return wall_s * SPEEDUP
-
-
-class Host:
-    """The scripted host. The heartbeat runs in the kernel (python-can send_periodic on the
-    socketcan interface uses the broadcast manager), so it keeps its rate however slow this
-    Python process is under emulation; the receive thread only stores frames, binned by
-    message (the id without its node bits), and a message's frames are decoded only when it
-    is asked for: decoding all of them (about 300 frames/s from four robots at speed-up 4)
-    starved the robots and the receive thread of the emulated guest's CPU."""
-
-    def __init__(self, bus):
-        self.bus = bus
-        self.raw = []  # (wall time, can.Message), not yet binned
-        self.pending = {}  # message frame id -> [(wall time, can.Message)] not yet decoded
-        self.decoded = {}  # (name, node) -> [(wall time, values)]
-        self.refused = []
-        self.lock = threading.Lock()
-        self.stop = threading.Event()
-        fid, data = proto.encode("TSC_HOST_HEARTBEAT", dict(PlanEpoch=EPOCH, Counter=0, HostState=2, GoneNode=0))
-        period = proto.message("TSC_HOST_HEARTBEAT").cycle_time / 1000.0 / SPEEDUP
-        self.heartbeat = bus.send_periodic(can.Message(arbitration_id=fid, data=data, is_extended_id=False), period)
-        self.thread = threading.Thread(target=self._receive, daemon=True)
-        self.thread.start()
-
-    def _receive(self):
-        while not self.stop.is_set():
-            msg = self.bus.recv(0.05)
-            if msg is not None and not msg.is_error_frame:
-                with self.lock:
-                    self.raw.append((time.monotonic(), msg))
-
-    def _decode_new(self, name=None):
-        """Decodes what arrived of message `name` (of every message when None)."""
-        with self.lock:
-            fresh, self.raw = self.raw, []
-        for t, msg in fresh:
-            self.pending.setdefault(msg.arbitration_id & ~proto.NODE_MASK, []).append((t, msg))
-        bins = list(self.pending) if name is None else [proto.message(name).frame_id]
-        for b in bins:
-            for t, msg in self.pending.pop(b, []):
-                try:
-                    got, node, values = proto.decode(msg.arbitration_id, msg.data, msg.is_extended_id,
-                                                     msg.is_remote_frame)
-                except proto.ProtoError as err:
-                    self.refused.append((msg, str(err)))
-                    continue
-                self.decoded.setdefault((got, node), []).append((t, values))
-
-    def send(self, name, values, node=0):
-        fid, data = proto.encode(name, values, node)
-        self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
-
-    def seen(self, name, node=None, since=0.0):
-        """[(wall time, values)] of message `name` (from `node`) received at `since` or later,
-        in time order. Each list is already in arrival order: only its tail is copied."""
-        self._decode_new(name)
-        keys = [k for k in self.decoded if k[0] == name and (node is None or k[1] == node)]
-        tails = [rows[bisect.bisect_left(rows, since, key=lambda tv: tv[0]):] for rows in map(self.decoded.get, keys)]
-        return tails[0] if len(tails) == 1 else sorted((tv for tail in tails for tv in tail), key=lambda tv: tv[0])
-
-    def wait_for(self, what, timeout_s, poll_s=0.05):
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            got = what()
-            if got:
-                return got
-            time.sleep(poll_s)
-        return what()
-
-    def close(self):
-        self.heartbeat.stop()
-        self.stop.set()
-        self.thread.join(2.0)
-        self._decode_new()
-
-
-def read_traj(path):
-    with open(path) as f:
-        return [dict(t=float(r["t"]), x=float(r["x"]), y=float(r["y"]), state=r["state"])
-                for r in csv.DictReader(f)]
 
 
 @pytest.fixture(scope="module")

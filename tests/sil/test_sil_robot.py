@@ -8,7 +8,7 @@ import time
 import can
 
 from tsc_tools import proto
-from test_sil_fleet import CHANNEL, OUT, ROBOT
+from silhost import CHANNEL, OUT, ROBOT
 
 SPEEDUP = 4.0
 

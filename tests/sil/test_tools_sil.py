@@ -8,7 +8,7 @@ import subprocess
 import time
 from pathlib import Path
 
-from test_sil_fleet import CHANNEL, OUT, ROBOT
+from silhost import CHANNEL, OUT, ROBOT
 
 BIN = Path(__file__).resolve().parents[2] / ".venv" / "bin"
 BUS = ["-i", "socketcan", "-c", CHANNEL]

@@ -8,7 +8,7 @@ driving through two plan epochs: a first guess, then a re-plan at REPLAN_S to fi
 found by a crude random search on H. It is test data, not a model of the robots or the
 optimizer.
 
-    python -m tsc_tools.fixture OUT_DIR
+    python tests/python/runfixture.py OUT_DIR
 """
 import csv
 import json
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import can
 
-from . import proto
+from tsc_tools import proto
 
 T0_S = 1_700_000_000.0  # absolute time of the run start in bus.log
 DT_S = 0.02
@@ -185,5 +185,5 @@ def write_run(folder, seed=7, clients_n=50, duration_s=12.0):
 
 if __name__ == "__main__":
     if len(sys.argv) != 2:
-        sys.exit("usage: python -m tsc_tools.fixture OUT_DIR")
+        sys.exit("usage: python tests/python/runfixture.py OUT_DIR")
     print(write_run(sys.argv[1]))

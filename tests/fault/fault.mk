@@ -31,8 +31,8 @@ test-fault: $(FAULT_BRIDGE) $(BUILD)/firmware/tsc-robot-sil $(TSC_DISPATCH) $(BU
 	    $(addprefix --ignore=,tests/fault/test_fault_inputs.py $(FAULT_LONG))
 TEST_TARGETS += test-fault
 
-## test-fault-long: the long scenarios (junk at half the bus capacity; the sanitized fleet), part of make test-long
-FAULT_LONG := tests/fault/test_fault_junk.py tests/fault/test_fault_san.py
+## test-fault-long: the long scenarios (junk at half the bus capacity; restarts under junk; the sanitized fleet), part of make test-long
+FAULT_LONG := tests/fault/test_fault_junk.py tests/fault/test_fault_restart.py tests/fault/test_fault_san.py
 test-fault-long: $(FAULT_BRIDGE) $(SAN_PROGRAMS) $(BUILD)/firmware/tsc-robot-sil $(TSC_DISPATCH) $(BUILD)/host/tsc-plan
 	@mkdir -p $(OUT)/test-fault
 	tools/vcan-run --buses 2 --rw $(OUT)/test-fault -- $(PY) -m pytest -q -p no:cacheprovider $(FAULT_LONG)

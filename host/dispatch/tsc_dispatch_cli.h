@@ -5,7 +5,7 @@
 
 #include <stdbool.h>
 
-#include "dispatch/tsc_dsp.h"
+#include "dispatch/tsc_dispatch.h"
 
 #define TSC_DISPATCH_EXIT_USAGE 2
 #define TSC_DISPATCH_HELP 3 /* --help was printed */
@@ -22,7 +22,7 @@ typedef struct {
     bool until_deployed;
     bool quiet;
     bool method_given;
-    tsc_dsp_config_t cfg;
+    tsc_dispatch_config_t cfg;
 } tsc_dispatch_opts_t;
 
 

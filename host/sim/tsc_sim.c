@@ -12,18 +12,18 @@
 
 struct tsc_sim {
     tsc_sim_config_t cfg;
-    tsc_dsp_clients_t clients;
-    tsc_dsp_t *dsp;               /* NULL in scripted mode */
+    tsc_dispatch_clients_t clients;
+    tsc_dispatch_t *dispatch;          /* NULL in scripted mode */
     uint8_t script_hb_counter;
     bool script_sent;
     uint64_t loss_rng;
-    tsc_dsp_out_t out;
+    tsc_dispatch_out_t out;
     size_t m;
     tsc_sim_robot_t robots[TSC_SIM_ROBOTS_MAX];
     double speed_m_s[TSC_SIM_ROBOTS_MAX];
     tsc_sim_rig_t *rigs;
     uint64_t host_due_us, last_tick_us;
-    tsc_dsp_job_t *job;
+    tsc_dispatch_job_t *job;
     uint64_t job_due_us;
     bool deployed, stopping, done, oom;
     uint64_t settle_until_us;
@@ -33,7 +33,7 @@ struct tsc_sim {
     tsc_plant_pose_t *poses;      /* [sample * m + robot] */
     uint8_t *states;
     size_t n_samples, cap_samples;
-    tsc_dsp_row_t *rows;
+    tsc_dispatch_row_t *rows;
     size_t n_rows, cap_rows;
     uint8_t bumper[TSC_SIM_ROBOTS_MAX];
     uint32_t bumps[TSC_SIM_ROBOTS_MAX];
@@ -43,8 +43,8 @@ struct tsc_sim {
 void tsc_sim_config_default(tsc_sim_config_t *cfg)
 {
     memset(cfg, 0, sizeof *cfg);
-    tsc_dsp_config_default(&cfg->dsp);
-    cfg->dsp.expected_robots = 0u;
+    tsc_dispatch_config_default(&cfg->dispatch);
+    cfg->dispatch.expected_robots = 0u;
     cfg->profile = TSC_PROFILE_KOBUKI;
     cfg->unicycle_omega_max_rad_s = 3.14159265358979;
     cfg->sample_period_s = 0.1;
@@ -113,7 +113,7 @@ static int init_rig(tsc_sim_t *s, size_t i)
     return tsc_sim_rig_init(&s->rigs[i], &nc, &pc, 0u);
 }
 
-tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *clients,
+tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dispatch_clients_t *clients,
                        const tsc_sim_robot_t *robots, size_t m, char *err, size_t err_size)
 {
     const char *why = check(cfg, robots, m);
@@ -147,17 +147,17 @@ tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *cli
             return NULL;
         }
     }
-    if (s->cfg.dsp.expected_robots == 0u) {
-        s->cfg.dsp.expected_robots = (uint32_t)m;
+    if (s->cfg.dispatch.expected_robots == 0u) {
+        s->cfg.dispatch.expected_robots = (uint32_t)m;
     }
-    if (clients->n == 0u || tsc_dsp_clients_copy(&s->clients, clients) != 0) {
+    if (clients->n == 0u || tsc_dispatch_clients_copy(&s->clients, clients) != 0) {
         snprintf(err, err_size, clients->n == 0u ? "no clients" : "out of memory");
         tsc_sim_free(s);
         return NULL;
     }
     if (!s->cfg.scripted) {
-        s->dsp = tsc_dsp_new(&s->cfg.dsp, clients, err, err_size);
-        if (s->dsp == NULL) {
+        s->dispatch = tsc_dispatch_new(&s->cfg.dispatch, clients, err, err_size);
+        if (s->dispatch == NULL) {
             tsc_sim_free(s);
             return NULL;
         }
@@ -173,10 +173,10 @@ void tsc_sim_free(tsc_sim_t *s)
         return;
     }
     if (s->job != NULL) {
-        tsc_dsp_job_free(s->job);
+        tsc_dispatch_job_free(s->job);
     }
-    tsc_dsp_free(s->dsp);
-    tsc_dsp_clients_free(&s->clients);
+    tsc_dispatch_free(s->dispatch);
+    tsc_dispatch_clients_free(&s->clients);
     free(s->rigs);
     free(s->samples);
     free(s->poses);
@@ -205,7 +205,7 @@ static bool grow(void **p, size_t *cap, size_t need, size_t elem)
 /* Whatever the core produced in one call: frames onto the bus, rows, end conditions, a job. */
 static void handle(tsc_sim_t *s, uint64_t now_us)
 {
-    tsc_dsp_out_t *o = &s->out;
+    tsc_dispatch_out_t *o = &s->out;
     for (size_t k = 0; k < o->n_tx; k++) {
         s->stats.host_frames++;
         if (s->cfg.tap != NULL) {
@@ -233,7 +233,7 @@ static void handle(tsc_sim_t *s, uint64_t now_us)
     const uint64_t beat = s->last_tick_us + HOST_PERIOD_US;
     s->host_due_us = o->next_due_us < beat ? o->next_due_us : beat;
     if (o->job != NULL) {
-        (void)tsc_dsp_job_run(o->job);
+        (void)tsc_dispatch_job_run(o->job);
         s->stats.jobs++;
         s->job = o->job;
         s->job_due_us = now_us + (uint64_t)(s->cfg.plan_latency_s * 1e6);
@@ -274,9 +274,9 @@ static void script_tick(tsc_sim_t *s, uint64_t now_us)
         s->script_sent = true;
         s->stats.first_wp_s = t_s;
         for (size_t i = 0; i < s->m; i++) {
-            if (s->cfg.dsp.separation_m == 0.0) {
+            if (s->cfg.dispatch.separation_m == 0.0) {
                 tsc_config_msg_t off = {.page = TSC_WIRE_PAGE_SAFETY, .avoid = false,
-                                        .margin_m = (float)s->cfg.dsp.margin_m};
+                                        .margin_m = (float)s->cfg.dispatch.margin_m};
                 script_send(s, now_us, tsc_config_pack(&off, s->robots[i].node_id, &f, NULL), &f);
             }
             tsc_waypoint_msg_t wp = {.plan_epoch = 1u, .seq = 0u, .final = true,
@@ -304,15 +304,15 @@ static void host_tick(tsc_sim_t *s, uint64_t now_us)
         script_tick(s, now_us);
         return;
     }
-    tsc_dsp_tick(s->dsp, now_us, &s->out);
+    tsc_dispatch_tick(s->dispatch, now_us, &s->out);
     handle(s, now_us);
 }
 
 static void job_done(tsc_sim_t *s, uint64_t now_us)
 {
-    tsc_dsp_job_t *job = s->job;
+    tsc_dispatch_job_t *job = s->job;
     s->job = NULL;
-    tsc_dsp_on_plan(s->dsp, now_us, job, &s->out);
+    tsc_dispatch_on_plan(s->dispatch, now_us, job, &s->out);
     handle(s, now_us);
 }
 
@@ -351,8 +351,8 @@ static void robot_tick(tsc_sim_t *s, size_t i, uint64_t now_us)
                 (void)tsc_sim_rig_deliver(&s->rigs[j], &f[k]);
             }
         }
-        if (s->dsp != NULL) {
-            tsc_dsp_on_frame(s->dsp, now_us, &f[k], &s->out);
+        if (s->dispatch != NULL) {
+            tsc_dispatch_on_frame(s->dispatch, now_us, &f[k], &s->out);
             handle(s, now_us);
         }
     }
@@ -363,7 +363,7 @@ static void robot_tick(tsc_sim_t *s, size_t i, uint64_t now_us)
 static double true_H(const tsc_sim_t *s, const double *px, const double *py, uint32_t *assign,
                      size_t *count)
 {
-    const tsc_dsp_clients_t *c = &s->clients;
+    const tsc_dispatch_clients_t *c = &s->clients;
     const tsc_opt_clients_t oc = {c->n, c->x_m, c->y_m, c->w};
     const tsc_opt_robots_t r = {s->m, px, py, s->speed_m_s};
     return tsc_opt_cost(&oc, &r, px, py, assign, count);
@@ -408,7 +408,7 @@ static void sample(tsc_sim_t *s, uint64_t now_us)
     s->n_samples++;
     s->next_sample_us = now_us + (uint64_t)(s->cfg.sample_period_s * 1e6);
     if (s->cfg.progress != NULL) {
-        const uint8_t host_state = s->dsp != NULL ? s->dsp->host_state : TSC_WIRE_HOST_STATE_DEPLOYING;
+        const uint8_t host_state = s->dispatch != NULL ? s->dispatch->host_state : TSC_WIRE_HOST_STATE_DEPLOYING;
         const tsc_sim_progress_t p = {s->samples[k].t_s, s->cfg.max_time_s, host_state,
                                       s->deployed, s->stats.jobs, s->samples[k].H_s};
         s->cfg.progress(s->cfg.progress_ctx, &p);
@@ -442,11 +442,11 @@ static void floor_step(tsc_sim_t *s, uint64_t now_us)
             const double d = hypot(dx, dy);
             const double contact = s->robots[i].radius_m + s->robots[j].radius_m;
             const uint8_t na = s->robots[i].node_id, nb = s->robots[j].node_id;
-            tsc_dsp_closest_update(&s->stats.closest, d, now_us, na < nb ? na : nb, na < nb ? nb : na, contact);
+            tsc_dispatch_closest_update(&s->stats.closest, d, now_us, na < nb ? na : nb, na < nb ? nb : na, contact);
             const bool touch = d < contact;
             s->stats.contacts += touch && !s->touching[i][j] ? 1u : 0u;
             s->touching[i][j] = touch;
-            if (!touch || s->cfg.dsp.separation_m == 0.0) {
+            if (!touch || s->cfg.dispatch.separation_m == 0.0) {
                 continue; /* separation 0: the paper's point robots pass through each other */
             }
             const double bearing = atan2(dy, dx);
@@ -487,7 +487,7 @@ static void settle_check(tsc_sim_t *s, uint64_t now_us)
         return;
     }
     s->stopping = true;
-    tsc_dsp_stop(s->dsp, now_us, &s->out);
+    tsc_dispatch_stop(s->dispatch, now_us, &s->out);
     handle(s, now_us);
 }
 
@@ -525,7 +525,7 @@ int tsc_sim_run(tsc_sim_t *s)
     if (!s->oom && (s->n_samples == 0u || s->samples[s->n_samples - 1u].t_s < (double)now_us * 1e-6)) {
         sample(s, now_us); /* the end state */
     }
-    const tsc_dsp_t *d = s->dsp;
+    const tsc_dispatch_t *d = s->dispatch;
     s->stats.deployed = s->deployed;
     s->stats.end_s = (double)now_us * 1e-6;
     if (d != NULL) {
@@ -541,7 +541,7 @@ int tsc_sim_run(tsc_sim_t *s)
     if (s->oom) {
         return -1;
     }
-    const bool stopped = !s->cfg.stop || d == NULL || (d->finished && d->exit_code == TSC_DSP_EXIT_OK);
+    const bool stopped = !s->cfg.stop || d == NULL || (d->finished && d->exit_code == TSC_DISPATCH_EXIT_OK);
     return s->deployed && stopped ? 0 : 1;
 }
 
@@ -552,9 +552,9 @@ tsc_sim_stats_t tsc_sim_stats(const tsc_sim_t *s)
     return s->stats;
 }
 
-const tsc_dsp_t *tsc_sim_dsp(const tsc_sim_t *s)
+const tsc_dispatch_t *tsc_sim_dispatcher(const tsc_sim_t *s)
 {
-    return s->dsp;
+    return s->dispatch;
 }
 
 size_t tsc_sim_robots(const tsc_sim_t *s)
@@ -602,7 +602,7 @@ size_t tsc_sim_rows(const tsc_sim_t *s)
     return s->n_rows;
 }
 
-const tsc_dsp_row_t *tsc_sim_row(const tsc_sim_t *s, size_t k)
+const tsc_dispatch_row_t *tsc_sim_row(const tsc_sim_t *s, size_t k)
 {
     return &s->rows[k];
 }

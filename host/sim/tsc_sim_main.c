@@ -9,7 +9,7 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "dispatch/tsc_dsp_log.h"
+#include "dispatch/tsc_dispatch_log.h"
 #include "port/linux/tsc_cli.h"
 #include "plan/tsc_csv.h"
 #include "sim/tsc_sim.h"
@@ -71,7 +71,7 @@ enum {
 static int option(int c, const char *v, options_t *o)
 {
     tsc_sim_config_t *s = &o->cfg;
-    tsc_dsp_config_t *d = &o->cfg.dsp;
+    tsc_dispatch_config_t *d = &o->cfg.dispatch;
     uint32_t u = 0;
     char extra;
     switch (c) {
@@ -82,7 +82,7 @@ static int option(int c, const char *v, options_t *o)
     case O_QUIET: o->quiet = true; return 0;
     case O_NO_STOP: s->stop = false; return 0;
     case O_MODE:
-        return tsc_dsp_mode_parse(v, &d->mode) == 0 ? 0 : usage_error("--mode: not direct or paper", v);
+        return tsc_dispatch_mode_parse(v, &d->mode) == 0 ? 0 : usage_error("--mode: not direct or paper", v);
     case O_METHOD:
         o->method_given = true;
         return tsc_opt_method_parse(v, &d->opt.method) == 0
@@ -143,7 +143,7 @@ static int parse(int argc, char **argv, options_t *o)
         {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
     tsc_sim_config_default(&o->cfg);
-    o->cfg.dsp.profile = TSC_WIRE_PROFILE_KOBUKI;
+    o->cfg.dispatch.profile = TSC_WIRE_PROFILE_KOBUKI;
     opterr = 0;
     int c;
     while ((c = getopt_long(argc, argv, "h", longs, NULL)) != -1) {
@@ -164,12 +164,12 @@ static int parse(int argc, char **argv, options_t *o)
     if (o->clients == NULL || o->robots == NULL) {
         return usage_error("--clients FILE and --robots FILE are required", NULL);
     }
-    if (!o->method_given && o->cfg.dsp.mode == TSC_DSP_MODE_PAPER) {
-        o->cfg.dsp.opt.method = TSC_OPT_PAPER;
+    if (!o->method_given && o->cfg.dispatch.mode == TSC_DISPATCH_MODE_PAPER) {
+        o->cfg.dispatch.opt.method = TSC_OPT_PAPER;
     }
-    tsc_dsp_config_t d = o->cfg.dsp;
+    tsc_dispatch_config_t d = o->cfg.dispatch;
     d.expected_robots = 1u; /* set from the robots file by tsc_sim_new */
-    const char *why = tsc_dsp_config_check(&d);
+    const char *why = tsc_dispatch_config_check(&d);
     return why == NULL ? 0 : usage_error(why, NULL);
 }
 
@@ -203,7 +203,7 @@ static char *slurp(const char *path, size_t *len)
     return buf;
 }
 
-static int load(const options_t *o, tsc_dsp_clients_t *clients, tsc_sim_robot_t *robots,
+static int load(const options_t *o, tsc_dispatch_clients_t *clients, tsc_sim_robot_t *robots,
                 size_t *m)
 {
     char err[TSC_CSV_ERR_MAX];
@@ -212,7 +212,7 @@ static int load(const options_t *o, tsc_dsp_clients_t *clients, tsc_sim_robot_t 
     if (buf == NULL) {
         return -1;
     }
-    int rc = tsc_dsp_clients_parse(buf, len, o->clients, clients, err, sizeof err);
+    int rc = tsc_dispatch_clients_parse(buf, len, o->clients, clients, err, sizeof err);
     free(buf);
     if (rc != 0) {
         fprintf(stderr, PROG ": %s\n", err);
@@ -257,7 +257,7 @@ static void tap(void *ctx, uint64_t t_us, const tsc_can_frame_t *f, bool from_ho
     (void)from_host;
     tap_t *t = ctx;
     char line[96];
-    tsc_dsp_log_candump(line, sizeof line, (double)t_us * 1e-6, "sim", f);
+    tsc_dispatch_log_candump(line, sizeof line, (double)t_us * 1e-6, "sim", f);
     fputs(line, t->bus);
 }
 
@@ -307,17 +307,17 @@ static int write_logs(const tsc_sim_t *s, const options_t *o)
     FILE *sum = open_in(o->out, "summary.json");
     int rc = traj != NULL && sum != NULL ? 0 : -1;
     if (traj != NULL) {
-        tsc_dsp_log_traj_header(traj);
+        tsc_dispatch_log_traj_header(traj);
         for (size_t k = 0; k < tsc_sim_rows(s); k++) {
-            tsc_dsp_log_traj_row(traj, tsc_sim_row(s, k));
+            tsc_dispatch_log_traj_row(traj, tsc_sim_row(s, k));
         }
         rc |= close_ok(traj);
     }
     if (sum != NULL) {
         const tsc_sim_stats_t st = tsc_sim_stats(s);
-        const tsc_dsp_log_meta_t meta = {o->scenario, "sim", (double)NAN, (uint64_t)(st.end_s * 1e6 + 0.5),
+        const tsc_dispatch_log_meta_t meta = {o->scenario, "sim", (double)NAN, (uint64_t)(st.end_s * 1e6 + 0.5),
                                          &st.closest, (long)st.contacts};
-        rc |= tsc_dsp_log_summary(sum, tsc_sim_dsp(s), &meta);
+        rc |= tsc_dispatch_log_summary(sum, tsc_sim_dispatcher(s), &meta);
         rc |= close_ok(sum);
     }
     return rc | write_truth(s, o->out);
@@ -371,10 +371,10 @@ int main(int argc, char **argv)
         return prc == 3 ? 0 : prc;
     }
     static tsc_sim_robot_t robots[TSC_SIM_ROBOTS_MAX];
-    tsc_dsp_clients_t clients = {0};
+    tsc_dispatch_clients_t clients = {0};
     size_t m = 0u;
     if (load(&o, &clients, robots, &m) != 0) {
-        tsc_dsp_clients_free(&clients);
+        tsc_dispatch_clients_free(&clients);
         return EXIT_USAGE;
     }
     o.scenario = o.scenario != NULL ? o.scenario : base_name(o.clients);
@@ -382,7 +382,7 @@ int main(int argc, char **argv)
     if (o.out != NULL) {
         if (mkdir(o.out, 0777) != 0 && errno != EEXIST) {
             fprintf(stderr, PROG ": --out %s: %s\n", o.out, strerror(errno));
-            tsc_dsp_clients_free(&clients);
+            tsc_dispatch_clients_free(&clients);
             return 1;
         }
         t.bus = open_in(o.out, "bus.log");
@@ -396,7 +396,7 @@ int main(int argc, char **argv)
     }
     char err[256];
     tsc_sim_t *s = tsc_sim_new(&o.cfg, &clients, robots, m, err, sizeof err);
-    tsc_dsp_clients_free(&clients);
+    tsc_dispatch_clients_free(&clients);
     if (s == NULL) {
         fprintf(stderr, PROG ": %s\n", err);
         if (t.bus != NULL) fclose(t.bus);
@@ -422,7 +422,7 @@ int main(int argc, char **argv)
     if (!o.quiet) {
         double px[TSC_SIM_ROBOTS_MAX], py[TSC_SIM_ROBOTS_MAX];
         const double H = tsc_sim_final(s, px, py, NULL, NULL);
-        const tsc_dsp_clients_t *c = &tsc_sim_dsp(s)->clients;
+        const tsc_dispatch_clients_t *c = &tsc_sim_dispatcher(s)->clients;
         double w = 0.0;
         for (size_t j = 0; j < c->n; j++) {
             w += c->w[j];
@@ -431,7 +431,7 @@ int main(int argc, char **argv)
                "H %.3f s (mean arrival %.3f s) at the true final poses; end %.2f s, %u plans, "
                "%llu + %llu frames (host + robots); closest approach %.3f m (robots %u and %u at "
                "%.2f s), %u contacts\n",
-               o.scenario, tsc_dsp_mode_name(o.cfg.dsp.mode), m, c->n,
+               o.scenario, tsc_dispatch_mode_name(o.cfg.dispatch.mode), m, c->n,
                st.deployed ? "deployed" : "NOT deployed", st.deployed_s, st.first_wp_s, H,
                H / w, st.end_s, st.jobs,
                (unsigned long long)st.host_frames, (unsigned long long)st.robot_frames,

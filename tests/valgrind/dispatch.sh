@@ -4,7 +4,7 @@
 # here without a bus; tsc-dispatch's own edges are checked on their refusals (this kernel has
 # no SocketCAN: its runs on a bus are in tests/sil/test_dispatch.py).
 sim=$MEMCHECK_BUILD/host/tsc-sim
-dsp=$MEMCHECK_BUILD/host/tsc-dispatch
+dispatch=$MEMCHECK_BUILD/host/tsc-dispatch
 d=$MEMCHECK_DATA
 memcheck sim-direct 0 "$sim" --clients "$d/clients.csv" --robots "$d/robots.csv" --profile unicycle \
     --out "$MEMCHECK_TMP/sim-direct" --quiet
@@ -13,8 +13,8 @@ memcheck sim-paper 0 "$sim" --clients "$d/clients_w.csv" --robots "$d/robots.csv
 memcheck sim-kobuki-refuses-0.6-m-s 2 "$sim" --clients "$d/clients.csv" --robots "$d/robots.csv" \
     --noise 0.02,0.01,0.001 --quiet
 memcheck sim-bad-clients 2 "$sim" --clients "$d/bad_clients.csv" --robots "$d/robots.csv" --quiet
-memcheck dispatch-help 0 "$dsp" --help
-memcheck dispatch-no-args 2 "$dsp"
-memcheck dispatch-bad-clients 2 "$dsp" --can vcan0 --clients "$d/bad_clients.csv" --robots 2
-memcheck dispatch-zero-robots 2 "$dsp" --can vcan0 --clients "$d/clients.csv" --robots 0
-memcheck dispatch-missing-interface 1 "$dsp" --can nosuchcan0 --clients "$d/clients.csv" --robots 2
+memcheck dispatch-help 0 "$dispatch" --help
+memcheck dispatch-no-args 2 "$dispatch"
+memcheck dispatch-bad-clients 2 "$dispatch" --can vcan0 --clients "$d/bad_clients.csv" --robots 2
+memcheck dispatch-zero-robots 2 "$dispatch" --can vcan0 --clients "$d/clients.csv" --robots 0
+memcheck dispatch-missing-interface 1 "$dispatch" --can nosuchcan0 --clients "$d/clients.csv" --robots 2

@@ -168,8 +168,14 @@ def test_tracks_at_constant_speed(run):
         speeds = [math.hypot(b["x"] - a["x"], b["y"] - a["y"]) / (b["t"] - a["t"])
                   for a, b in zip(steady, steady[1:]) if b["t"] > a["t"]]
         speeds.sort()
-        median = speeds[len(speeds) // 2]
-        assert abs(median - speed) <= 0.02 * speed, f"robot {node}: median {median:.3f} m/s, set {speed}"
+        # It cruises at its set speed and never faster. Not the median: the turn at the
+        # intermediate waypoint, the final leg's braking and, now and then, the safety filter
+        # slowing for a parked peer (robot 3 swings towards robot 1's stop) take up to half
+        # of a path this short.
+        cruise = speeds[int(0.9 * (len(speeds) - 1))]
+        assert abs(cruise - speed) <= 0.02 * speed, f"robot {node}: 90th percentile {cruise:.3f} m/s, set {speed}"
+        # (5 %: a 50 ms sample's time is written to the millisecond)
+        assert speeds[-1] <= 1.05 * speed, f"robot {node}: {speeds[-1]:.3f} m/s, faster than its set {speed}"
 
 
 def test_every_pair_keeps_its_separation(run):

@@ -117,14 +117,20 @@ test-unit: $(UNIT_TESTS) $(SAN_UNIT_TESTS)
 run_phases = set -e; for t in $(1); do s=$$(date +%s); \
     $(MAKE) --no-print-directory $$t; echo "$(2): $$t passed in $$(( $$(date +%s) - s )) s"; done
 
+# Everything the test phases run, built first on every core (the phases themselves run one
+# at a time: the vcan scenarios are timing-sensitive).
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+TEST_BUILD = all $(UNIT_TESTS) $(SAN_UNIT_TESTS) $(SAN_PROGRAMS) $(FUZZ_BINS) $(FAULT_BRIDGE) \
+             $(MCU_BIN) $(PIL_GEN) $(PIL_REPLAY) $(PIL_COMPARE) $(PIL_M4_REPLAY)
+
 ## test: the README's test command: deps, build, then every test phase
 test: deps
-	@$(MAKE) --no-print-directory all
+	@$(MAKE) --no-print-directory -j$(JOBS) $(TEST_BUILD)
 	@$(call run_phases,test-unit $(TEST_TARGETS),test)
 
 ## test-long: the long batteries make test leaves out (tool start-up in the guest, junk, sanitizers, valgrind)
 test-long: deps
-	@$(MAKE) --no-print-directory all
+	@$(MAKE) --no-print-directory -j$(JOBS) $(TEST_BUILD)
 	@$(call run_phases,$(LONG_TARGETS),test-long)
 
 demo: deps

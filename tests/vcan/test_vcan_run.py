@@ -249,10 +249,15 @@ def _slcan_job():
             time.sleep(0.2)
     try:
         deadline = time.monotonic() + 300
-        while bus is not None and got is None and time.monotonic() < deadline and proc.poll() is None:
-            m = bus.recv(0.5)
+        # Answer every 123 until the guest's command ends: a first answer sent before the
+        # guest's side of the link was up is lost, and the guest would wait for ever.
+        while bus is not None and time.monotonic() < deadline and proc.poll() is None:
+            try:
+                m = bus.recv(0.5)
+            except can.CanOperationError:
+                break  # the guest has finished and QEMU closed the link
             if m is not None and m.arbitration_id == 0x123:
-                got = m
+                got = got or m
                 bus.send(can.Message(arbitration_id=0x7A5, data=b"\xca\xfe", is_extended_id=False))
     finally:
         if bus is not None:

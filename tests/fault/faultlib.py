@@ -22,6 +22,7 @@ OUT = Path(os.environ.get("TSC_FAULT_OUT", ROOT / "out" / "test-fault"))
 # dispatchkit writes its robots' trajectories under TSC_DISPATCH_OUT: keep them with ours.
 os.environ.setdefault("TSC_DISPATCH_OUT", str(OUT))
 import dispatchkit as td  # noqa: E402  (tests/sil is on pytest's pythonpath: tests/pytest.ini)
+from silhost import wait_for  # noqa: E402
 
 HOST_BUS, ROBOT_BUS = "vcan0", "vcan1"
 BRIDGE = BUILD / "tests" / "tsc-can-bridge"
@@ -154,12 +155,7 @@ class Capture:
 
     def _caught_up(self, timeout_s):
         subprocess.run(["cansend", self.bus, SENTINEL], check=True)
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if SENTINEL in self.tmp.read_text():
-                return True
-            time.sleep(0.05)
-        return False
+        return wait_for(lambda: SENTINEL in self.tmp.read_text(), timeout_s)
 
     def stop(self):
         """The frames (and the refused ones) as td.read_bus_log reads them; fails if candump

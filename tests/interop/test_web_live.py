@@ -29,6 +29,7 @@ from browser import SCEN, browser, check_page, decoded, free_port, last_poses, t
 from conftest import LIVE_OUT as OUT
 from conftest import shared_guest
 from fleet_bus import fleet_rows
+from silhost import wait_for
 from tsc_tools import proto
 
 CLIENTS = SCEN / "fig4-clients.csv"
@@ -44,16 +45,6 @@ def bus_frames(guest):
     guest.ask("log")
     text = (OUT / "bus.log").read_text()
     return list(can.CanutilsLogReader(io.StringIO(text[:text.rfind("\n") + 1])))
-
-
-def wait_for(what, timeout_s, poll_s=0.5):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        got = what()
-        if got:
-            return got
-        time.sleep(poll_s)
-    return what()
 
 
 def at_rest(guest, nodes, quiet_s=0.6):
@@ -74,7 +65,7 @@ def at_rest(guest, nodes, quiet_s=0.6):
 
 
 def rest(guest, nodes):
-    poses = wait_for(lambda: at_rest(guest, nodes), 60)
+    poses = wait_for(lambda: at_rest(guest, nodes), 60, 0.5)
     assert poses, "the robots' poses on the bus did not settle in 60 s"
     return poses
 
@@ -164,7 +155,7 @@ def test_live_page_poses_H_and_stop_all(live, tmp_path):
     page.wait_for_function("() => window.tscView.stopSentAt !== null", timeout=PAGE_TIMEOUT_MS)
     click_s = page.evaluate("() => (Date.now() - performance.now() + window.tscView.stopClickedAt) / 1000")
     page_shows(page, nodes, "ESTOP")
-    got = wait_for(lambda: stop_answers(guest, nodes, sent_before_s), 30)
+    got = wait_for(lambda: stop_answers(guest, nodes, sent_before_s), 30, 0.5)
     assert got, "no TSC_ESTOP on the bus, or not every robot acknowledged it and reported its state"
     estops, acks, status = got
     offset_after, u_after = guest.clock_offset()

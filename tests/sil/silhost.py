@@ -22,6 +22,17 @@ SPEEDUP = 4.0
 EPOCH = 1
 
 
+def wait_for(what, timeout_s, poll_s=0.05):
+    """what()'s first true value within timeout_s, polled every poll_s; else its last value."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        got = what()
+        if got:
+            return got
+        time.sleep(poll_s)
+    return what()
+
+
 class Host:
     """The scripted host. The heartbeat runs in the kernel (python-can send_periodic on the
     socketcan interface uses the broadcast manager), so it keeps its rate however slow this
@@ -80,14 +91,7 @@ class Host:
         tails = [rows[bisect.bisect_left(rows, since, key=lambda tv: tv[0]):] for rows in map(self.decoded.get, keys)]
         return tails[0] if len(tails) == 1 else sorted((tv for tail in tails for tv in tail), key=lambda tv: tv[0])
 
-    def wait_for(self, what, timeout_s, poll_s=0.05):
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            got = what()
-            if got:
-                return got
-            time.sleep(poll_s)
-        return what()
+    wait_for = staticmethod(wait_for)
 
     def close(self):
         self.heartbeat.stop()

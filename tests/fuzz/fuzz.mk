@@ -4,6 +4,9 @@ FUZZ_CC           ?= clang
 # Seconds per target: make fuzz, and the bounded pass of make test (about a minute in all).
 FUZZ_SECONDS      ?= 60
 FUZZ_TEST_SECONDS ?= 12
+# Executions per target for make fuzz (libFuzzer -runs); empty: run FUZZ_SECONDS. A campaign:
+# make fuzz FUZZ_TARGETS=fuzz_node FUZZ_RUNS=10000000 FUZZ_SECONDS=21600
+FUZZ_RUNS         ?=
 FUZZ_DIR          := $(BUILD)/fuzz
 FUZZ_SRC          := tests/fuzz
 FUZZ_SANFLAGS     := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
@@ -45,9 +48,9 @@ FUZZ_SPECS = $(foreach t,$(FUZZ_TARGETS),$(t):$(FUZZ_MAX_LEN_$(t)))
 
 fuzz-bins: $(FUZZ_BINS)
 
-## fuzz: run every fuzz target FUZZ_SECONDS (default 60) on its corpus; findings in build/fuzz/artifacts
+## fuzz: run every fuzz target FUZZ_SECONDS (default 60, or FUZZ_RUNS executions) on its corpus; findings in build/fuzz/artifacts
 fuzz: $(FUZZ_BINS)
-	@$(FUZZ_SRC)/fuzz-run fuzz $(FUZZ_SECONDS) $(FUZZ_DIR) $(FUZZ_SPECS)
+	@FUZZ_RUNS=$(FUZZ_RUNS) $(FUZZ_SRC)/fuzz-run fuzz $(FUZZ_SECONDS) $(FUZZ_DIR) $(FUZZ_SPECS)
 
 ## fuzz-merge: minimize the committed corpus together with what make fuzz found (-merge=1)
 fuzz-merge: $(FUZZ_BINS)

@@ -9,7 +9,8 @@
  *     one byte;
  *   - every accepted packet is a real packet of the stream: it ends where the pending bytes
  *     begin, has the headers, its length, a good checksum and tiling sub-payloads, and the
- *     decoded output (flags, fields, unknown_subpayloads) equals a reference decode of it;
+ *     decoded output (flags, every field of every sub-payload, unknown_subpayloads) equals a
+ *     reference decode of it;
  *   - byte accounting (the stats comment of the header): every settled byte (before the
  *     pending ones) is in an accepted packet or counted in bytes_dropped, in exactly one of
  *     them while no packet was rescanned; after a rescan a byte may be in both (a packet's
@@ -80,41 +81,96 @@ static uint16_t u16(const uint8_t *d)
     return (uint16_t)(d[0] | (d[1] << 8));
 }
 
-/* Reference decode of a payload, written from the wire format in the header. */
+static uint32_t u32(const uint8_t *d)
+{
+    return (uint32_t)d[0] | ((uint32_t)d[1] << 8) | ((uint32_t)d[2] << 16) | ((uint32_t)d[3] << 24);
+}
+
+/* Reference decode of one feedback sub-payload, written from the wire format (the protocol
+ * appendix as the header lists it): false for an id this driver does not know or a known id
+ * at another length. */
+static bool ref_feedback_sub(uint8_t id, const uint8_t *d, size_t len, tsc_kobuki_feedback_t *fb)
+{
+    if (id == 1u && len == 15u) {
+        fb->has_core_sensors = true;
+        fb->core.timestamp_ms = u16(d);
+        fb->core.bumper = d[2];
+        fb->core.wheel_drop = d[3];
+        fb->core.cliff = d[4];
+        fb->core.left_encoder = u16(d + 5);
+        fb->core.right_encoder = u16(d + 7);
+        fb->core.left_pwm = (int8_t)d[9];
+        fb->core.right_pwm = (int8_t)d[10];
+        fb->core.buttons = d[11];
+        fb->core.charger = d[12];
+        fb->core.battery_dv = d[13];
+        fb->core.over_current = d[14];
+    } else if (id == 3u && len == 3u) {
+        fb->has_dock_ir = true;
+        fb->dock_ir = (tsc_kobuki_dock_ir_t){d[0], d[1], d[2]};
+    } else if (id == 4u && len == 7u) {
+        fb->has_inertia = true;
+        fb->inertia.angle_cdeg = (int16_t)u16(d);
+        fb->inertia.angle_rate_cdeg_s = (int16_t)u16(d + 2);
+        memcpy(fb->inertia.acc, d + 4, 3);
+    } else if (id == 5u && len == 6u) {
+        fb->has_cliff = true;
+        fb->cliff = (tsc_kobuki_cliff_t){u16(d), u16(d + 2), u16(d + 4)};
+    } else if (id == 6u && len == 2u) {
+        fb->has_current = true;
+        fb->current = (tsc_kobuki_current_t){d[0], d[1]};
+    } else if ((id == 10u || id == 11u) && len == 4u) {
+        *(id == 10u ? &fb->hardware_version : &fb->firmware_version) = u32(d);
+        *(id == 10u ? &fb->has_hardware : &fb->has_firmware) = true;
+    } else if (id == 13u && len >= 2u && d[1] % 3u == 0u && d[1] <= 24u && len == 2u + 2u * d[1]) {
+        fb->has_gyro_raw = true;
+        fb->gyro_raw.frame_id = d[0];
+        fb->gyro_raw.samples = (uint8_t)(d[1] / 3u);
+        for (size_t k = 0; k < d[1]; k++) {
+            fb->gyro_raw.xyz[k / 3u][k % 3u] = (int16_t)u16(d + 2 + 2 * k);
+        }
+    } else if (id == 16u && len == 16u) {
+        fb->has_gp_input = true;
+        fb->gp_input.digital = u16(d);
+        for (size_t k = 0; k < 4; k++) {
+            fb->gp_input.analog[k] = u16(d + 2 + 2 * k);
+        }
+    } else if (id == 19u && len == 12u) {
+        fb->has_unique_id = true;
+        for (size_t k = 0; k < 3; k++) {
+            fb->unique_id[k] = u32(d + 4 * k);
+        }
+    } else if (id == 21u && len == 13u) {
+        fb->has_controller = true;
+        fb->controller = (tsc_kobuki_controller_t){d[0], u32(d + 1), u32(d + 5), u32(d + 9)};
+    } else {
+        return false;
+    }
+    return true;
+}
+
 static void ref_feedback(const uint8_t *pl, size_t len, tsc_kobuki_feedback_t *fb, uint32_t *unknown)
 {
     memset(fb, 0, sizeof *fb);
     *unknown = 0;
     for (size_t at = 0; at < len; at += 2u + pl[at + 1]) {
-        const uint8_t *d = pl + at + 2;
-        if (pl[at] == TSC_KOBUKI_ID_CORE_SENSORS && pl[at + 1] == TSC_KOBUKI_LEN_CORE_SENSORS) {
-            fb->has_core_sensors = true;
-            fb->core.timestamp_ms = u16(d);
-            fb->core.bumper = d[2];
-            fb->core.wheel_drop = d[3];
-            fb->core.cliff = d[4];
-            fb->core.left_encoder = u16(d + 5);
-            fb->core.right_encoder = u16(d + 7);
-            fb->core.left_pwm = (int8_t)d[9];
-            fb->core.right_pwm = (int8_t)d[10];
-            fb->core.buttons = d[11];
-            fb->core.charger = d[12];
-            fb->core.battery_dv = d[13];
-            fb->core.over_current = d[14];
-        } else if (pl[at] == TSC_KOBUKI_ID_INERTIA && pl[at + 1] == TSC_KOBUKI_LEN_INERTIA) {
-            fb->has_inertia = true;
-            fb->inertia.angle_cdeg = (int16_t)u16(d);
-            fb->inertia.angle_rate_cdeg_s = (int16_t)u16(d + 2);
-            memcpy(fb->inertia.acc, d + 4, 3);
-        } else {
+        if (!ref_feedback_sub(pl[at], pl + at + 2, pl[at + 1], fb)) {
             (*unknown)++;
         }
     }
 }
 
+#define SAME(flag, field) (!a->flag || memcmp(&a->field, &b->field, sizeof a->field) == 0)
+
+/* Field by field (a struct compare would see padding). */
 static bool same_feedback(const tsc_kobuki_feedback_t *a, const tsc_kobuki_feedback_t *b)
 {
-    if (a->has_core_sensors != b->has_core_sensors || a->has_inertia != b->has_inertia) {
+    if (a->has_core_sensors != b->has_core_sensors || a->has_inertia != b->has_inertia ||
+        a->has_dock_ir != b->has_dock_ir || a->has_cliff != b->has_cliff ||
+        a->has_current != b->has_current || a->has_gyro_raw != b->has_gyro_raw ||
+        a->has_gp_input != b->has_gp_input || a->has_hardware != b->has_hardware ||
+        a->has_firmware != b->has_firmware || a->has_unique_id != b->has_unique_id ||
+        a->has_controller != b->has_controller) {
         return false;
     }
     const tsc_kobuki_core_sensors_t *x = &a->core, *y = &b->core;
@@ -129,7 +185,19 @@ static bool same_feedback(const tsc_kobuki_feedback_t *a, const tsc_kobuki_feedb
                          (a->inertia.angle_cdeg == b->inertia.angle_cdeg &&
                           a->inertia.angle_rate_cdeg_s == b->inertia.angle_rate_cdeg_s &&
                           memcmp(a->inertia.acc, b->inertia.acc, 3) == 0);
-    return core && inertia;
+    const bool gyro = !a->has_gyro_raw ||
+                      (a->gyro_raw.frame_id == b->gyro_raw.frame_id &&
+                       a->gyro_raw.samples == b->gyro_raw.samples &&
+                       memcmp(a->gyro_raw.xyz, b->gyro_raw.xyz, 6u * a->gyro_raw.samples) == 0);
+    const bool ctl = !a->has_controller ||
+                     (a->controller.type == b->controller.type &&
+                      a->controller.p_gain == b->controller.p_gain &&
+                      a->controller.i_gain == b->controller.i_gain &&
+                      a->controller.d_gain == b->controller.d_gain);
+    return core && inertia && gyro && ctl && SAME(has_dock_ir, dock_ir) && SAME(has_cliff, cliff) &&
+           SAME(has_current, current) && SAME(has_gp_input, gp_input) &&
+           SAME(has_hardware, hardware_version) && SAME(has_firmware, firmware_version) &&
+           SAME(has_unique_id, unique_id);
 }
 
 static void ref_command(const uint8_t *pl, size_t len, tsc_kobuki_command_t *c, uint32_t *unknown)
@@ -137,10 +205,15 @@ static void ref_command(const uint8_t *pl, size_t len, tsc_kobuki_command_t *c, 
     memset(c, 0, sizeof *c);
     *unknown = 0;
     for (size_t at = 0; at < len; at += 2u + pl[at + 1]) {
-        if (pl[at] == TSC_KOBUKI_ID_BASE_CONTROL && pl[at + 1] == TSC_KOBUKI_LEN_BASE_CONTROL) {
+        if (pl[at] == 1u && pl[at + 1] == 4u) {
             c->has_base_control = true;
             c->base.speed_mm_s = (int16_t)u16(pl + at + 2);
             c->base.radius_mm = (int16_t)u16(pl + at + 4);
+        } else if (pl[at] == 9u && pl[at + 1] == 2u) {
+            c->has_request_extra = true;
+            c->request_flags = u16(pl + at + 2);
+        } else if (pl[at] == 14u && pl[at + 1] == 1u) {
+            c->has_get_controller = true;
         } else {
             (*unknown)++;
         }
@@ -150,8 +223,11 @@ static void ref_command(const uint8_t *pl, size_t len, tsc_kobuki_command_t *c, 
 static bool same_command(const tsc_kobuki_command_t *a, const tsc_kobuki_command_t *b)
 {
     return a->has_base_control == b->has_base_control &&
+           a->has_request_extra == b->has_request_extra &&
+           a->has_get_controller == b->has_get_controller &&
            (!a->has_base_control || (a->base.speed_mm_s == b->base.speed_mm_s &&
-                                     a->base.radius_mm == b->base.radius_mm));
+                                     a->base.radius_mm == b->base.radius_mm)) &&
+           (!a->has_request_extra || a->request_flags == b->request_flags);
 }
 
 /* Whether [s, e) is a packet whose reference decode is what the parser returned. */

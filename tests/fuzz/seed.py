@@ -155,6 +155,22 @@ def base_control(speed, radius):
     return (1, struct.pack("<hh", speed, radius))
 
 
+def real_stream(k):
+    """A real Kobuki's 50 Hz packet: seven sub-payloads, 2 or 3 raw gyro samples."""
+    n = 2 + k % 2
+    gyro = bytes([k & 0xFF, 3 * n]) + b"".join(struct.pack("<hhh", k, -k, 1143 + k) for _ in range(n))
+    return kobuki_packet([core_sensors(20 * k, 100 * k, 120 * k), (3, b"\0\1\4"),
+                          inertia(500 * k - 9000, 30), (5, struct.pack("<HHH", 1800, 1830, 1785)),
+                          (6, b"\x0C\x0E"), (13, gyro), (16, struct.pack("<HHHHH", 3, 4095, 2048, 1, 0) + bytes(6))])
+
+
+def versions_packet():
+    """The answer to Request Extra: hardware, firmware, unique id; then Controller Info."""
+    return (kobuki_packet([(10, struct.pack("<I", 0x010004)), (11, struct.pack("<I", 0x010200)),
+                           (19, struct.pack("<III", 0x12345678, 0x9ABCDEF0, 0x0BADF00D))]) +
+            kobuki_packet([(21, struct.pack("<BIII", 0, 100000, 100, 2000))]))
+
+
 def kobuki_seeds():
     fb = [kobuki_packet([core_sensors(20 * k, 100 * k, 120 * k), inertia(500 * k - 9000, 30)])
           for k in range(6)]
@@ -171,6 +187,9 @@ def kobuki_seeds():
                        ((200, 0), (-100, 1), (150, -300), (0, 0), (32767, -32768)))
         yield b"\1" + seed + cmd
         yield b"\1" + seed + b"\xAA\xAA\x55" + cmd[:7] + kobuki_packet([(9, b"\0\0"), base_control(1, 2)]) + cmd
+        yield b"\0" + seed + b"".join(real_stream(k) for k in range(6)) + versions_packet()
+        yield b"\0" + seed + real_stream(1)[:50] + real_stream(2) + b"\xAA\x55\x53" + real_stream(3)
+        yield b"\1" + seed + kobuki_packet([(9, b"\x0B\0")]) + kobuki_packet([(14, b"\0")]) + cmd[:10]
 
 
 # ---- fuzz_csv: mode, 4 seed bytes, text ----------------------------------------------------

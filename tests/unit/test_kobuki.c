@@ -21,6 +21,112 @@ static const uint8_t PKT_FEEDBACK[] = {
 static const uint8_t PKT_INERTIA_ONLY[] = {0xAA, 0x55, 0x09, 0x04, 0x07, 0xD8, 0xDC,
                                            0xD2, 0x04, 0x01, 0x02, 0x03, 0xD8};
 
+/* A real Kobuki's 50 Hz packet, laid out by hand from the protocol appendix: a 77-byte
+ * payload of seven sub-payloads.
+ *   CoreSensors  01 0F  ts 0x1234, bumper 2 (centre), drop 0, cliff 0, enc L 8000 R 0xE0C0,
+ *                       pwm 10 / -12, buttons 0, charger 0, battery 16.3 V, overcurrent 0
+ *   Dock IR      03 03  right 0, central 1, left 4
+ *   Inertia      04 07  angle -45.00 deg, rate 2.50 deg/s, 0 0 0
+ *   Cliff        05 06  ADC right 1800, central 1830, left 1785
+ *   Current      06 02  left 120 mA, right 140 mA
+ *   raw gyro     0D 0E  frame 0x5A, 6 values: (3, -5, 1143) (-2, 4, 1150)
+ *   GP input     10 10  digital 0x0003, analog 4095 2048 1 0, three reserved words */
+static const uint8_t PKT_STREAM_77[] = {
+    0xAA, 0x55, 0x4D,
+    0x01, 0x0F, 0x34, 0x12, 0x02, 0x00, 0x00, 0x40, 0x1F, 0xC0, 0xE0, 0x0A, 0xF4, 0x00, 0x00, 0xA3, 0x00,
+    0x03, 0x03, 0x00, 0x01, 0x04,
+    0x04, 0x07, 0x6C, 0xEE, 0xFA, 0x00, 0x00, 0x00, 0x00,
+    0x05, 0x06, 0x08, 0x07, 0x26, 0x07, 0xF9, 0x06,
+    0x06, 0x02, 0x0C, 0x0E,
+    0x0D, 0x0E, 0x5A, 0x06, 0x03, 0x00, 0xFB, 0xFF, 0x77, 0x04, 0xFE, 0xFF, 0x04, 0x00, 0x7E, 0x04,
+    0x10, 0x10, 0x03, 0x00, 0xFF, 0x0F, 0x00, 0x08, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+    0x00, 0x00,
+    0x41};
+/* The same with three gyro samples (frame 0x5B, the third (1, 0, 1152)): 83 bytes. */
+static const uint8_t PKT_STREAM_83[] = {
+    0xAA, 0x55, 0x53,
+    0x01, 0x0F, 0x34, 0x12, 0x02, 0x00, 0x00, 0x40, 0x1F, 0xC0, 0xE0, 0x0A, 0xF4, 0x00, 0x00, 0xA3, 0x00,
+    0x03, 0x03, 0x00, 0x01, 0x04,
+    0x04, 0x07, 0x6C, 0xEE, 0xFA, 0x00, 0x00, 0x00, 0x00,
+    0x05, 0x06, 0x08, 0x07, 0x26, 0x07, 0xF9, 0x06,
+    0x06, 0x02, 0x0C, 0x0E,
+    0x0D, 0x14, 0x5B, 0x09, 0x03, 0x00, 0xFB, 0xFF, 0x77, 0x04, 0xFE, 0xFF, 0x04, 0x00, 0x7E, 0x04,
+    0x01, 0x00, 0x00, 0x00, 0x80, 0x04,
+    0x10, 0x10, 0x03, 0x00, 0xFF, 0x0F, 0x00, 0x08, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+    0x00, 0x00,
+    0xCE};
+/* The answer to Request Extra (hardware | firmware | unique id): hardware 1.0.4
+ * (0x00010004), firmware 1.2.0 (0x00010200), unique id 0x12345678 0x9ABCDEF0 0x0BADF00D. */
+static const uint8_t PKT_VERSIONS[] = {
+    0xAA, 0x55, 0x1A,
+    0x0A, 0x04, 0x04, 0x00, 0x01, 0x00,
+    0x0B, 0x04, 0x00, 0x02, 0x01, 0x00,
+    0x13, 0x0C, 0x78, 0x56, 0x34, 0x12, 0xF0, 0xDE, 0xBC, 0x9A, 0x0D, 0xF0, 0xAD, 0x0B,
+    0x59};
+/* Controller Info: factory type 0, P 100000, I 100, D 2000 (kobuki_core's defaults x 1000). */
+static const uint8_t PKT_CONTROLLER[] = {0xAA, 0x55, 0x0F, 0x15, 0x0D, 0x00, 0xA0, 0x86, 0x01,
+                                         0x00, 0x64, 0x00, 0x00, 0x00, 0xD0, 0x07, 0x00, 0x00,
+                                         0x83};
+/* Commands: Request Extra with flags 0x0B (hardware, firmware, unique id), as kobuki_core's
+ * GetVersionInfo; Get Controller Gain (one reserved byte). */
+static const uint8_t PKT_REQUEST_VERSIONS[] = {0xAA, 0x55, 0x04, 0x09, 0x02, 0x0B, 0x00, 0x04};
+static const uint8_t PKT_GET_CONTROLLER[] = {0xAA, 0x55, 0x03, 0x0E, 0x01, 0x00, 0x0C};
+
+/* What PKT_STREAM_77 says, field by field. */
+static tsc_kobuki_feedback_t stream_77(void)
+{
+    tsc_kobuki_feedback_t fb;
+    memset(&fb, 0, sizeof fb);
+    fb.has_core_sensors = fb.has_dock_ir = fb.has_inertia = fb.has_cliff = fb.has_current = true;
+    fb.has_gyro_raw = fb.has_gp_input = true;
+    fb.core = (tsc_kobuki_core_sensors_t){.timestamp_ms = 0x1234, .bumper = 2, .left_encoder = 8000,
+                                          .right_encoder = 0xE0C0, .left_pwm = 10, .right_pwm = -12,
+                                          .battery_dv = 163};
+    fb.dock_ir = (tsc_kobuki_dock_ir_t){.right = 0, .central = 1, .left = 4};
+    fb.inertia = (tsc_kobuki_inertia_t){.angle_cdeg = -4500, .angle_rate_cdeg_s = 250};
+    fb.cliff = (tsc_kobuki_cliff_t){.right_adc = 1800, .central_adc = 1830, .left_adc = 1785};
+    fb.current = (tsc_kobuki_current_t){.left_10ma = 12, .right_10ma = 14};
+    fb.gyro_raw.frame_id = 0x5A;
+    fb.gyro_raw.samples = 2;
+    const int16_t xyz[2][3] = {{3, -5, 1143}, {-2, 4, 1150}};
+    memcpy(fb.gyro_raw.xyz, xyz, sizeof xyz);
+    fb.gp_input = (tsc_kobuki_gp_input_t){.digital = 3, .analog = {4095, 2048, 1, 0}};
+    return fb;
+}
+
+static tsc_kobuki_feedback_t stream_83(void)
+{
+    tsc_kobuki_feedback_t fb = stream_77();
+    fb.gyro_raw.frame_id = 0x5B;
+    fb.gyro_raw.samples = 3;
+    const int16_t third[3] = {1, 0, 1152};
+    memcpy(fb.gyro_raw.xyz[2], third, sizeof third);
+    return fb;
+}
+
+static tsc_kobuki_feedback_t versions(void)
+{
+    tsc_kobuki_feedback_t fb;
+    memset(&fb, 0, sizeof fb);
+    fb.has_hardware = fb.has_firmware = fb.has_unique_id = true;
+    fb.hardware_version = 0x00010004u;
+    fb.firmware_version = 0x00010200u;
+    fb.unique_id[0] = 0x12345678u;
+    fb.unique_id[1] = 0x9ABCDEF0u;
+    fb.unique_id[2] = 0x0BADF00Du;
+    return fb;
+}
+
+static tsc_kobuki_feedback_t controller(void)
+{
+    tsc_kobuki_feedback_t fb;
+    memset(&fb, 0, sizeof fb);
+    fb.has_controller = true;
+    fb.controller = (tsc_kobuki_controller_t){.type = 0, .p_gain = 100000u, .i_gain = 100u,
+                                              .d_gain = 2000u};
+    return fb;
+}
+
 static tsc_kobuki_feedback_t sample_feedback(void)
 {
     tsc_kobuki_feedback_t fb;
@@ -173,10 +279,20 @@ START_TEST(feedback_encode_matches_hand_bytes)
 }
 END_TEST
 
+/* Every flag and every field of the flagged sub-payloads. */
 static void assert_feedback_eq(const tsc_kobuki_feedback_t *a, const tsc_kobuki_feedback_t *b)
 {
     ck_assert_int_eq(a->has_core_sensors, b->has_core_sensors);
+    ck_assert_int_eq(a->has_dock_ir, b->has_dock_ir);
     ck_assert_int_eq(a->has_inertia, b->has_inertia);
+    ck_assert_int_eq(a->has_cliff, b->has_cliff);
+    ck_assert_int_eq(a->has_current, b->has_current);
+    ck_assert_int_eq(a->has_gyro_raw, b->has_gyro_raw);
+    ck_assert_int_eq(a->has_gp_input, b->has_gp_input);
+    ck_assert_int_eq(a->has_hardware, b->has_hardware);
+    ck_assert_int_eq(a->has_firmware, b->has_firmware);
+    ck_assert_int_eq(a->has_unique_id, b->has_unique_id);
+    ck_assert_int_eq(a->has_controller, b->has_controller);
     if (a->has_core_sensors) {
         ck_assert_int_eq(a->core.timestamp_ms, b->core.timestamp_ms);
         ck_assert_int_eq(a->core.bumper, b->core.bumper);
@@ -191,10 +307,54 @@ static void assert_feedback_eq(const tsc_kobuki_feedback_t *a, const tsc_kobuki_
         ck_assert_int_eq(a->core.battery_dv, b->core.battery_dv);
         ck_assert_int_eq(a->core.over_current, b->core.over_current);
     }
+    if (a->has_dock_ir) {
+        ck_assert_int_eq(a->dock_ir.right, b->dock_ir.right);
+        ck_assert_int_eq(a->dock_ir.central, b->dock_ir.central);
+        ck_assert_int_eq(a->dock_ir.left, b->dock_ir.left);
+    }
     if (a->has_inertia) {
         ck_assert_int_eq(a->inertia.angle_cdeg, b->inertia.angle_cdeg);
         ck_assert_int_eq(a->inertia.angle_rate_cdeg_s, b->inertia.angle_rate_cdeg_s);
         ck_assert_mem_eq(a->inertia.acc, b->inertia.acc, 3);
+    }
+    if (a->has_cliff) {
+        ck_assert_int_eq(a->cliff.right_adc, b->cliff.right_adc);
+        ck_assert_int_eq(a->cliff.central_adc, b->cliff.central_adc);
+        ck_assert_int_eq(a->cliff.left_adc, b->cliff.left_adc);
+    }
+    if (a->has_current) {
+        ck_assert_int_eq(a->current.left_10ma, b->current.left_10ma);
+        ck_assert_int_eq(a->current.right_10ma, b->current.right_10ma);
+    }
+    if (a->has_gyro_raw) {
+        ck_assert_int_eq(a->gyro_raw.frame_id, b->gyro_raw.frame_id);
+        ck_assert_int_eq(a->gyro_raw.samples, b->gyro_raw.samples);
+        for (size_t k = 0; k < a->gyro_raw.samples; k++) {
+            for (size_t axis = 0; axis < 3; axis++) {
+                ck_assert_int_eq(a->gyro_raw.xyz[k][axis], b->gyro_raw.xyz[k][axis]);
+            }
+        }
+    }
+    if (a->has_gp_input) {
+        ck_assert_int_eq(a->gp_input.digital, b->gp_input.digital);
+        for (size_t k = 0; k < 4; k++) {
+            ck_assert_int_eq(a->gp_input.analog[k], b->gp_input.analog[k]);
+        }
+    }
+    if (a->has_hardware) {
+        ck_assert_uint_eq(a->hardware_version, b->hardware_version);
+    }
+    if (a->has_firmware) {
+        ck_assert_uint_eq(a->firmware_version, b->firmware_version);
+    }
+    if (a->has_unique_id) {
+        ck_assert_mem_eq(a->unique_id, b->unique_id, sizeof a->unique_id);
+    }
+    if (a->has_controller) {
+        ck_assert_int_eq(a->controller.type, b->controller.type);
+        ck_assert_uint_eq(a->controller.p_gain, b->controller.p_gain);
+        ck_assert_uint_eq(a->controller.i_gain, b->controller.i_gain);
+        ck_assert_uint_eq(a->controller.d_gain, b->controller.d_gain);
     }
 }
 
@@ -262,8 +422,8 @@ END_TEST
 
 START_TEST(feedback_unknown_subpayload_skipped)
 {
-    /* DockIR (id 3, len 3) before CoreSensors+Inertia: skipped by its length. */
-    uint8_t pkt[64] = {0xAA, 0x55, 0, 0x03, 0x03, 0x10, 0x20, 0x30};
+    /* EEPROM (id 15, not decoded here) before CoreSensors+Inertia: skipped by its length. */
+    uint8_t pkt[64] = {0xAA, 0x55, 0, 0x0F, 0x03, 0x10, 0x20, 0x30};
     const size_t known = sizeof PKT_FEEDBACK - 4;
     memcpy(pkt + 8, PKT_FEEDBACK + 3, known);
     const size_t payload = 5 + known;
@@ -357,6 +517,221 @@ START_TEST(command_parse)
 }
 END_TEST
 
+/* ---- the real stream shape ---------------------------------------------------------- */
+
+START_TEST(stream_packets_every_field)
+{
+    const struct {
+        const uint8_t *bytes;
+        size_t len;
+        tsc_kobuki_feedback_t want;
+    } cases[] = {{PKT_STREAM_77, sizeof PKT_STREAM_77, stream_77()},
+                 {PKT_STREAM_83, sizeof PKT_STREAM_83, stream_83()},
+                 {PKT_VERSIONS, sizeof PKT_VERSIONS, versions()},
+                 {PKT_CONTROLLER, sizeof PKT_CONTROLLER, controller()}};
+    ck_assert_uint_eq(PKT_STREAM_77[2], 77);
+    ck_assert_uint_eq(PKT_STREAM_83[2], 83);
+    for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
+        /* the encoder writes exactly the hand-made bytes */
+        uint8_t buf[TSC_KOBUKI_FEEDBACK_PACKET_MAX];
+        const int n = tsc_kobuki_encode_feedback(&cases[c].want, buf, sizeof buf);
+        ck_assert_int_eq(n, (int)cases[c].len);
+        ck_assert_mem_eq(buf, cases[c].bytes, cases[c].len);
+        ck_assert_int_eq(tsc_kobuki_encode_feedback(&cases[c].want, buf, cases[c].len - 1u),
+                         TSC_KOBUKI_ENOSPC);
+        /* and the parser gives back every field, in any chunking */
+        for (size_t chunk = 1; chunk <= cases[c].len; chunk++) {
+            tsc_kobuki_parser_t p;
+            tsc_kobuki_parser_init(&p);
+            tsc_kobuki_feedback_t got[2];
+            ck_assert_uint_eq(feed_all(&p, cases[c].bytes, cases[c].len, chunk, got, 2), 1);
+            assert_feedback_eq(&got[0], &cases[c].want);
+            ck_assert_uint_eq(p.stats.unknown_subpayloads, 0);
+            ck_assert_uint_eq(p.stats.bytes_dropped, 0);
+        }
+    }
+    /* the largest packet: every sub-payload, eight gyro samples */
+    tsc_kobuki_feedback_t all = stream_83();
+    const tsc_kobuki_feedback_t v = versions(), ctl = controller();
+    all.has_hardware = all.has_firmware = all.has_unique_id = all.has_controller = true;
+    all.hardware_version = v.hardware_version;
+    all.firmware_version = v.firmware_version;
+    memcpy(all.unique_id, v.unique_id, sizeof all.unique_id);
+    all.controller = ctl.controller;
+    all.gyro_raw.samples = TSC_KOBUKI_GYRO_SAMPLES_MAX;
+    for (size_t k = 0; k < TSC_KOBUKI_GYRO_SAMPLES_MAX; k++) {
+        all.gyro_raw.xyz[k][0] = (int16_t)(-1000 * (int)k);
+        all.gyro_raw.xyz[k][2] = (int16_t)(3000 + (int)k);
+    }
+    uint8_t big[TSC_KOBUKI_FEEDBACK_PACKET_MAX];
+    ck_assert_int_eq(tsc_kobuki_encode_feedback(&all, big, sizeof big), (int)sizeof big);
+    tsc_kobuki_parser_t p;
+    tsc_kobuki_parser_init(&p);
+    tsc_kobuki_feedback_t got[2];
+    ck_assert_uint_eq(feed_all(&p, big, sizeof big, 13, got, 2), 1);
+    assert_feedback_eq(&got[0], &all);
+    all.gyro_raw.samples = TSC_KOBUKI_GYRO_SAMPLES_MAX + 1u;
+    ck_assert_int_eq(tsc_kobuki_encode_feedback(&all, big, sizeof big), TSC_KOBUKI_EINVAL);
+}
+END_TEST
+
+/* Builds a packet from a payload (header, length and checksum around it). */
+static size_t wrap(const uint8_t *payload, size_t len, uint8_t *out)
+{
+    out[0] = 0xAA;
+    out[1] = 0x55;
+    out[2] = (uint8_t)len;
+    uint8_t cs = (uint8_t)len;
+    for (size_t i = 0; i < len; i++) {
+        out[3 + i] = payload[i];
+        cs ^= payload[i];
+    }
+    out[3 + len] = cs;
+    return len + 4u;
+}
+
+START_TEST(known_ids_at_other_lengths_are_skipped)
+{
+    /* Cliff with 4 bytes, a raw gyro whose count is not whole samples, one whose count does
+     * not match its length, one with 9 samples (beyond the buffer), then a good Current. */
+    const uint8_t payload[] = {0x05, 0x04, 1, 2, 3, 4,
+                               0x0D, 0x06, 0x01, 0x02, 0xAA, 0xBB, 0xCC, 0xDD,
+                               0x0D, 0x08, 0x01, 0x06, 1, 2, 3, 4, 5, 6,
+                               0x0D, 0x38, 0x01, 0x1B, [81] = 0x00, 0x06, 0x02, 0x07, 0x09};
+    uint8_t pkt[TSC_KOBUKI_PACKET_MAX];
+    const size_t n = wrap(payload, sizeof payload, pkt);
+    tsc_kobuki_parser_t p;
+    tsc_kobuki_parser_init(&p);
+    tsc_kobuki_feedback_t got[2];
+    ck_assert_uint_eq(feed_all(&p, pkt, n, n, got, 2), 1);
+    ck_assert_uint_eq(p.stats.unknown_subpayloads, 4);
+    ck_assert(!got[0].has_cliff && !got[0].has_gyro_raw);
+    ck_assert(got[0].has_current);
+    ck_assert_uint_eq(got[0].current.left_10ma, 7);
+    ck_assert_uint_eq(got[0].current.right_10ma, 9);
+    /* an empty raw gyro (count 0) is a valid sub-payload */
+    const uint8_t empty[] = {0x0D, 0x02, 0x33, 0x00};
+    const size_t m = wrap(empty, sizeof empty, pkt);
+    tsc_kobuki_parser_init(&p);
+    ck_assert_uint_eq(feed_all(&p, pkt, m, m, got, 2), 1);
+    ck_assert(got[0].has_gyro_raw);
+    ck_assert_uint_eq(got[0].gyro_raw.frame_id, 0x33);
+    ck_assert_uint_eq(got[0].gyro_raw.samples, 0);
+}
+END_TEST
+
+START_TEST(commands_request_extra_and_controller)
+{
+    tsc_kobuki_command_t c;
+    memset(&c, 0, sizeof c);
+    c.has_request_extra = true;
+    c.request_flags = TSC_KOBUKI_REQUEST_HARDWARE | TSC_KOBUKI_REQUEST_FIRMWARE |
+                      TSC_KOBUKI_REQUEST_UNIQUE_ID;
+    uint8_t buf[TSC_KOBUKI_COMMAND_PACKET_MAX];
+    ck_assert_int_eq(tsc_kobuki_encode_command(&c, buf, sizeof buf), (int)sizeof PKT_REQUEST_VERSIONS);
+    ck_assert_mem_eq(buf, PKT_REQUEST_VERSIONS, sizeof PKT_REQUEST_VERSIONS);
+    memset(&c, 0, sizeof c);
+    c.has_get_controller = true;
+    ck_assert_int_eq(tsc_kobuki_encode_command(&c, buf, sizeof buf), (int)sizeof PKT_GET_CONTROLLER);
+    ck_assert_mem_eq(buf, PKT_GET_CONTROLLER, sizeof PKT_GET_CONTROLLER);
+    memset(&c, 0, sizeof c);
+    ck_assert_int_eq(tsc_kobuki_encode_command(&c, buf, sizeof buf), TSC_KOBUKI_EINVAL);
+    /* all three at once: the largest command packet */
+    c.has_base_control = c.has_request_extra = c.has_get_controller = true;
+    c.base = (tsc_kobuki_base_control_t){-300, 1};
+    c.request_flags = 0x0Bu;
+    ck_assert_int_eq(tsc_kobuki_encode_command(&c, buf, sizeof buf - 1u), TSC_KOBUKI_ENOSPC);
+    ck_assert_int_eq(tsc_kobuki_encode_command(&c, buf, sizeof buf), (int)sizeof buf);
+
+    /* the plant's side: each decoded, in one byte at a time */
+    uint8_t stream[64];
+    size_t n = 0;
+    memcpy(stream + n, PKT_REQUEST_VERSIONS, sizeof PKT_REQUEST_VERSIONS), n += sizeof PKT_REQUEST_VERSIONS;
+    memcpy(stream + n, PKT_GET_CONTROLLER, sizeof PKT_GET_CONTROLLER), n += sizeof PKT_GET_CONTROLLER;
+    memcpy(stream + n, buf, sizeof buf), n += sizeof buf;
+    tsc_kobuki_parser_t p;
+    tsc_kobuki_parser_init(&p);
+    tsc_kobuki_command_t got[3];
+    size_t count = 0;
+    for (size_t at = 0; at < n; at++) {
+        size_t used;
+        tsc_kobuki_command_t one;
+        size_t off = 0;
+        while (tsc_kobuki_parse_command(&p, stream + at + off, 1u - off, &used, &one)) {
+            off += used;
+            ck_assert_uint_lt(count, 3);
+            got[count++] = one;
+        }
+    }
+    ck_assert_uint_eq(count, 3);
+    ck_assert(got[0].has_request_extra && !got[0].has_base_control && !got[0].has_get_controller);
+    ck_assert_uint_eq(got[0].request_flags, 0x0B);
+    ck_assert(got[1].has_get_controller && !got[1].has_request_extra && !got[1].has_base_control);
+    ck_assert(got[2].has_base_control && got[2].has_request_extra && got[2].has_get_controller);
+    ck_assert_int_eq(got[2].base.speed_mm_s, -300);
+    ck_assert_int_eq(got[2].base.radius_mm, 1);
+    ck_assert_uint_eq(got[2].request_flags, 0x0B);
+    ck_assert_uint_eq(p.stats.unknown_subpayloads, 0);
+}
+END_TEST
+
+/* Line noise, false headers, truncated packets and the recorded shapes, fed 1 byte and 4 KB
+ * at a time: every real packet comes out in order with every field. */
+enum { N_SHAPED = 600 };
+static uint8_t g_noisy[N_SHAPED * (sizeof PKT_STREAM_83 + 70)];
+static tsc_kobuki_feedback_t g_noisy_found[N_SHAPED + 16];
+
+START_TEST(recorded_shapes_through_noise_any_chunking)
+{
+    static const uint8_t *const shapes[] = {PKT_STREAM_77, PKT_STREAM_83, PKT_VERSIONS, PKT_CONTROLLER};
+    static const size_t lens[] = {sizeof PKT_STREAM_77, sizeof PKT_STREAM_83, sizeof PKT_VERSIONS,
+                                  sizeof PKT_CONTROLLER};
+    tsc_kobuki_feedback_t wants[4];
+    wants[0] = stream_77();
+    wants[1] = stream_83();
+    wants[2] = versions();
+    wants[3] = controller();
+    uint32_t x = 12345u;
+    size_t n = 0;
+    uint8_t order[N_SHAPED];
+    for (size_t i = 0; i < N_SHAPED; i++) {
+        x = x * 1103515245u + 12345u;
+        const uint32_t noise = (x >> 16) % 6u;
+        if (noise == 1u) { /* a false header claiming a real packet's length */
+            g_noisy[n++] = 0xAA, g_noisy[n++] = 0x55, g_noisy[n++] = 0x4D;
+        } else if (noise == 2u) { /* a truncated recorded packet */
+            memcpy(g_noisy + n, PKT_STREAM_77, 40), n += 40;
+        } else if (noise == 3u) { /* line noise, header bytes included */
+            for (size_t k = 0; k < 1u + (x >> 8) % 40u; k++) {
+                x = x * 1103515245u + 12345u;
+                g_noisy[n++] = (k % 7u == 0u) ? 0xAA : (uint8_t)(x >> 16);
+            }
+        }
+        order[i] = (uint8_t)(i % 20u == 0u ? 2u : i % 33u == 0u ? 3u : (i & 1u));
+        memcpy(g_noisy + n, shapes[order[i]], lens[order[i]]);
+        n += lens[order[i]];
+    }
+    /* the base keeps streaming: a false header at the end is outlasted */
+    for (size_t k = 0; k < 4; k++) {
+        memcpy(g_noisy + n, PKT_STREAM_77, sizeof PKT_STREAM_77), n += sizeof PKT_STREAM_77;
+    }
+    ck_assert_uint_le(n, sizeof g_noisy);
+    const size_t chunks[] = {1u, 4096u};
+    for (size_t c = 0; c < 2; c++) {
+        tsc_kobuki_parser_t p;
+        tsc_kobuki_parser_init(&p);
+        const size_t found = feed_all(&p, g_noisy, n, chunks[c], g_noisy_found,
+                                      sizeof g_noisy_found / sizeof g_noisy_found[0]);
+        ck_assert_uint_eq(found, N_SHAPED + 4u); /* no garbage packet validated here */
+        for (size_t i = 0; i < N_SHAPED; i++) {
+            assert_feedback_eq(&g_noisy_found[i], &wants[order[i]]);
+        }
+        ck_assert_uint_gt(p.stats.bytes_dropped, 0);
+        ck_assert_uint_eq(p.stats.unknown_subpayloads, 0);
+    }
+}
+END_TEST
+
 /* ---- random garbage with valid packets inside -------------------------------------------- */
 
 static uint32_t rng_state;
@@ -385,6 +760,24 @@ static tsc_kobuki_feedback_t random_feedback(uint16_t seq)
     fb.inertia.angle_cdeg = (int16_t)(seq * 7);
     fb.inertia.angle_rate_cdeg_s = (int16_t)(uint16_t)rnd();
     fb.inertia.acc[1] = (uint8_t)rnd();
+    /* the other sub-payloads, each present or not, with random contents */
+    const uint32_t extra = rnd();
+    fb.has_dock_ir = (extra & 1u) != 0u;
+    fb.dock_ir.central = (uint8_t)rnd();
+    fb.has_cliff = (extra & 2u) != 0u;
+    fb.cliff.left_adc = (uint16_t)rnd();
+    fb.has_current = (extra & 4u) != 0u;
+    fb.current.right_10ma = (uint8_t)rnd();
+    fb.has_gyro_raw = (extra & 8u) != 0u;
+    fb.gyro_raw.frame_id = (uint8_t)rnd();
+    fb.gyro_raw.samples = (uint8_t)(rnd() % (TSC_KOBUKI_GYRO_SAMPLES_MAX + 1u));
+    for (size_t k = 0; k < fb.gyro_raw.samples; k++) {
+        fb.gyro_raw.xyz[k][k % 3u] = (int16_t)(uint16_t)rnd();
+    }
+    fb.has_gp_input = (extra & 16u) != 0u;
+    fb.gp_input.analog[3] = (uint16_t)rnd();
+    fb.has_unique_id = (extra & 32u) != 0u;
+    fb.unique_id[1] = rnd();
     return fb;
 }
 
@@ -512,6 +905,10 @@ static Suite *kobuki_suite(void)
     tcase_add_test(fb, feedback_structure_mismatch_rejected);
     tcase_add_test(fb, feedback_found_behind_false_header_and_truncation);
     tcase_add_test(fb, command_parse);
+    tcase_add_test(fb, stream_packets_every_field);
+    tcase_add_test(fb, known_ids_at_other_lengths_are_skipped);
+    tcase_add_test(fb, commands_request_extra_and_controller);
+    tcase_add_test(fb, recorded_shapes_through_noise_any_chunking);
     tcase_add_test(fb, garbage_stream_keeps_every_packet);
     suite_add_tcase(s, fb);
     return s;

@@ -25,6 +25,11 @@ def per_node(msg):
     return bool(attr and attr.value)
 
 
+def frames_per_cycle(msg):
+    attr = msg.dbc.attributes.get("TSC_FramesPerCycle") if msg.dbc else None
+    return int(attr.value) if attr else 1
+
+
 def frame_bits(dlc):
     return 47 + 8 * dlc + (34 + 8 * dlc - 1) // 4
 
@@ -51,7 +56,8 @@ def render(db):
     out.append("|---|---|---|---|---|---|---|")
     for msg in sorted(db.messages, key=lambda m: m.frame_id):
         fid = f"0x{msg.frame_id:03X}" + (" + node" if per_node(msg) else "")
-        period = f"{msg.cycle_time} ms" if msg.cycle_time else "on event"
+        k = frames_per_cycle(msg)
+        period = (f"{msg.cycle_time} ms" + (f" ({k} frames)" if k > 1 else "")) if msg.cycle_time else "on event"
         sigs = "<br>".join(signal_cell(s) for s in msg.signals)
         out.append(f"| {fid} | `{msg.name}` | {', '.join(msg.senders)} | {msg.length} | {period} | {sigs} | "
                    f"{bad_value_rule(msg)} |")
@@ -70,7 +76,8 @@ def render(db):
         note = next((s.comment for _, s in uses if s.comment), "")
         out.append(f"- **{name}** ({where}): {values}.{(' ' + note) if note else ''}")
     out += ["", "### Bus-load budget", ""]
-    out.append(f"Periodic frames at their DBC cycle times, worst-case bit stuffing, {BITRATE // 1000} kbit/s.")
+    out.append(f"Periodic frames at their DBC cycle times (`TSC_FramesPerCycle` frames per cycle), worst-case bit "
+               f"stuffing, {BITRATE // 1000} kbit/s.")
     out.append("")
     out.append("| message | sender | frames/s | bits/frame | bit/s |")
     out.append("|---|---|---|---|---|")
@@ -78,7 +85,7 @@ def render(db):
     for msg in sorted(db.messages, key=lambda m: m.frame_id):
         if not msg.cycle_time:
             continue
-        fps = 1000.0 / msg.cycle_time
+        fps = 1000.0 * frames_per_cycle(msg) / msg.cycle_time
         bps = fps * frame_bits(msg.length)
         out.append(f"| `{msg.name}` | {', '.join(msg.senders)} | {fps:g} | {frame_bits(msg.length)} | {bps:g} |")
         if "ROBOT" in msg.senders:

@@ -34,6 +34,12 @@ def per_node(msg):
     return bool(attr.value) if attr is not None else False
 
 
+def frames_per_cycle(msg):
+    """Frames a periodic message sends per cycle (TSC_FramesPerCycle, default 1)."""
+    attr = msg.dbc.attributes.get("TSC_FramesPerCycle") if msg.dbc else None
+    return int(attr.value) if attr is not None else 1
+
+
 def raw_per_unit(sig):
     inv = 1.0 / sig.scale
     if abs(inv - round(inv)) > 1e-9 * inv or round(inv) < 1:
@@ -124,6 +130,7 @@ def generate(db, dbc_name):
     h += [banner, "#ifndef TSC_PROTO_H", "#define TSC_PROTO_H", "", '#include "tsc_codec.h"', ""]
     h.append(f'#define TSC_PROTO_DBC_VERSION "{db.version}"')
     h.append(f"#define TSC_PROTO_MESSAGE_COUNT {len(msgs)}u")
+    h.append(f"#define TSC_PROTO_SIGNALS_MAX {max(len(m.signals) for m in msgs)}u  /* of any message */")
     h.append("")
     h.append("/* Value tables (DBC VAL_), merged by signal name. */")
     for table in sorted(tables):
@@ -154,6 +161,7 @@ def generate(db, dbc_name):
         h.append(f"#define {up}_DLC {msg.length}u")
         if msg.cycle_time:
             h.append(f"#define {up}_PERIOD_MS {msg.cycle_time}u")
+            h.append(f"#define {up}_FRAMES_PER_PERIOD {frames_per_cycle(msg)}u")
         for i, sig in enumerate(msg.signals):
             h.append(f"#define {up}_SIG_{snake(sig.name).upper()} {i + 1}u")
         h.append("typedef struct {")

@@ -12,11 +12,7 @@ typedef char tsc_node_queue_fits_depth[(TSC_WPQ_CAPACITY <= 255u) ? 1 : -1];
 #define US_PER_MS 1000u
 #define TSC_NODE_XY_LIMIT_M 500.0f
 #define TSC_NODE_RHO_LIMIT_M 65.535f
-/* Braking on the final leg: below the Kobuki's 0.3 m/s^2 limit, so the base keeps up. */
-#define TSC_NODE_KOBUKI_BRAKE_M_S2 0.25f
 #define TSC_NODE_BRAKE_V_MIN_M_S 0.05f     /* braking never crawls slower than this */
-/* Turn-rate slew the node plans with: below the Kobuki's 3.5 rad/s^2, so the base keeps up. */
-#define TSC_NODE_KOBUKI_TURN_ACCEL_RAD_S2 3.0f
 
 void tsc_node_config_default(tsc_node_config_t *cfg, uint8_t node_id)
 {
@@ -544,6 +540,56 @@ static void telemetry_heartbeat(tsc_node_t *n, tsc_node_out_t *out)
     }
 }
 
+/* The 96-bit unique id in 16-bit parts, part 0 the lowest (TSC_DIAG BASE_ID pages). */
+static uint16_t unique_id_part(const uint32_t id[3], unsigned part)
+{
+    return (uint16_t)(id[part / 2u] >> (16u * (part % 2u)));
+}
+
+/* One DIAG period: the CAN and LINK pages, then one base page in turn. */
+static void telemetry_diag(tsc_node_t *n, tsc_node_out_t *out)
+{
+    const tsc_node_health_t *h = &n->health;
+    tsc_can_frame_t f;
+    tsc_diag_msg_t d;
+    memset(&d, 0, sizeof d);
+    d.diag_page = TSC_WIRE_DIAG_PAGE_CAN;
+    d.can_tx_errors = h->can_tx_errors;
+    d.can_rx_errors = h->can_rx_errors;
+    d.can_state = h->can_state > 3u ? 3u : h->can_state;
+    d.bus_off_count = (uint8_t)(h->bus_off_count > 63u ? 63u : h->bus_off_count);
+    d.frames_refused = saturate_u16(n->frames_refused);
+    d.can_rx_overruns = saturate_u16(h->can_rx_overruns);
+    emit(n, out, tsc_diag_pack(&d, n->cfg.node_id, &f, NULL), &f);
+    memset(&d, 0, sizeof d);
+    d.diag_page = TSC_WIRE_DIAG_PAGE_LINK;
+    d.base_bytes_dropped = saturate_u16(h->base_bytes_dropped);
+    d.base_rx_overruns = saturate_u16(h->base_rx_overruns);
+    d.base_rx_errors = saturate_u8(h->base_rx_errors);
+    d.loop_overruns = saturate_u16(h->loop_overruns);
+    emit(n, out, tsc_diag_pack(&d, n->cfg.node_id, &f, NULL), &f);
+    memset(&d, 0, sizeof d);
+    const bool known = h->base_info == TSC_WIRE_BASE_INFO_IDENTIFIED;
+    d.diag_page = (uint8_t)(TSC_WIRE_DIAG_PAGE_BASE + n->diag_base_page);
+    d.base_info = h->base_info <= TSC_WIRE_BASE_INFO_SILENT ? h->base_info : TSC_WIRE_BASE_INFO_SILENT;
+    d.hw_major = known ? (uint8_t)(h->base_hardware >> 16) : 0u;
+    d.hw_minor = known ? (uint8_t)(h->base_hardware >> 8) : 0u;
+    d.hw_patch = known ? (uint8_t)h->base_hardware : 0u;
+    d.fw_major = known ? (uint8_t)(h->base_firmware >> 16) : 0u;
+    d.fw_minor = known ? (uint8_t)(h->base_firmware >> 8) : 0u;
+    d.fw_patch = known ? (uint8_t)h->base_firmware : 0u;
+    const uint32_t none[3] = {0u, 0u, 0u};
+    const uint32_t *id = known ? h->base_unique_id : none;
+    d.unique_id0 = unique_id_part(id, 0u);
+    d.unique_id1 = unique_id_part(id, 1u);
+    d.unique_id2 = unique_id_part(id, 2u);
+    d.unique_id3 = unique_id_part(id, 3u);
+    d.unique_id4 = unique_id_part(id, 4u);
+    d.unique_id5 = unique_id_part(id, 5u);
+    emit(n, out, tsc_diag_pack(&d, n->cfg.node_id, &f, NULL), &f);
+    n->diag_base_page = (uint8_t)((n->diag_base_page + 1u) % 3u);
+}
+
 static void telemetry(tsc_node_t *n, tsc_node_out_t *out)
 {
     tsc_can_frame_t f;
@@ -567,14 +613,7 @@ static void telemetry(tsc_node_t *n, tsc_node_out_t *out)
         emit(n, out, tsc_status_pack(&s, n->cfg.node_id, &f, NULL), &f);
     }
     if (due(&n->diag_due_us, n->now_us, n->cfg.diag_period_ms)) {
-        tsc_diag_msg_t d = {
-            .can_tx_errors = n->health.can_tx_errors, .can_rx_errors = n->health.can_rx_errors,
-            .can_state = n->health.can_state > 3u ? 3u : n->health.can_state,
-            .bus_off_count = (uint8_t)(n->health.bus_off_count > 63u ? 63u : n->health.bus_off_count),
-            .frames_refused = saturate_u16(n->frames_refused),
-            .base_bytes_dropped = saturate_u16(n->health.base_bytes_dropped),
-            .loop_overruns = saturate_u8(n->health.loop_overruns)};
-        emit(n, out, tsc_diag_pack(&d, n->cfg.node_id, &f, NULL), &f);
+        telemetry_diag(n, out);
     }
 }
 
@@ -612,6 +651,11 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
     control(n, period_us, out);
     n->last_omega_rad_s = out->omega_rad_s;
     telemetry(n, out);
+}
+
+tsc_profile_t tsc_node_profile(const tsc_node_t *n)
+{
+    return n->cfg.reg.profile;
 }
 
 tsc_node_view_t tsc_node_view(const tsc_node_t *n)

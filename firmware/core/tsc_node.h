@@ -45,9 +45,15 @@
 #define TSC_NODE_FW_MINOR 0u
 
 #define TSC_NODE_RX_MAX 16u                     /* frames consumed per step */
-#define TSC_NODE_TX_MAX (TSC_NODE_RX_MAX + 5u)  /* answers + boot-up, heartbeat, pose, status, diag */
+/* answers + boot-up, heartbeat, pose, status and the TSC_DIAG pages of one period */
+#define TSC_NODE_TX_MAX (TSC_NODE_RX_MAX + 4u + TSC_DIAG_FRAMES_PER_PERIOD)
 #define TSC_NODE_LOOP_HZ_MIN 10u
 #define TSC_NODE_LOOP_HZ_MAX 1000u
+/* What the node plans with on a Kobuki: final-leg braking and the turn-rate slew. Both stay
+ * below what the base and the robot loop's acceleration limiter allow (firmware/robot), so
+ * the base keeps up with every command the node gives. */
+#define TSC_NODE_KOBUKI_BRAKE_M_S2 0.25f
+#define TSC_NODE_KOBUKI_TURN_ACCEL_RAD_S2 3.0f
 
 typedef enum {
     TSC_NODE_BOOT = TSC_WIRE_STATE_BOOT,
@@ -72,14 +78,22 @@ typedef struct {
     uint16_t base_timeout_ms;       /* no base sample for this long: base fault */
 } tsc_node_config_t;
 
-/* Health figures the port and the base driver report each step (copied into TSC_DIAG). */
+/* Health figures the port and the base driver report each step (copied into TSC_DIAG; every
+ * counter counts since boot). */
 typedef struct {
     uint8_t can_tx_errors;      /* controller error counters */
     uint8_t can_rx_errors;
     uint8_t can_state;          /* TSC_WIRE_CAN_STATE_* */
     uint32_t bus_off_count;     /* recoveries from bus-off since boot */
+    uint32_t can_rx_overruns;   /* received frames lost before the node saw them */
     uint32_t base_bytes_dropped;/* base link bytes the parser threw away */
+    uint32_t base_rx_overruns;  /* base link bytes lost on receive (UART overrun, full ring) */
+    uint32_t base_rx_errors;    /* base link bytes with a framing, parity or noise error */
     uint32_t loop_overruns;     /* steps that started late by more than a period */
+    uint8_t base_info;          /* TSC_WIRE_BASE_INFO_*: the base's identity, asked at start */
+    uint32_t base_hardware;     /* 0x00MMmmpp, when IDENTIFIED */
+    uint32_t base_firmware;
+    uint32_t base_unique_id[3];
 } tsc_node_health_t;
 
 /* Inputs of one step. rx may be NULL when n_rx is 0; at most TSC_NODE_RX_MAX are read. */
@@ -146,6 +160,7 @@ typedef struct {
     uint64_t status_due_us;
     uint64_t heartbeat_due_us;
     uint64_t diag_due_us;
+    uint8_t diag_base_page;     /* the base page sent next: BASE, BASE_ID_LO, BASE_ID_HI */
     uint8_t pose_counter;
     uint8_t heartbeat_counter;
     uint32_t frames_refused;
@@ -172,6 +187,9 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
 
 /* Loop period the port must keep, from the current configuration. */
 uint32_t tsc_node_loop_period_us(const tsc_node_t *n);
+
+/* The base profile of the current configuration. */
+tsc_profile_t tsc_node_profile(const tsc_node_t *n);
 
 /* Snapshot of what the node is doing. */
 tsc_node_view_t tsc_node_view(const tsc_node_t *n);

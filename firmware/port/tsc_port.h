@@ -24,7 +24,8 @@ typedef struct {
     int (*can_recv)(void *can_ctx, tsc_can_frame_t *f);
     /* Queues one frame: 0 = queued, TSC_PORT_EFULL = dropped, < 0 other error. */
     int (*can_send)(void *can_ctx, const tsc_can_frame_t *f);
-    /* Fills the can_* fields of *h (error counters, state, bus-off recoveries). */
+    /* Fills the can_* fields of *h (error counters, state, bus-off recoveries, frames lost on
+     * receive). */
     void (*can_health)(void *can_ctx, tsc_node_health_t *h);
 
     void *base_ctx;
@@ -32,6 +33,9 @@ typedef struct {
     int (*base_read)(void *base_ctx, uint8_t *buf, size_t cap);
     /* Writes up to n bytes to the base link: count accepted, < 0 error. */
     int (*base_write)(void *base_ctx, const uint8_t *buf, size_t n);
+    /* Fills the base_rx_* fields of *h (receive overruns and line errors since start); NULL
+     * where the link has none (an in-process pipe). */
+    void (*base_health)(void *base_ctx, tsc_node_health_t *h);
 } tsc_port_t;
 
 #endif

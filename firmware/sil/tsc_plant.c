@@ -24,6 +24,12 @@ void tsc_plant_config_default(tsc_plant_config_t *cfg, tsc_profile_t profile)
     cfg->substep_s = 0.0005;
     cfg->feedback_period_s = 0.02;
     cfg->cmd_timeout_s = 0.6;
+    cfg->hardware_version = 0x00010004u;
+    cfg->firmware_version = 0x00010200u;
+    cfg->unique_id[0] = 0x4B4F4255u; /* "KOBU" */
+    cfg->unique_id[1] = 0x4B490000u; /* "KI" */
+    cfg->unique_id[2] = 1u;
+    cfg->answer_requests = true;
 }
 
 static bool positive(double x)
@@ -146,12 +152,40 @@ static void queue_tx(tsc_plant_t *p, const uint8_t *bytes, size_t n)
     p->tx_len += n;
 }
 
+/* Cliff sensors over a floor (the ADC reads the distance), no dock in sight, no inputs. */
+#define CLIFF_FLOOR_ADC 1800u
+#define CONTROLLER_P 100000u /* Controller Info: kobuki_core's default gains x 1000 */
+#define CONTROLLER_I 100u
+#define CONTROLLER_D 2000u
+
+static void queue_packet(tsc_plant_t *p, const tsc_kobuki_feedback_t *fb)
+{
+    uint8_t pkt[TSC_KOBUKI_FEEDBACK_PACKET_MAX];
+    const int n = tsc_kobuki_encode_feedback(fb, pkt, sizeof pkt);
+    if (n > 0) {
+        queue_tx(p, pkt, (size_t)n);
+    }
+}
+
+/* The raw gyro's z axis reads the executed turn rate (x and y: a level floor). */
+static void sample_gyro(tsc_plant_t *p)
+{
+    if (p->gyro.samples < TSC_KOBUKI_GYRO_SAMPLES_MAX) {
+        const double digits = p->omega_rad_s * (180.0 / PI) / (double)TSC_KOBUKI_GYRO_DIGIT_DEG_S;
+        p->gyro.xyz[p->gyro.samples][0] = 0;
+        p->gyro.xyz[p->gyro.samples][1] = 0;
+        p->gyro.xyz[p->gyro.samples][2] = sat_i16(digits);
+        p->gyro.samples++;
+    }
+}
+
+/* The 50 Hz packet, then the answer to the requests since the previous one, if any. */
 static void emit_feedback(tsc_plant_t *p)
 {
     tsc_kobuki_feedback_t fb;
     memset(&fb, 0, sizeof fb);
-    fb.has_core_sensors = true;
-    fb.has_inertia = true;
+    fb.has_core_sensors = fb.has_dock_ir = fb.has_inertia = fb.has_cliff = true;
+    fb.has_current = fb.has_gyro_raw = fb.has_gp_input = true;
     fb.core.timestamp_ms = (uint16_t)((uint64_t)llround(p->t_s * 1000.0) & 0xFFFFu);
     fb.core.left_encoder = encoder_count(p->phi_left_rad, p->cfg.tick_rad, p->cfg.left_encoder_start);
     fb.core.right_encoder =
@@ -159,11 +193,30 @@ static void emit_feedback(tsc_plant_t *p)
     fb.core.battery_dv = BATTERY_DV;
     fb.inertia.angle_cdeg = gyro_cdeg(p);
     fb.inertia.angle_rate_cdeg_s = sat_i16(p->omega_rad_s * 18000.0 / PI);
-    uint8_t pkt[TSC_KOBUKI_FEEDBACK_PACKET_MAX];
-    const int n = tsc_kobuki_encode_feedback(&fb, pkt, sizeof pkt);
-    if (n > 0) {
-        queue_tx(p, pkt, (size_t)n);
-        p->feedback_packets++;
+    fb.cliff.right_adc = fb.cliff.central_adc = fb.cliff.left_adc = CLIFF_FLOOR_ADC;
+    fb.gyro_raw = p->gyro;
+    queue_packet(p, &fb);
+    p->feedback_packets++;
+    p->gyro.frame_id++;
+    p->gyro.samples = 0;
+
+    if (p->pending_request == 0u && !p->pending_controller) {
+        return;
+    }
+    memset(&fb, 0, sizeof fb);
+    fb.has_hardware = (p->pending_request & TSC_KOBUKI_REQUEST_HARDWARE) != 0u;
+    fb.has_firmware = (p->pending_request & TSC_KOBUKI_REQUEST_FIRMWARE) != 0u;
+    fb.has_unique_id = (p->pending_request & TSC_KOBUKI_REQUEST_UNIQUE_ID) != 0u;
+    fb.has_controller = p->pending_controller;
+    fb.hardware_version = p->cfg.hardware_version;
+    fb.firmware_version = p->cfg.firmware_version;
+    memcpy(fb.unique_id, p->cfg.unique_id, sizeof fb.unique_id);
+    fb.controller = (tsc_kobuki_controller_t){0u, CONTROLLER_P, CONTROLLER_I, CONTROLLER_D};
+    p->pending_request = 0u;
+    p->pending_controller = false;
+    if (fb.has_hardware || fb.has_firmware || fb.has_unique_id || fb.has_controller) {
+        queue_packet(p, &fb);
+        p->answers++;
     }
 }
 
@@ -272,6 +325,9 @@ int tsc_plant_init(tsc_plant_t *p, const tsc_plant_config_t *cfg)
     p->last_cmd_s = -1.0;
     p->rng = cfg->seed;
     draw_disturbances(p);
+    sample_gyro(p); /* the two samples before the first packet, at rest */
+    sample_gyro(p);
+    p->gyro_index = 1u;
     emit_feedback(p);
     p->next_feedback_s = cfg->feedback_period_s;
     return TSC_PLANT_OK;
@@ -283,6 +339,14 @@ void tsc_plant_rx(tsc_plant_t *p, const uint8_t *bytes, size_t n)
     tsc_kobuki_command_t cmd;
     while (tsc_kobuki_parse_command(&p->parser, bytes + off, n - off, &used, &cmd)) {
         off += used;
+        if (cmd.has_request_extra) {
+            p->version_requests++;
+            p->pending_request |= p->cfg.answer_requests ? cmd.request_flags : 0u;
+        }
+        if (cmd.has_get_controller) {
+            p->controller_requests++;
+            p->pending_controller = p->pending_controller || p->cfg.answer_requests;
+        }
         if (!cmd.has_base_control) {
             continue;
         }
@@ -307,6 +371,10 @@ void tsc_plant_step(tsc_plant_t *p, double dt_s)
     while (p->t_s < t_end - TIME_EPS_S) {
         const double h = fmin(p->cfg.substep_s, fmin(t_end, p->next_feedback_s) - p->t_s);
         substep(p, h);
+        if (p->t_s >= (double)p->gyro_index * TSC_PLANT_GYRO_PERIOD_S - TIME_EPS_S) {
+            sample_gyro(p);
+            p->gyro_index++;
+        }
         if (p->t_s >= p->next_feedback_s - TIME_EPS_S) {
             p->t_s = p->next_feedback_s; /* no drift of the 50 Hz grid */
             p->next_feedback_s += p->cfg.feedback_period_s;
@@ -357,5 +425,8 @@ void tsc_plant_status(const tsc_plant_t *p, tsc_plant_status_t *st)
     st->timeouts = p->timeouts;
     st->feedback_packets = p->feedback_packets;
     st->tx_overflows = p->tx_overflows;
+    st->version_requests = p->version_requests;
+    st->controller_requests = p->controller_requests;
+    st->answers = p->answers;
     st->rx = p->parser.stats;
 }

@@ -1,8 +1,10 @@
 /* Plant: a simulated Kobuki (or ideal unicycle) that speaks the Kobuki serial protocol.
  *
  * It consumes base-control packets, integrates a differential-drive base in simulated time
- * and emits CoreSensors + Inertia feedback packets every feedback period (50 Hz), exactly as
- * the firmware's Kobuki driver expects on the UART. Shaped for an in-process pipe:
+ * and emits a real Kobuki's feedback packet every feedback period (50 Hz: CoreSensors, Dock
+ * IR, Inertia, Cliff, Current, raw 3-D gyro, GP input; 77 or 83-byte payloads), and answers
+ * Request Extra (hardware and firmware version, unique id) and Get Controller Gain
+ * (Controller Info) with a packet after the next one. Shaped for an in-process pipe:
  *
  *     tsc_plant_rx(&plant, cmd_bytes, n);       firmware -> base
  *     tsc_plant_step(&plant, dt_s);             advance simulated time
@@ -22,7 +24,8 @@
 #include "core/tsc_types.h"
 #include "kobuki/tsc_kobuki.h"
 
-#define TSC_PLANT_TX_CAP 2048u  /* feedback bytes buffered until tsc_plant_tx (68 packets) */
+#define TSC_PLANT_TX_CAP 2048u  /* feedback bytes buffered until tsc_plant_tx (23 packets) */
+#define TSC_PLANT_GYRO_PERIOD_S 0.008 /* raw gyro samples: 2 or 3 per 20 ms packet */
 
 typedef enum {
     TSC_PLANT_OK = 0,
@@ -48,6 +51,10 @@ typedef struct {
     double wheel_noise_frac;     /* std of each wheel's relative speed error, per period */
     double slip_max;             /* per-wheel slip fraction, uniform in [0, slip_max] */
     double gyro_noise_rad;       /* std of white noise on the reported gyro angle */
+    uint32_t hardware_version;   /* answers to Request Extra: 0x00MMmmpp, default 1.0.4 */
+    uint32_t firmware_version;   /* default 1.2.0 (kobuki_core recommends 1.1.4 or 1.2.0) */
+    uint32_t unique_id[3];       /* the base's 96-bit id */
+    bool answer_requests;        /* false: a base that never answers Request Extra / gains */
 } tsc_plant_config_t;
 
 typedef struct {
@@ -72,6 +79,9 @@ typedef struct {
     uint32_t timeouts;           /* times the command timeout tripped */
     uint32_t feedback_packets;   /* packets queued for tx */
     uint32_t tx_overflows;       /* packets dropped because tsc_plant_tx was not called */
+    uint32_t version_requests;   /* Request Extra sub-payloads received */
+    uint32_t controller_requests;/* Get Controller Gain sub-payloads received */
+    uint32_t answers;            /* answer packets queued */
     tsc_kobuki_stats_t rx;       /* command-stream parser counters */
 } tsc_plant_status_t;
 
@@ -91,15 +101,21 @@ typedef struct {
     double noise_left, noise_right; /* relative wheel-speed errors of this period */
     double slip_left, slip_right;
     double gyro_noise_now_rad;
+    uint64_t gyro_index;         /* the next raw gyro sample is at gyro_index * period */
+    tsc_kobuki_gyro_raw_t gyro;  /* samples since the last packet */
     uint64_t rng;
     bool cmd_timed_out;
+    uint16_t pending_request;    /* Request Extra flags to answer after the next packet */
+    bool pending_controller;
     uint32_t commands, timeouts, feedback_packets, tx_overflows;
+    uint32_t version_requests, controller_requests, answers;
     uint8_t tx[TSC_PLANT_TX_CAP];
     size_t tx_head, tx_len;
 } tsc_plant_t;
 
-/* Defaults for a profile: Kobuki geometry and limits (DESIGN section 4), 2 kHz sub-steps,
- * 50 Hz feedback, 0.6 s command timeout, start at the origin, no disturbances.
+/* Defaults for a profile: Kobuki geometry and limits (README.md), 2 kHz sub-steps, 50 Hz
+ * feedback, 0.6 s command timeout, start at the origin, no disturbances, hardware 1.0.4,
+ * firmware 1.2.0, unique id 0x4B4F4255 0x4B490000 0x00000001, requests answered.
  * UNICYCLE keeps the geometry (for the encoders) and sets omega_max to pi. */
 void tsc_plant_config_default(tsc_plant_config_t *cfg, tsc_profile_t profile);
 
@@ -111,7 +127,10 @@ const char *tsc_plant_config_check(const tsc_plant_config_t *cfg);
 int tsc_plant_init(tsc_plant_t *p, const tsc_plant_config_t *cfg);
 
 /* Bytes from the firmware (the base's RX line), any split. Every base-control packet sets
- * the target twist, which is kept until the next one (or the timeout). Cost: O(n). */
+ * the target twist, which is kept until the next one (or the timeout). Request Extra and Get
+ * Controller Gain are answered (unless answer_requests is false) with one packet right after
+ * the next feedback packet: the requested sub-payloads of hardware version, firmware
+ * version, unique id (in that order), then Controller Info. Cost: O(n). */
 void tsc_plant_rx(tsc_plant_t *p, const uint8_t *bytes, size_t n);
 
 /* Advances simulated time by dt_s (> 0; other values are ignored): sub-steps of at most

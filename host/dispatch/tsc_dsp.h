@@ -163,8 +163,12 @@ typedef struct {
     bool st_final, st_current;     /* st_current: sent after this robot adopted the epoch */
     bool saturated, detour, base_fault;
     double rho_m, alpha_rad;
-    uint8_t loop_overruns;
+    uint16_t loop_overruns;
     uint16_t frames_refused;
+    uint8_t base_info;             /* TSC_DIAG page BASE: TSC_WIRE_BASE_INFO_* */
+    uint32_t base_hardware, base_firmware; /* 0x00MMmmpp */
+    uint16_t base_id_part[6];      /* the unique id's 16-bit parts (BASE_ID pages) */
+    uint8_t base_id_pages;         /* bit k: BASE_ID page k heard */
     /* configuration */
     double speed_m_s;              /* what it is (to be) configured with */
     bool speed_given;              /* from tsc_dsp_set_speed */

@@ -249,6 +249,35 @@ static void on_status(tsc_dsp_t *d, tsc_dsp_robot_t *r, const tsc_status_msg_t *
     on_state(d, r, m->state, r->adopted, had, now_us, out);
 }
 
+static void on_diag(tsc_dsp_robot_t *r, const tsc_diag_msg_t *m)
+{
+    switch (m->diag_page) {
+    case TSC_WIRE_DIAG_PAGE_CAN:
+        r->frames_refused = m->frames_refused;
+        break;
+    case TSC_WIRE_DIAG_PAGE_LINK:
+        r->loop_overruns = m->loop_overruns;
+        break;
+    case TSC_WIRE_DIAG_PAGE_BASE:
+        r->base_info = m->base_info;
+        r->base_hardware = (uint32_t)m->hw_major << 16 | (uint32_t)m->hw_minor << 8 | m->hw_patch;
+        r->base_firmware = (uint32_t)m->fw_major << 16 | (uint32_t)m->fw_minor << 8 | m->fw_patch;
+        break;
+    case TSC_WIRE_DIAG_PAGE_BASE_ID_LO:
+        r->base_id_part[0] = m->unique_id0;
+        r->base_id_part[1] = m->unique_id1;
+        r->base_id_part[2] = m->unique_id2;
+        r->base_id_pages |= 1u;
+        break;
+    default:
+        r->base_id_part[3] = m->unique_id3;
+        r->base_id_part[4] = m->unique_id4;
+        r->base_id_part[5] = m->unique_id5;
+        r->base_id_pages |= 2u;
+        break;
+    }
+}
+
 static void nack_event(tsc_dsp_t *d, const tsc_dsp_robot_t *r, uint64_t now_us, tsc_dsp_out_t *out,
                        const char *what, const tsc_codec_msg_t *msg, uint8_t result, uint8_t bad_signal,
                        const char *then)
@@ -372,9 +401,7 @@ void tsc_dsp_on_robot_frame(tsc_dsp_t *d, uint64_t now_us, const tsc_can_frame_t
     } else {
         tsc_diag_msg_t m;
         if ((rc = tsc_diag_unpack(f, &m, &node, &fault)) == TSC_CODEC_OK) {
-            tsc_dsp_robot_t *r = touch(d, node, now_us, out);
-            r->loop_overruns = m.loop_overruns;
-            r->frames_refused = m.frames_refused;
+            on_diag(touch(d, node, now_us, out), &m);
         }
     }
     if (rc != TSC_CODEC_OK) {

@@ -53,6 +53,25 @@ static void put_pose(FILE *f, double x, double y, double theta)
     fputc(']', f);
 }
 
+/* The base's identity from TSC_DIAG: "base": "ASKING" | "SILENT" | the versions and unique id
+ * (udid0-udid1-udid2 in hex from the six 16-bit parts; "?" until both pages came). */
+static void put_base(FILE *f, const tsc_dsp_robot_t *r)
+{
+    if (r->base_info != TSC_WIRE_BASE_INFO_IDENTIFIED) {
+        fprintf(f, ", \"base\": \"%s\"", tsc_wire_base_info_name(r->base_info));
+        return;
+    }
+    const uint16_t *p = r->base_id_part;
+    const uint32_t hw = r->base_hardware, fw = r->base_firmware;
+    fprintf(f, ", \"base\": \"hardware %u.%u.%u, firmware %u.%u.%u", (unsigned)(hw >> 16), (unsigned)(hw >> 8 & 0xFFu),
+            (unsigned)(hw & 0xFFu), (unsigned)(fw >> 16), (unsigned)(fw >> 8 & 0xFFu), (unsigned)(fw & 0xFFu));
+    if (r->base_id_pages == 3u) {
+        fprintf(f, ", unique id %04X%04X-%04X%04X-%04X%04X\"", p[1], p[0], p[3], p[2], p[5], p[4]);
+    } else {
+        fputs(", unique id ?\"", f);
+    }
+}
+
 static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients)
 {
     fprintf(f, "    {\"id\": %u, \"speed\": ", r->node);
@@ -66,6 +85,7 @@ static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients)
             r->times_lost);
     fprintf(f, ", \"transmissions\": %u, \"retransmissions\": %u, \"nacks\": %u, \"loop_overruns\": %u",
             r->link.transmissions, r->link.retransmissions, r->link.nacks, r->loop_overruns);
+    put_base(f, r);
     fputs(",\n     \"waypoints\": [", f);
     for (size_t k = 0; k < r->n_wps; k++) {
         const tsc_dsp_wp_record_t *w = &r->wps[k];

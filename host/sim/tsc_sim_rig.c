@@ -57,7 +57,7 @@ int tsc_sim_rig_init(tsc_sim_rig_t *r, const tsc_node_config_t *node,
     if (tsc_plant_init(&r->plant, plant) != TSC_PLANT_OK) {
         return -2;
     }
-    r->port = (tsc_port_t){r, can_recv, can_send, can_health, &r->plant, base_read, base_write};
+    r->port = (tsc_port_t){r, can_recv, can_send, can_health, &r->plant, base_read, base_write, NULL};
     r->now_us = t0_us;
     return 0;
 }

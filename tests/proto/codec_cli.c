@@ -49,7 +49,7 @@ static void do_encode(char *save)
         printf("error bad request\n");
         return;
     }
-    float v[16] = {0};
+    float v[TSC_PROTO_SIGNALS_MAX] = {0};
     for (unsigned i = 0; i < m->n_signals; i++) {
         const char *t = strtok_r(NULL, " \n", &save);
         v[i] = t != NULL ? strtof(t, NULL) : 0.0f;
@@ -89,7 +89,7 @@ static void do_decode(char *save)
         printf("refused ID -\n");
         return;
     }
-    float v[16];
+    float v[TSC_PROTO_SIGNALS_MAX];
     uint8_t node = 0u;
     tsc_codec_fault_t fault = {NULL, 0u};
     int rc = tsc_codec_decode(m, &f, v, &node, &fault);

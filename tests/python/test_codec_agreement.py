@@ -75,7 +75,8 @@ def test_decode_agrees():
         requests.append(f"decode {fid:03X} {data.hex().upper() or '-'}")
         try:
             name, node, values = proto.decode(fid, data)
-            expected.append(("ok", name, node, [values[s.name] for s in proto.message(name).signals]))
+            # signals of other multiplexer pages: the C codec reads them as 0
+            expected.append(("ok", name, node, [values.get(s.name, 0.0) for s in proto.message(name).signals]))
         except proto.ProtoError as err:
             expected.append(("refused", err.reason, err.signal or "-"))
     got = run_c(requests)

@@ -24,6 +24,7 @@ typedef struct {
     double left_ticks, right_ticks;
     bool base_alive;
     bool base_event;
+    tsc_node_health_t health;    /* what the port and driver report */
     tsc_can_frame_t rx[32];
     size_t n_rx;
 } rig_t;
@@ -67,6 +68,7 @@ static void rig_step(void)
     double deg = fmod(rig.theta * 180.0 / PI + 540.0, 360.0) - 180.0;
     in.base.gyro_cdeg = (int16_t)lround(deg * 100.0);
     in.base_event = rig.base_event;
+    in.health = rig.health;
     tsc_node_step(&rig.node, rig.now_us, &in, &rig.out);
     rig.n_rx = 0;
     ck_assert_uint_le(rig.out.n_tx, TSC_NODE_TX_MAX);
@@ -710,8 +712,86 @@ START_TEST(telemetry_keeps_its_periods)
     ck_assert_uint_eq(pose, 2000u / TSC_POSE_PERIOD_MS);
     ck_assert_uint_eq(status, 2000u / TSC_STATUS_PERIOD_MS);
     ck_assert_uint_eq(hb, 2000u / TSC_ROBOT_HEARTBEAT_PERIOD_MS);
-    ck_assert_uint_eq(diag, 2000u / TSC_DIAG_PERIOD_MS);
+    ck_assert_uint_eq(diag, 2000u / TSC_DIAG_PERIOD_MS * TSC_DIAG_FRAMES_PER_PERIOD);
     ck_assert_uint_eq(tsc_node_view(&rig.node).encode_errors, 0u);
+}
+END_TEST
+
+/* Every DIAG period: the CAN page, the LINK page and one base page in turn; every figure of
+ * the health report on its page, saturated where the signal is narrower. */
+START_TEST(diag_pages_carry_the_health_report)
+{
+    rig_ready();
+    rig.health = (tsc_node_health_t){.can_tx_errors = 9, .can_rx_errors = 130,
+                                     .can_state = TSC_WIRE_CAN_STATE_ERROR_PASSIVE, .bus_off_count = 70,
+                                     .can_rx_overruns = 70000, .base_bytes_dropped = 1234,
+                                     .base_rx_overruns = 17, .base_rx_errors = 300, .loop_overruns = 4,
+                                     .base_info = TSC_WIRE_BASE_INFO_ASKING};
+    unsigned pages[5] = {0};
+    unsigned next_base = 0; /* the base page expected next, once the first was seen */
+    tsc_diag_msg_t last[5];
+    for (int period = 0; period < 6; period++) {
+        if (period == 3) { /* the base answered */
+            rig.health.base_info = TSC_WIRE_BASE_INFO_IDENTIFIED;
+            rig.health.base_hardware = 0x00010004u;
+            rig.health.base_firmware = 0x00010200u;
+            rig.health.base_unique_id[0] = 0x4B4F4255u;
+            rig.health.base_unique_id[1] = 0x4B490000u;
+            rig.health.base_unique_id[2] = 0xCAFE0007u;
+        }
+        unsigned in_period = 0;
+        for (unsigned i = 0; i < TSC_DIAG_PERIOD_MS * 1000u / PERIOD_US; i++) {
+            send_heartbeat();
+            rig_step();
+            for (size_t k = 0; k < rig.out.n_tx; k++) {
+                tsc_diag_msg_t d;
+                if (tsc_diag_unpack(&rig.out.tx[k], &d, NULL, NULL) == TSC_CODEC_OK) {
+                    ck_assert_uint_le(d.diag_page, 4u);
+                    /* CAN, LINK, then BASE, BASE_ID_LO, BASE_ID_HI in turn */
+                    if (in_period < 2u) {
+                        ck_assert_uint_eq(d.diag_page, in_period);
+                    } else {
+                        ck_assert(next_base == 0u || d.diag_page == next_base);
+                        next_base = 2u + (d.diag_page - 1u) % 3u;
+                    }
+                    in_period++;
+                    pages[d.diag_page]++;
+                    last[d.diag_page] = d;
+                }
+            }
+        }
+        ck_assert_uint_eq(in_period, TSC_DIAG_FRAMES_PER_PERIOD);
+        if (period == 2) { /* still asking: no versions, no id */
+            ck_assert_uint_eq(last[2].base_info, TSC_WIRE_BASE_INFO_ASKING);
+            ck_assert_uint_eq(last[2].hw_major + last[2].fw_minor, 0u);
+            ck_assert_uint_eq(last[4].unique_id5, 0u);
+        }
+    }
+    ck_assert_uint_eq(pages[0], 6u);
+    ck_assert_uint_eq(pages[1], 6u);
+    ck_assert_uint_eq(pages[2] + pages[3] + pages[4], 6u);
+    ck_assert_uint_eq(last[0].can_tx_errors, 9u);
+    ck_assert_uint_eq(last[0].can_rx_errors, 130u);
+    ck_assert_uint_eq(last[0].can_state, TSC_WIRE_CAN_STATE_ERROR_PASSIVE);
+    ck_assert_uint_eq(last[0].bus_off_count, 63u); /* saturated */
+    ck_assert_uint_eq(last[0].can_rx_overruns, 65535u);
+    ck_assert_uint_eq(last[1].base_bytes_dropped, 1234u);
+    ck_assert_uint_eq(last[1].base_rx_overruns, 17u);
+    ck_assert_uint_eq(last[1].base_rx_errors, 255u);
+    ck_assert_uint_eq(last[1].loop_overruns, 4u);
+    ck_assert_uint_eq(last[2].base_info, TSC_WIRE_BASE_INFO_IDENTIFIED);
+    ck_assert_uint_eq(last[2].hw_major, 1u);
+    ck_assert_uint_eq(last[2].hw_minor, 0u);
+    ck_assert_uint_eq(last[2].hw_patch, 4u);
+    ck_assert_uint_eq(last[2].fw_major, 1u);
+    ck_assert_uint_eq(last[2].fw_minor, 2u);
+    ck_assert_uint_eq(last[2].fw_patch, 0u);
+    const uint32_t lo = last[3].unique_id0 | (uint32_t)last[3].unique_id1 << 16;
+    const uint32_t mid = last[3].unique_id2 | (uint32_t)last[4].unique_id3 << 16;
+    const uint32_t hi = last[4].unique_id4 | (uint32_t)last[4].unique_id5 << 16;
+    ck_assert_uint_eq(lo, 0x4B4F4255u);
+    ck_assert_uint_eq(mid, 0x4B490000u);
+    ck_assert_uint_eq(hi, 0xCAFE0007u);
 }
 END_TEST
 
@@ -826,6 +906,7 @@ static Suite *node_suite(void)
     tcase_add_test(cfg, motion_and_gains_are_busy_while_tracking);
     tcase_add_test(cfg, pose_fix_is_folded_in_and_bad_ones_nacked);
     tcase_add_test(cfg, telemetry_keeps_its_periods);
+    tcase_add_test(cfg, diag_pages_carry_the_health_report);
     tcase_add_test(cfg, status_reports_tracking_fields);
     suite_add_tcase(s, cfg);
     return s;

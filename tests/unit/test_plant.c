@@ -291,6 +291,108 @@ START_TEST(feedback_at_50_hz)
 }
 END_TEST
 
+/* Every 50 Hz packet has a real Kobuki's shape: the seven streamed sub-payloads, a 77 or
+ * 83-byte payload (2 or 3 raw gyro samples), the gyro's z axis reading the turn rate. */
+START_TEST(stream_has_the_real_shape)
+{
+    setup_plant(TSC_PROFILE_KOBUKI, 0.0, 0.0, 0.0);
+    static uint8_t raw[120 * 90];
+    size_t n = 0;
+    for (int i = 0; i < 100; i++) {
+        send(&plant, 230, 1); /* spin at 2 rad/s */
+        tsc_plant_step(&plant, 0.02);
+        n += tsc_plant_tx(&plant, raw + n, sizeof raw - n);
+    }
+    size_t packets = 0, len77 = 0, len83 = 0;
+    for (size_t at = 0; at < n; at += 4u + raw[at + 2]) {
+        ck_assert_uint_eq(raw[at], 0xAA);
+        ck_assert_uint_eq(raw[at + 1], 0x55);
+        ck_assert(raw[at + 2] == 77 || raw[at + 2] == 83);
+        len77 += raw[at + 2] == 77;
+        len83 += raw[at + 2] == 83;
+        packets++;
+    }
+    ck_assert_uint_eq(packets, 101);
+    ck_assert_uint_gt(len77, 40);
+    ck_assert_uint_gt(len83, 40);
+    tsc_kobuki_parser_t parser;
+    tsc_kobuki_parser_init(&parser);
+    size_t off = 0, used, k = 0;
+    tsc_kobuki_feedback_t fb;
+    while (tsc_kobuki_parse_feedback(&parser, raw + off, n - off, &used, &fb)) {
+        off += used;
+        ck_assert(fb.has_core_sensors && fb.has_dock_ir && fb.has_inertia && fb.has_cliff &&
+                  fb.has_current && fb.has_gyro_raw && fb.has_gp_input);
+        ck_assert(!fb.has_hardware && !fb.has_firmware && !fb.has_unique_id && !fb.has_controller);
+        ck_assert_uint_eq(fb.gyro_raw.frame_id, (uint8_t)k);
+        ck_assert(fb.gyro_raw.samples == 2 || fb.gyro_raw.samples == 3);
+        ck_assert_uint_eq(fb.cliff.central_adc, 1800);
+        ck_assert_uint_eq(fb.dock_ir.central, 0);
+        if (k >= 40) { /* after the 3.5 rad/s^2 ramp to 2 rad/s (0.57 s): 2 / 0.00875 * 180 / pi */
+            const double digits = 2.0 * 180.0 / PI / 0.00875;
+            for (size_t j = 0; j < fb.gyro_raw.samples; j++) {
+                ck_assert_double_eq_tol(fb.gyro_raw.xyz[j][2], digits, 1.0);
+                ck_assert_int_eq(fb.gyro_raw.xyz[j][0], 0);
+            }
+            ck_assert_int_eq(fb.inertia.angle_rate_cdeg_s, 11459); /* 2 rad/s in 1/100 deg/s */
+        }
+        k++;
+    }
+    ck_assert_uint_eq(k, 101);
+    ck_assert_uint_eq(parser.stats.unknown_subpayloads, 0);
+}
+END_TEST
+
+/* Request Extra and Get Controller Gain are answered once, after the next packet; a base set
+ * not to answer counts the requests and stays silent. */
+START_TEST(requests_are_answered)
+{
+    for (int answering = 1; answering >= 0; answering--) {
+        tsc_plant_config_t cfg;
+        tsc_plant_config_default(&cfg, TSC_PROFILE_KOBUKI);
+        cfg.unique_id[2] = 77u;
+        cfg.answer_requests = answering != 0;
+        ck_assert_int_eq(tsc_plant_init(&plant, &cfg), TSC_PLANT_OK);
+        uint8_t pkt[TSC_KOBUKI_COMMAND_PACKET_MAX];
+        tsc_kobuki_command_t c;
+        memset(&c, 0, sizeof c);
+        c.has_request_extra = true;
+        c.request_flags = TSC_KOBUKI_REQUEST_HARDWARE | TSC_KOBUKI_REQUEST_FIRMWARE |
+                          TSC_KOBUKI_REQUEST_UNIQUE_ID;
+        int len = tsc_kobuki_encode_command(&c, pkt, sizeof pkt);
+        tsc_plant_rx(&plant, pkt, (size_t)len);
+        memset(&c, 0, sizeof c);
+        c.has_get_controller = true;
+        len = tsc_kobuki_encode_command(&c, pkt, sizeof pkt);
+        tsc_plant_rx(&plant, pkt, (size_t)len);
+        const size_t n = collect_feedback(&plant, 0.1, 0.01, 0, 0);
+        size_t answers = 0;
+        for (size_t i = 0; i < n; i++) {
+            if (fbs[i].has_core_sensors) {
+                continue;
+            }
+            answers++;
+            ck_assert_uint_eq(i, 2); /* t = 0 packet, t = 0.02 packet, then the answer */
+            ck_assert(fbs[i].has_hardware && fbs[i].has_firmware && fbs[i].has_unique_id &&
+                      fbs[i].has_controller);
+            ck_assert_uint_eq(fbs[i].hardware_version, 0x00010004u);
+            ck_assert_uint_eq(fbs[i].firmware_version, 0x00010200u);
+            ck_assert_uint_eq(fbs[i].unique_id[0], 0x4B4F4255u);
+            ck_assert_uint_eq(fbs[i].unique_id[2], 77u);
+            ck_assert_uint_eq(fbs[i].controller.p_gain, 100000u);
+            ck_assert_uint_eq(fbs[i].controller.i_gain, 100u);
+            ck_assert_uint_eq(fbs[i].controller.d_gain, 2000u);
+        }
+        tsc_plant_status_t st;
+        tsc_plant_status(&plant, &st);
+        ck_assert_uint_eq(st.version_requests, 1);
+        ck_assert_uint_eq(st.controller_requests, 1);
+        ck_assert_uint_eq(answers, answering ? 1u : 0u);
+        ck_assert_uint_eq(st.answers, answering ? 1u : 0u);
+    }
+}
+END_TEST
+
 START_TEST(encoder_wrap_through_feedback)
 {
     tsc_plant_config_t cfg;
@@ -492,6 +594,8 @@ static Suite *plant_suite(void)
     suite_add_tcase(s, motion);
     TCase *io = tcase_create("protocol");
     tcase_add_test(io, feedback_at_50_hz);
+    tcase_add_test(io, stream_has_the_real_shape);
+    tcase_add_test(io, requests_are_answered);
     tcase_add_test(io, encoder_wrap_through_feedback);
     tcase_add_test(io, gyro_wraps_at_180_degrees);
     tcase_add_test(io, command_stream_survives_garbage);

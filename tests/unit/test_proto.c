@@ -230,6 +230,7 @@ static int32_t random_raw(const tsc_codec_signal_t *s)
 
 START_TEST(random_round_trip_every_message)
 {
+    ck_assert_uint_le(TSC_PROTO_SIGNALS_MAX, VEC_MAX_VALUES); /* the arrays below hold any message */
     for (unsigned i = 0; i < TSC_PROTO_MESSAGE_COUNT; i++) {
         const tsc_codec_msg_t *m = tsc_proto_messages[i];
         for (int trial = 0; trial < 2000; trial++) {

@@ -5,7 +5,7 @@
 #include "tsc_codec.h"
 
 #define VEC_MAX 256
-#define VEC_MAX_VALUES 16
+#define VEC_MAX_VALUES 32
 
 typedef enum { VEC_OK, VEC_ROUNDS, VEC_ENCODE_REFUSED, VEC_DECODE_REFUSED } vec_kind_t;
 

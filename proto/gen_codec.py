@@ -104,6 +104,12 @@ def check(db):
             span_hi = (1 << (sig.length - 1)) - 1 if sig.is_signed else (1 << sig.length) - 1
             if not span_lo <= lo <= hi <= span_hi:
                 raise DbcError(f"{swhere}: range [{sig.minimum}|{sig.maximum}] does not fit {sig.length} bits")
+            # The codec computes in binary32: up to 2^19 it resolves 1/32 of a raw step, finer
+            # than the 0.05 step the codec agreement test keeps from rounding ties.
+            if max(abs(lo), abs(hi)) > 1 << 19:
+                raise DbcError(f"{swhere}: raw range beyond +-2^19 (binary32 would round off-grid values)")
+            if sig.multiplexer_ids and not 0 <= sig.multiplexer_ids[0] <= 127:
+                raise DbcError(f"{swhere}: multiplexer page {sig.multiplexer_ids[0]} outside 0..127")
             if sig.unit and not sig.name.endswith("_" + unit_suffix(sig.unit)):
                 raise DbcError(f"{swhere}: unit {sig.unit!r} must end the name (_{unit_suffix(sig.unit)})")
     # Value tables shared by name must agree everywhere.
@@ -136,11 +142,13 @@ def generate(db, dbc_name):
     for table in sorted(tables):
         for name, value in sorted(tables[table].items(), key=lambda kv: kv[1]):
             h.append(f"#define TSC_WIRE_{table}_{name} {value}u")
+    h.append("#ifndef TSC_CODEC_NO_NAMES")
     for table in sorted(tables):
         h.append(f"/* Name of a {table} value, or \"?\" if it has none. */")
         h.append(f"const char *tsc_wire_{table.lower()}_name(unsigned value);")
+    h.append("#endif")
     h.append("")
-    c += [banner, '#include "tsc_proto.h"', ""]
+    c += [banner, '#include "tsc_proto.h"', "", "#ifndef TSC_CODEC_NO_NAMES"]
     for table in sorted(tables):
         c.append(f"const char *tsc_wire_{table.lower()}_name(unsigned value)")
         c.append("{")
@@ -150,6 +158,7 @@ def generate(db, dbc_name):
         c.append('    default: return "?";')
         c.append("    }")
         c.append("}")
+    c.append("#endif")
     c.append("")
     for msg in msgs:
         base = msg.name.lower()
@@ -181,13 +190,13 @@ def generate(db, dbc_name):
         for sig in msg.signals:
             mux = sig.multiplexer_ids[0] if sig.multiplexer_ids else -1
             c.append(
-                f'    {{"{sig.name}", {mux}, {sig.start}u, {sig.length}u, {"true" if sig.is_signed else "false"}, '
+                f'    {{TSC_CODEC_NAME("{sig.name}"), {mux}, {sig.start}u, {sig.length}u, {"true" if sig.is_signed else "false"}, '
                 f"{c_float(raw_per_unit(sig))}, {c_float(sig.offset)}, {c_float(sig.minimum)}, {c_float(sig.maximum)}, "
                 f"{raw_of(sig, sig.minimum)}, {raw_of(sig, sig.maximum)}}},"
             )
         c.append("};")
         c.append(f"const tsc_codec_msg_t {base}_desc = {{")
-        c.append(f'    "{msg.name}", 0x{msg.frame_id:03X}u, {msg.length}u, {"true" if per_node(msg) else "false"}, '
+        c.append(f'    TSC_CODEC_NAME("{msg.name}"), 0x{msg.frame_id:03X}u, {msg.length}u, {"true" if per_node(msg) else "false"}, '
                  f"{mux_index}, {len(msg.signals)}u, {base}_signals")
         c.append("};")
         n = len(msg.signals)

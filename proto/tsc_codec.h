@@ -54,10 +54,19 @@ typedef enum {
     TSC_CODEC_EMUX = -7     /* multiplexer value with no page in the DBC */
 } tsc_codec_err_t;
 
+/* Message and signal names in the generated tables. A build that never shows them (the MCU
+ * image: robots name a bad signal by its index, BadSignal) defines TSC_CODEC_NO_NAMES, which
+ * leaves their strings out (name is NULL) together with the tsc_wire_*_name() functions. */
+#ifdef TSC_CODEC_NO_NAMES
+#define TSC_CODEC_NAME(s) NULL
+#else
+#define TSC_CODEC_NAME(s) s
+#endif
+
 /* One signal of a message (little-endian/Intel layout only). */
 typedef struct {
-    const char *name;  /* DBC signal name, e.g. "X_m" */
-    int16_t mux;       /* page this signal belongs to, -1 = always present */
+    const char *name;  /* DBC signal name, e.g. "X_m" (NULL with TSC_CODEC_NO_NAMES) */
+    int8_t mux;        /* page this signal belongs to (0..127), -1 = always present */
     uint8_t start_bit; /* LSB position in the little-endian payload */
     uint8_t length;    /* bits, 1..32 */
     bool is_signed;    /* two's complement */
@@ -71,7 +80,7 @@ typedef struct {
 
 /* One message. Per-node messages are described at node 0; node n uses id + n. */
 typedef struct {
-    const char *name;   /* DBC message name, e.g. "TSC_WAYPOINT" */
+    const char *name;   /* DBC message name, e.g. "TSC_WAYPOINT" (NULL with TSC_CODEC_NO_NAMES) */
     uint16_t id;        /* frame id (node 0 for per-node messages) */
     uint8_t dlc;
     bool per_node;

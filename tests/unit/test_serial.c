@@ -131,6 +131,21 @@ START_TEST(clear_errors)
 }
 END_TEST
 
+/* A pty keeps no error counts: a clear refusal and zeros, never garbage. A real UART's counts
+ * (an FTDI adapter's, say) cannot be made here. */
+START_TEST(counts_refused_where_the_device_has_none)
+{
+    open_pair();
+    tsc_serial_counts_t c = {123u, 456u};
+    const int rc = tsc_serial_counts(robot_fd, &c);
+    ck_assert_msg(rc == -ENOTTY || rc == -EINVAL, "rc %d", rc);
+    ck_assert_uint_eq(c.overruns, 0u);
+    ck_assert_uint_eq(c.errors, 0u);
+    close_pair();
+    ck_assert_int_eq(tsc_serial_counts(-1, &c), -EBADF);
+}
+END_TEST
+
 START_TEST(hangup_is_reported)
 {
     open_pair();
@@ -196,6 +211,7 @@ static Suite *serial_suite(void)
     tcase_add_test(tc, line_is_raw_115200_8n1);
     tcase_add_test(tc, clear_errors);
     tcase_add_test(tc, hangup_is_reported);
+    tcase_add_test(tc, counts_refused_where_the_device_has_none);
     tcase_add_test(tc, plant_on_a_pty);
     suite_add_tcase(s, tc);
     return s;

@@ -21,6 +21,9 @@
 #ifndef SCM_TIMESTAMP
 #define SCM_TIMESTAMP SO_TIMESTAMP /* same value; glibc hides the alias without _DEFAULT_SOURCE */
 #endif
+#ifndef SO_RXQ_OVFL
+#define SO_RXQ_OVFL 40 /* Linux >= 2.6.33: asm-generic/socket.h */
+#endif
 #ifndef MSG_CONFIRM
 #define MSG_CONFIRM 0x800 /* Linux: set on frames this socket sent itself */
 #endif
@@ -74,6 +77,11 @@ int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
                               CAN_ERR_BUSERROR;
     (void)setsockopt(fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &err_mask, sizeof err_mask);
     int one = 1;
+    if (setsockopt(fd, SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one) < 0) {
+        snprintf(err, err_len, "CAN interface '%s': SO_RXQ_OVFL: %s", ifname, strerror(errno));
+        close(fd);
+        return -1;
+    }
     if (filter == TSC_CAN_LINUX_MONITOR &&
         (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_RECV_OWN_MSGS, &one, sizeof one) < 0 ||
          setsockopt(fd, SOL_SOCKET, SO_TIMESTAMP, &one, sizeof one) < 0)) {
@@ -145,17 +153,23 @@ static double realtime_s(void)
     return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
 }
 
-/* The kernel's receive stamp (SO_TIMESTAMP), or -1 if the message carries none. */
-static double stamp_s(struct msghdr *msg)
+/* The kernel's receive stamp (SO_TIMESTAMP), or -1 if the message carries none; the socket's
+ * drop count (SO_RXQ_OVFL, cumulative) into c->rx_dropped. */
+static double read_cmsgs(tsc_can_linux_t *c, struct msghdr *msg)
 {
+    double t = -1.0;
     for (struct cmsghdr *cm = CMSG_FIRSTHDR(msg); cm != NULL; cm = CMSG_NXTHDR(msg, cm)) {
         if (cm->cmsg_level == SOL_SOCKET && cm->cmsg_type == SCM_TIMESTAMP) {
             struct timeval tv;
             memcpy(&tv, CMSG_DATA(cm), sizeof tv);
-            return (double)tv.tv_sec + (double)tv.tv_usec * 1e-6;
+            t = (double)tv.tv_sec + (double)tv.tv_usec * 1e-6;
+        } else if (cm->cmsg_level == SOL_SOCKET && cm->cmsg_type == SO_RXQ_OVFL) {
+            uint32_t dropped;
+            memcpy(&dropped, CMSG_DATA(cm), sizeof dropped);
+            c->rx_dropped = dropped;
         }
     }
-    return -1.0;
+    return t;
 }
 
 int tsc_can_linux_recv_meta(tsc_can_linux_t *c, tsc_can_frame_t *f, tsc_can_linux_meta_t *meta)
@@ -165,7 +179,7 @@ int tsc_can_linux_recv_meta(tsc_can_linux_t *c, tsc_can_frame_t *f, tsc_can_linu
         struct can_frame cf;
         struct iovec iov = {&cf, sizeof cf};
         union {
-            char buf[CMSG_SPACE(sizeof(struct timeval))];
+            char buf[CMSG_SPACE(sizeof(struct timeval)) + CMSG_SPACE(sizeof(uint32_t))];
             struct cmsghdr align;
         } ctl;
         struct msghdr msg;
@@ -178,6 +192,7 @@ int tsc_can_linux_recv_meta(tsc_can_linux_t *c, tsc_can_frame_t *f, tsc_can_linu
         if (n < 0) {
             return (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) ? 0 : TSC_PORT_EIO;
         }
+        const double t = read_cmsgs(c, &msg);
         if ((size_t)n != sizeof cf) {
             continue;
         }
@@ -192,7 +207,6 @@ int tsc_can_linux_recv_meta(tsc_can_linux_t *c, tsc_can_frame_t *f, tsc_can_linu
         f->dlc = cf.len > TSC_CAN_MAX_DLC ? TSC_CAN_MAX_DLC : cf.len;
         memcpy(f->data, cf.data, TSC_CAN_MAX_DLC);
         if (meta != NULL) {
-            double t = stamp_s(&msg);
             meta->wall_s = t >= 0.0 ? t : realtime_s();
             meta->own = (msg.msg_flags & MSG_CONFIRM) != 0;
         }
@@ -233,6 +247,7 @@ void tsc_can_linux_health(void *ctx, tsc_node_health_t *h)
     h->can_rx_errors = c->rx_errors;
     h->can_state = c->state;
     h->bus_off_count = c->bus_off_count;
+    h->can_rx_overruns = c->rx_dropped;
 }
 
 int tsc_can_linux_wait(tsc_can_linux_t *c, int timeout_ms)

@@ -7,7 +7,9 @@
  * frames only); the other modes pass every frame. Error frames are consumed here: they keep
  * the controller's error state, counters and bus-off count. TSC_CAN_LINUX_MONITOR also
  * delivers the socket's own transmissions (flagged) with the kernel's receive timestamps,
- * so a bus log holds exactly what went over the wire, in bus order.
+ * so a bus log holds exactly what went over the wire, in bus order. Every mode asks for the
+ * socket's drop count (SO_RXQ_OVFL): frames the kernel threw away because the receive queue
+ * was full, reported as can_rx_overruns.
  */
 #ifndef TSC_CAN_LINUX_H
 #define TSC_CAN_LINUX_H
@@ -29,6 +31,7 @@ typedef struct {
     uint32_t rx_frames;
     uint32_t tx_frames;
     uint32_t tx_full;        /* sends refused with a full queue */
+    uint32_t rx_dropped;     /* frames the kernel dropped for a full socket queue (SO_RXQ_OVFL) */
 } tsc_can_linux_t;
 
 typedef enum {

@@ -8,6 +8,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <linux/serial.h>
 #include <sys/ioctl.h>
 #include <termios.h>
 #include <unistd.h>
@@ -101,6 +102,19 @@ ssize_t tsc_serial_write(int fd, const uint8_t *buf, size_t n)
             return -errno;
         }
     }
+}
+
+int tsc_serial_counts(int fd, tsc_serial_counts_t *c)
+{
+    struct serial_icounter_struct ic;
+    memset(c, 0, sizeof *c);
+    memset(&ic, 0, sizeof ic);
+    if (ioctl(fd, TIOCGICOUNT, &ic) != 0) {
+        return -errno;
+    }
+    c->overruns = (uint32_t)ic.overrun + (uint32_t)ic.buf_overrun;
+    c->errors = (uint32_t)ic.frame + (uint32_t)ic.parity + (uint32_t)ic.brk;
+    return 0;
 }
 
 int tsc_serial_close(int fd)

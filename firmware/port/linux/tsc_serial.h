@@ -42,6 +42,16 @@ ssize_t tsc_serial_read(int fd, uint8_t *buf, size_t cap);
  * (0 when the output queue is full), or -errno. */
 ssize_t tsc_serial_write(int fd, const uint8_t *buf, size_t n);
 
+/* The tty driver's receive error counts (TIOCGICOUNT), cumulative as the driver keeps them. */
+typedef struct {
+    uint32_t overruns;  /* hardware overruns + tty buffer overruns: bytes lost */
+    uint32_t errors;    /* framing + parity errors + breaks */
+} tsc_serial_counts_t;
+
+/* Reads the counts. Returns 0, or -errno: -ENOTTY or -EINVAL where the device keeps none (a
+ * pty, some USB adapters); then *c is zeroed. */
+int tsc_serial_counts(int fd, tsc_serial_counts_t *c);
+
 /* Closes fd (ignores fd < 0). Returns 0 or -errno. */
 int tsc_serial_close(int fd);
 

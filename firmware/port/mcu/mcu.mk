@@ -9,7 +9,8 @@ MCU_ARCH    := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 MCU_OPT     ?= -Os
 MCU_CFLAGS  := $(CSTD) $(WARN) $(MCU_OPT) -g $(MCU_ARCH) -ffunction-sections -fdata-sections \
                -fno-math-errno -fstack-usage
-MCU_CPPFLAGS := -Iproto -I$(BUILD)/gen -Ifirmware
+# No message or signal names in the image (TSC_CODEC_NO_NAMES, proto/tsc_codec.h): 1.6 KB.
+MCU_CPPFLAGS := -Iproto -I$(BUILD)/gen -Ifirmware -DTSC_CODEC_NO_NAMES
 MCU_LDFLAGS := $(MCU_ARCH) -nostartfiles -Wl,--gc-sections
 MCU_NODE_ID ?= 1
 MCU_FLASH_BUDGET := 32768

@@ -259,4 +259,5 @@ void tsc_bxcan_health(void *ctx, tsc_node_health_t *h)
                    : (esr & TSC_F4_CAN_ESR_EWGF) ? TSC_WIRE_CAN_STATE_ERROR_WARNING
                                                  : TSC_WIRE_CAN_STATE_ERROR_ACTIVE;
     h->bus_off_count = c->bus_off_count;
+    h->can_rx_overruns = c->rx_overruns + c->rx_dropped;
 }

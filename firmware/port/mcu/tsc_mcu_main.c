@@ -84,7 +84,11 @@ int main(void)
     leds_init();
     tsc_node_config_t cfg;
     tsc_node_config_default(&cfg, TSC_MCU_NODE_ID);
-    if (tsc_robot_init(&robot, &cfg) != TSC_WIRE_RESULT_OK) {
+    tsc_robot_base_config_t base_cfg;
+    tsc_robot_base_config_default(&base_cfg);
+    base_cfg.real_base = true; /* always a Kobuki on USART2: never the ideal-unicycle path */
+    if (tsc_robot_init(&robot, &cfg) != TSC_WIRE_RESULT_OK ||
+        tsc_robot_set_base(&robot, &base_cfg) != TSC_ROBOT_OK) {
         halt();
     }
     tsc_usart_init(&base_uart);
@@ -95,7 +99,8 @@ int main(void)
     }
     tsc_port_t port = {.can_ctx = &can, .can_recv = tsc_bxcan_recv, .can_send = tsc_bxcan_send,
                        .can_health = tsc_bxcan_health, .base_ctx = &base_uart,
-                       .base_read = tsc_usart_read, .base_write = tsc_usart_write};
+                       .base_read = tsc_usart_read, .base_write = tsc_usart_write,
+                       .base_health = tsc_usart_health};
     uint32_t period_us = tsc_node_loop_period_us(&robot.node);
     tsc_mcu_loop_timer_start(period_us);
     if (node_id_busy(period_us)) {

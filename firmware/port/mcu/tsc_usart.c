@@ -59,6 +59,13 @@ static void receive(tsc_usart_t *u, uint32_t sr, uint8_t byte)
     }
 }
 
+void tsc_usart_health(void *ctx, tsc_node_health_t *h)
+{
+    const tsc_usart_t *u = ctx;
+    h->base_rx_overruns = u->rx_overruns + u->rx_dropped;
+    h->base_rx_errors = u->rx_errors;
+}
+
 void tsc_usart_isr(void)
 {
     tsc_f4_usart_t *us = TSC_F4_USART2;

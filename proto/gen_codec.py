@@ -9,6 +9,7 @@ little-endian signals, factors of the form 10^-n, ranges on the raw grid, per-no
 messages at node 0 with distinct functions, and signal names ending in their unit.
 """
 import re
+import struct
 import sys
 from pathlib import Path
 
@@ -52,6 +53,16 @@ def raw_of(sig, phys):
     if abs(raw - round(raw)) > 1e-6:
         raise DbcError(f"{sig.name}: range end {phys} is not on the raw grid")
     return int(round(raw))
+
+
+def f32(x):
+    """x rounded to binary32, as the C codec holds it."""
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+def raw_in_c(sig, phys):
+    """What tsc_codec_raw_range computes: lrintf((min - offset) * raw_per_unit) in binary32."""
+    return round(f32(f32(f32(phys) - f32(sig.offset)) * f32(raw_per_unit(sig))))
 
 
 def c_float(x):
@@ -106,6 +117,8 @@ def check(db):
                 raise DbcError(f"{swhere}: range [{sig.minimum}|{sig.maximum}] does not fit {sig.length} bits")
             # The codec computes in binary32: up to 2^19 it resolves 1/32 of a raw step, finer
             # than the 0.05 step the codec agreement test keeps from rounding ties.
+            if raw_in_c(sig, sig.minimum) != lo or raw_in_c(sig, sig.maximum) != hi:
+                raise DbcError(f"{swhere}: binary32 does not give the raw range [{lo}|{hi}] back")
             if max(abs(lo), abs(hi)) > 1 << 19:
                 raise DbcError(f"{swhere}: raw range beyond +-2^19 (binary32 would round off-grid values)")
             if sig.multiplexer_ids and not 0 <= sig.multiplexer_ids[0] <= 127:
@@ -136,7 +149,8 @@ def generate(db, dbc_name):
     h += [banner, "#ifndef TSC_PROTO_H", "#define TSC_PROTO_H", "", '#include "tsc_codec.h"', ""]
     h.append(f'#define TSC_PROTO_DBC_VERSION "{db.version}"')
     h.append(f"#define TSC_PROTO_MESSAGE_COUNT {len(msgs)}u")
-    h.append(f"#define TSC_PROTO_SIGNALS_MAX {max(len(m.signals) for m in msgs)}u  /* of any message */")
+    h.append("/* Signals of the message with the most: the size of a physical-value array. */")
+    h.append(f"#define TSC_PROTO_SIGNALS_MAX {max(len(m.signals) for m in msgs)}u")
     h.append("")
     h.append("/* Value tables (DBC VAL_), merged by signal name. */")
     for table in sorted(tables):
@@ -191,8 +205,7 @@ def generate(db, dbc_name):
             mux = sig.multiplexer_ids[0] if sig.multiplexer_ids else -1
             c.append(
                 f'    {{TSC_CODEC_NAME("{sig.name}"), {mux}, {sig.start}u, {sig.length}u, {"true" if sig.is_signed else "false"}, '
-                f"{c_float(raw_per_unit(sig))}, {c_float(sig.offset)}, {c_float(sig.minimum)}, {c_float(sig.maximum)}, "
-                f"{raw_of(sig, sig.minimum)}, {raw_of(sig, sig.maximum)}}},"
+                f"{c_float(raw_per_unit(sig))}, {c_float(sig.offset)}, {c_float(sig.minimum)}, {c_float(sig.maximum)}}},"
             )
         c.append("};")
         c.append(f"const tsc_codec_msg_t {base}_desc = {{")

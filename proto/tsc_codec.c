@@ -57,6 +57,19 @@ static int32_t raw_extract(const tsc_codec_signal_t *sig, uint64_t bits)
     return (int32_t)field;
 }
 
+void tsc_codec_raw_range(const tsc_codec_signal_t *sig, int32_t *raw_min, int32_t *raw_max)
+{
+    *raw_min = (int32_t)lrintf((sig->min - sig->offset) * sig->raw_per_unit);
+    *raw_max = (int32_t)lrintf((sig->max - sig->offset) * sig->raw_per_unit);
+}
+
+static bool raw_in_range(const tsc_codec_signal_t *sig, long raw)
+{
+    int32_t lo, hi;
+    tsc_codec_raw_range(sig, &lo, &hi);
+    return raw >= (long)lo && raw <= (long)hi;
+}
+
 /* Physical to raw with every check. Returns 0 or a negative code. */
 static int raw_from_physical(const tsc_codec_signal_t *sig, float phys, int32_t *raw)
 {
@@ -67,7 +80,7 @@ static int raw_from_physical(const tsc_codec_signal_t *sig, float phys, int32_t 
         return TSC_CODEC_ERANGE;
     }
     long r = lrintf((phys - sig->offset) * sig->raw_per_unit);
-    if (r < (long)sig->raw_min || r > (long)sig->raw_max) {
+    if (!raw_in_range(sig, r)) {
         return TSC_CODEC_ERANGE;
     }
     *raw = (int32_t)r;
@@ -167,7 +180,7 @@ int tsc_codec_decode(const tsc_codec_msg_t *msg, const tsc_can_frame_t *in, floa
     if (msg->mux_signal >= 0) {
         const tsc_codec_signal_t *sel = &msg->signals[msg->mux_signal];
         page = raw_extract(sel, bits);
-        if (page < sel->raw_min || page > sel->raw_max) {
+        if (!raw_in_range(sel, page)) {
             set_fault(fault, msg, (uint8_t)(msg->mux_signal + 1));
             return TSC_CODEC_ERANGE;
         }
@@ -183,7 +196,7 @@ int tsc_codec_decode(const tsc_codec_msg_t *msg, const tsc_can_frame_t *in, floa
             continue;
         }
         int32_t raw = raw_extract(sig, bits);
-        if (raw < sig->raw_min || raw > sig->raw_max) {
+        if (!raw_in_range(sig, raw)) {
             set_fault(fault, msg, (uint8_t)(i + 1u));
             return TSC_CODEC_ERANGE;
         }

@@ -72,10 +72,8 @@ typedef struct {
     bool is_signed;    /* two's complement */
     float raw_per_unit; /* 1 / DBC factor; the generator admits only integers here */
     float offset;
-    float min;         /* physical range from the DBC */
+    float min;         /* physical range from the DBC (raw range: tsc_codec_raw_range) */
     float max;
-    int32_t raw_min;   /* the same range in raw units */
-    int32_t raw_max;
 } tsc_codec_signal_t;
 
 /* One message. Per-node messages are described at node 0; node n uses id + n. */
@@ -116,6 +114,10 @@ int tsc_codec_decode(const tsc_codec_msg_t *msg, const tsc_can_frame_t *in, floa
  * signal lies beyond the frame's DLC, TSC_CODEC_EARG for a bad index. Cost: O(1). */
 int tsc_codec_raw_signal(const tsc_codec_msg_t *msg, const tsc_can_frame_t *in, uint8_t index,
                          int32_t *raw);
+
+/* The signal's range in raw units: lrintf((min - offset) * raw_per_unit) and the same of max,
+ * exact (the generator checks that binary32 gives the DBC's raw values). Cost: O(1). */
+void tsc_codec_raw_range(const tsc_codec_signal_t *sig, int32_t *raw_min, int32_t *raw_max);
 
 /* True if id (with flags) is a frame of msg: the exact id for broadcast messages,
  * id - node for per-node ones. */

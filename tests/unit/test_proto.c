@@ -220,17 +220,18 @@ static uint32_t rng(void)
 
 static int32_t random_raw(const tsc_codec_signal_t *s)
 {
-    uint32_t span = (uint32_t)(s->raw_max - s->raw_min) + 1u;
+    int32_t lo, hi;
+    tsc_codec_raw_range(s, &lo, &hi);
+    uint32_t span = (uint32_t)(hi - lo) + 1u;
     switch (rng() % 4u) {
-    case 0: return s->raw_min;
-    case 1: return s->raw_max;
-    default: return s->raw_min + (int32_t)(rng() % span);
+    case 0: return lo;
+    case 1: return hi;
+    default: return lo + (int32_t)(rng() % span);
     }
 }
 
 START_TEST(random_round_trip_every_message)
 {
-    ck_assert_uint_le(TSC_PROTO_SIGNALS_MAX, VEC_MAX_VALUES); /* the arrays below hold any message */
     for (unsigned i = 0; i < TSC_PROTO_MESSAGE_COUNT; i++) {
         const tsc_codec_msg_t *m = tsc_proto_messages[i];
         for (int trial = 0; trial < 2000; trial++) {

@@ -59,9 +59,10 @@ static void usage(FILE *out)
             "  --node N             node id, 1..127 (must be unique on the bus)\n"
             "  --pose X,Y,THETA     start pose in m, m, rad (default 0,0,0)\n"
             "  --speed V            cruise speed in m/s (default 0.2)\n"
-            "  --profile P          kobuki | unicycle (default kobuki)\n"
+            "  --profile P          kobuki | unicycle (default kobuki; unicycle: simulated bases only)\n"
             "  --omega-max W        unicycle turn-rate limit in rad/s (default pi)\n"
-            "  --loop-hz N          control loop rate, 10..1000 (default 100)\n"
+            "  --loop-hz N          control loop rate, 10..1000 (default 100); a Kobuki gets at most\n"
+            "                       50 base commands a second whatever the loop rate\n"
             "  --speedup S          simulated time runs S times faster than wall time (default 1;\n"
             "                       every timeout is in simulated time)\n"
             "  --traj FILE          write t,x,y,theta,state,alpha,rho,omega (true pose) to FILE\n"
@@ -206,6 +207,10 @@ static int parse_options(int argc, char **argv, options_t *o)
     if (o->base == BASE_SERIAL && o->speedup != 1.0) {
         return fail("--speedup must be 1 with a real base on %s", o->serial_path);
     }
+    if (o->base == BASE_SERIAL && o->profile == TSC_PROFILE_UNICYCLE) {
+        return fail("--profile unicycle is the ideal simulated base (2 m/s, any turn rate): a real Kobuki on %s "
+                    "does about 0.7 m/s and pi rad/s; use --profile kobuki", o->serial_path);
+    }
     return 0;
 }
 
@@ -223,14 +228,64 @@ static int pipe_write(void *ctx, const uint8_t *buf, size_t n)
     return (int)n;
 }
 
+/* A tty: its fd and the driver's error counts when it was opened (they count since boot). */
+typedef struct {
+    int fd;
+    tsc_serial_counts_t at_open;
+} serial_link_t;
+
 static int serial_read(void *ctx, uint8_t *buf, size_t cap)
 {
-    return (int)tsc_serial_read(*(const int *)ctx, buf, cap);
+    return (int)tsc_serial_read(((const serial_link_t *)ctx)->fd, buf, cap);
 }
 
 static int serial_write(void *ctx, const uint8_t *buf, size_t n)
 {
-    return (int)tsc_serial_write(*(const int *)ctx, buf, n);
+    return (int)tsc_serial_write(((const serial_link_t *)ctx)->fd, buf, n);
+}
+
+/* The tty's overruns and line errors since it was opened (0 where it keeps none: a pty). */
+static void serial_health(void *ctx, tsc_node_health_t *h)
+{
+    const serial_link_t *link = ctx;
+    tsc_serial_counts_t now;
+    if (tsc_serial_counts(link->fd, &now) == 0) {
+        h->base_rx_overruns = now.overruns - link->at_open.overruns;
+        h->base_rx_errors = now.errors - link->at_open.errors;
+    }
+}
+
+/* The base's identity as the robot loop learnt it, once, when it changes. */
+static void report_base(const tsc_robot_t *r, uint8_t *reported)
+{
+    const tsc_robot_base_id_t *id = &r->base_id;
+    if (id->info == *reported) {
+        return;
+    }
+    *reported = id->info;
+    if (id->info == TSC_WIRE_BASE_INFO_IDENTIFIED) {
+        uint32_t hw = id->hardware_version, fw = id->firmware_version;
+        fprintf(stderr, PROG ": base: hardware %u.%u.%u, firmware %u.%u.%u, unique id %08X-%08X-%08X",
+                TSC_KOBUKI_VERSION_MAJOR(hw), TSC_KOBUKI_VERSION_MINOR(hw), TSC_KOBUKI_VERSION_PATCH(hw),
+                TSC_KOBUKI_VERSION_MAJOR(fw), TSC_KOBUKI_VERSION_MINOR(fw), TSC_KOBUKI_VERSION_PATCH(fw),
+                (unsigned)id->unique_id[0], (unsigned)id->unique_id[1], (unsigned)id->unique_id[2]);
+        if (id->have_controller) {
+            fprintf(stderr, ", wheel controller %s P %.3f I %.3f D %.3f", id->controller.type == 0u ? "factory" : "user",
+                    (double)id->controller.p_gain / 1000.0, (double)id->controller.i_gain / 1000.0,
+                    (double)id->controller.d_gain / 1000.0);
+        }
+        fprintf(stderr, "\n");
+        if (TSC_KOBUKI_VERSION_MAJOR(fw) != 1u) { /* kobuki_core refuses any firmware major but 1 */
+            fprintf(stderr, PROG ": base: firmware major %u is not the protocol this driver speaks (1.x)\n",
+                    TSC_KOBUKI_VERSION_MAJOR(fw));
+        }
+    } else if (id->info == TSC_WIRE_BASE_INFO_SILENT) {
+        fprintf(stderr, PROG ": base: no answer to the version request within %.0f s (%s); running on, asking "
+                        "again every %.0f s\n", TSC_ROBOT_IDENTIFY_TIMEOUT_US * 1e-6,
+                r->parser.stats.packets_ok == 0u ? "no feedback at all: is the base on and the cable in?"
+                                                 : "it streams feedback but does not answer",
+                TSC_ROBOT_IDENTIFY_RETRY_US * 1e-6);
+    }
 }
 
 /* pty mode: shuttle bytes between the plant and the pty master. */
@@ -329,6 +384,7 @@ static int plant_setup(const options_t *o, tsc_plant_t *plant)
         pc.omega_max_rad_s = o->omega_max;
     }
     pc.seed = o->seed;
+    pc.unique_id[2] = o->node_id; /* each simulated base its own id */
     pc.wheel_noise_frac = o->noise;
     pc.slip_max = o->slip;
     pc.gyro_noise_rad = o->gyro_noise;
@@ -363,7 +419,7 @@ int main(int argc, char **argv)
         return 2;
     }
     char err[256];
-    static int serial_fd = -1;
+    static serial_link_t serial = {-1, {0u, 0u}};
     tsc_serial_pty_t pty;
     int pty_master = -1;
     tsc_port_t port = {.can_recv = tsc_can_linux_recv, .can_send = tsc_can_linux_send,
@@ -382,14 +438,22 @@ int main(int argc, char **argv)
             pty_master = pty.master_fd;
             path = pty.slave_path;
         }
-        serial_fd = tsc_serial_open(path, err, sizeof err);
-        if (serial_fd < 0) {
+        serial.fd = tsc_serial_open(path, err, sizeof err);
+        if (serial.fd < 0) {
             fprintf(stderr, PROG ": %s\n", err);
             return 1;
         }
-        port.base_ctx = &serial_fd;
+        (void)tsc_serial_counts(serial.fd, &serial.at_open);
+        port.base_ctx = &serial;
         port.base_read = serial_read;
         port.base_write = serial_write;
+        port.base_health = serial_health;
+    }
+    if (o.base == BASE_SERIAL) { /* a real Kobuki: rate, limiter, whatever the profile */
+        tsc_robot_base_config_t bc;
+        tsc_robot_base_config_default(&bc);
+        bc.real_base = true;
+        (void)tsc_robot_set_base(&robot, &bc);
     }
 
     tsc_can_linux_t can;
@@ -427,9 +491,13 @@ int main(int argc, char **argv)
     double wall0 = mono_s();
     uint64_t sim_us = 0u;
     double next_traj_s = 0.0;
+    uint8_t base_reported = TSC_WIRE_BASE_INFO_ASKING;
     while (!stop_requested && (o.duration_s <= 0.0 || (double)sim_us * 1e-6 < o.duration_s)) {
         uint32_t period_us = tsc_node_loop_period_us(&robot.node);
         tsc_robot_step(&robot, &port, sim_us);
+        if (!o.quiet) {
+            report_base(&robot, &base_reported);
+        }
         if (pty_master >= 0) {
             pump_pty(&plant, pty_master);
         }
@@ -468,10 +536,12 @@ int main(int argc, char **argv)
     }
     if (!o.quiet) {
         tsc_node_view_t v = tsc_node_view(&robot.node);
+        double t_end_s = (double)sim_us * 1e-6;
         fprintf(stderr, PROG ": node %u stopped at t=%.2f s in %s; rx %u tx %u frames, %u refused, "
-                        "%u tx dropped, %u loop overruns\n",
-                o.node_id, (double)sim_us * 1e-6, tsc_wire_state_name((unsigned)v.state), can.rx_frames,
-                can.tx_frames, v.frames_refused, robot.can_tx_dropped, robot.loop_overruns);
+                        "%u tx dropped, %u loop overruns; %u base commands (%.1f/s), %u frames lost on receive\n",
+                o.node_id, t_end_s, tsc_wire_state_name((unsigned)v.state), can.rx_frames, can.tx_frames,
+                v.frames_refused, robot.can_tx_dropped, robot.loop_overruns, robot.base_cmds,
+                t_end_s > 0.0 ? robot.base_cmds / t_end_s : 0.0, can.rx_dropped);
     }
     tsc_can_linux_close(&can);
     return 0;

@@ -62,7 +62,7 @@ def telemetry_figures(frames, start):
     for t, name, node, v in frames:
         if name == "TSC_POSE":
             poses.setdefault(node, []).append((t, int(v["Counter"])))
-        elif name == "TSC_DIAG":
+        elif name == "TSC_DIAG" and v["DiagPage"] == 1:  # page LINK
             diags.setdefault(node, []).append((t, int(v["LoopOverruns"])))
     fig = {}
     for node, rows in sorted(poses.items()):
@@ -77,7 +77,7 @@ def telemetry_figures(frames, start):
         d = diags.get(node, [])
         for (t0, n0), (t1, n1) in zip(d, d[1:]):
             kind = period_of(t0, start)
-            if kind is not None and kind == period_of(t1, start) and n1 < 255:
+            if kind is not None and kind == period_of(t1, start) and n1 < 65535:
                 over[kind][0] += n1 - n0
                 over[kind][1] += t1 - t0
         fig[node] = dict(poses=len(rows), poses_missing=missing)

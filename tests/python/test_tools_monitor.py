@@ -37,8 +37,10 @@ def script():
         frames.append(frame(T0 + 0.1 * (i + 1), "TSC_POSE", {"X_m": 0.1 * i, "Y_m": -0.25, "Theta_rad": 0.5,
                                                              "Counter": i}, 1))
     frames.append(status(T0 + 0.5, 1, 1, -0.1234, saturated=1))
-    frames.append(frame(T0 + 0.55, "TSC_DIAG", {"CanTxErrors": 3, "CanRxErrors": 0, "CanState": 1, "BusOffCount": 0,
-                                                "FramesRefused": 2, "BaseBytesDropped": 0, "LoopOverruns": 0}, 1))
+    frames.append(frame(T0 + 0.55, "TSC_DIAG", {"DiagPage": 0, "CanTxErrors": 3, "CanRxErrors": 0, "CanState": 1,
+                                                "BusOffCount": 0, "FramesRefused": 2, "CanRxOverruns": 7}, 1))
+    frames.append(frame(T0 + 0.56, "TSC_DIAG", {"DiagPage": 2, "BaseInfo": 1, "HwMajor": 1, "HwMinor": 0, "HwPatch": 4,
+                                                "FwMajor": 1, "FwMinor": 2, "FwPatch": 0}, 1))
     frames.append(frame(T0 + 0.6, "TSC_CONFIG", {"Page": 1, "P": 0.7, "Q": 2.0, "K_1_s": 1.0}, 2))
     frames.append(frame(T0 + 0.61, "TSC_ACK", {"Function": proto.message("TSC_CONFIG").frame_id >> 7, "Page": 1,
                                                "Result": names.choice_value(proto.message("TSC_ACK").get_signal_by_name("Result"), "Q_OUT_OF_RANGE"),
@@ -102,7 +104,7 @@ def test_table_shows_robots_unknown_and_refused_frames():
     text = monitor.render(fed(script()), now=T0 + 1.0)
     lines = text.splitlines()
     row1 = next(line for line in lines if line.startswith("   1 ") or line.startswith("1 "))
-    for cell in ("TRACKING", "0.200", "ERROR_WARNING tx3 rx0 refused2", "0.900", "-0.250", "3/1 (2.500, -1.000) ", "-0.1234", "1.250", "sat", "wp 3/1 OK"):
+    for cell in ("TRACKING", "0.200", "ERROR_WARNING tx3 rx0 refused2 lost7 base fw1.2.0", "0.900", "-0.250", "3/1 (2.500, -1.000) ", "-0.1234", "1.250", "sat", "wp 3/1 OK"):
         assert cell in row1, (cell, row1)
     assert "host: DEPLOYING epoch 3" in text and "estop: STOP -> all" in text
     assert "0x555" in text and "01 02" in text and "0x00012345" in text

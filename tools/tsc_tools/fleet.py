@@ -187,7 +187,8 @@ class Fleet:
         self._set_state(robot, values["State"], t)
 
     def _diag(self, robot, values, t):
-        robot.diag = values
+        # TSC_DIAG is multiplexed: each page brings its own signals, the view keeps them all
+        robot.diag = {**(robot.diag or {}), **values}
 
     def _waypoint_ack(self, robot, values, t):
         robot.answer = (f"wp {int(values['PlanEpoch'])}/{int(values['Seq'])} "

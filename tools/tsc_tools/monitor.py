@@ -75,11 +75,23 @@ def _waypoint(robot):
 
 
 def _diag(robot):
+    """The TSC_DIAG pages heard so far: CAN (state, error counters, refused, frames lost on
+    receive), LINK (loop overruns, base link bytes lost), BASE (the base's identity)."""
     d = robot.diag
     if not d:
         return "-"
-    return (f"{names.choice_name('TSC_DIAG', 'CanState', d['CanState'])} tx{int(d['CanTxErrors'])} "
-            f"rx{int(d['CanRxErrors'])} refused{int(d['FramesRefused'])} overruns{int(d['LoopOverruns'])}")
+    out = []
+    if "CanState" in d:
+        out.append(f"{names.choice_name('TSC_DIAG', 'CanState', d['CanState'])} tx{int(d['CanTxErrors'])} "
+                   f"rx{int(d['CanRxErrors'])} refused{int(d['FramesRefused'])} lost{int(d['CanRxOverruns'])}")
+    if "LoopOverruns" in d:
+        out.append(f"overruns{int(d['LoopOverruns'])} base-lost{int(d['BaseRxOverruns'])}")
+    if "BaseInfo" in d:
+        info = names.choice_name("TSC_DIAG", "BaseInfo", d["BaseInfo"])
+        if info == "IDENTIFIED":
+            info = f"fw{int(d['FwMajor'])}.{int(d['FwMinor'])}.{int(d['FwPatch'])}"
+        out.append(f"base {info}")
+    return " ".join(out)
 
 
 def render(fleet, now=None):

@@ -214,7 +214,7 @@ static uint64_t next_due(const tsc_dsp_t *d)
         }
     }
     if (d->phase == TSC_DSP_PHASE_MOVING && d->cfg.mode == TSC_DSP_MODE_PAPER && !d->final_sent &&
-        d->step_deadline_us < due) {
+        !d->step_late_reported && !d->job_out && d->step_deadline_us < due) {
         due = d->step_deadline_us;
     }
     if (d->stopping && d->estop_due_us < due) {

@@ -60,6 +60,7 @@
 #define TSC_DSP_ROWS_MAX 4u
 #define TSC_DSP_DETAIL_MAX 200u
 #define TSC_DSP_STEP_SLACK_MS 1000u   /* paper mode: Step 2 bound beyond rho/lambda + delta_k */
+#define TSC_DSP_AT_TARGET_SLACK_M 0.02 /* paper mode: beyond the arrival radius, still at the iterate */
 #define TSC_DSP_STALL_ITERS 5u        /* paper mode: iterations without a better planned H ... */
 #define TSC_DSP_STALL_GAIN 1e-4       /* ... by this relative margin end the epoch */
 #define TSC_DSP_STOP_RESEND_MS 200u   /* stop: TSC_ESTOP STOP repeated this often */
@@ -174,6 +175,7 @@ typedef struct {
     uint8_t fw_major, fw_minor;
     double x_m, y_m, theta_rad;
     uint64_t pose_us;              /* when the latest pose was heard */
+    uint64_t status_us;            /* when the latest status was heard */
     double start_x_m, start_y_m, start_theta_rad;
     bool have_status;
     uint8_t st_state, st_seq, queue_depth;
@@ -244,7 +246,8 @@ typedef struct {
     bool need_plan;
     bool planned_once;
     tsc_dsp_phase_t phase;
-    uint64_t step_deadline_us;
+    uint64_t step_deadline_us;     /* paper mode: the Step 2 bound (reported once, decides nothing) */
+    bool step_late_reported;
     uint32_t iteration;            /* paper mode: waypoints of this epoch */
     uint32_t best_iteration;       /* paper mode: the one with the lowest planned H */
     double best_H_s;

@@ -37,6 +37,15 @@ static int reserve(tsc_dsp_clients_t *c, size_t n)
     return 0;
 }
 
+double tsc_dsp_mean_arrival_s(const tsc_dsp_clients_t *c, double H_s)
+{
+    double w = 0.0;
+    for (size_t j = 0; j < c->n; j++) {
+        w += c->w[j];
+    }
+    return w > 0.0 ? H_s / w : (double)NAN;
+}
+
 void tsc_dsp_clients_free(tsc_dsp_clients_t *c)
 {
     free(c->x_m);

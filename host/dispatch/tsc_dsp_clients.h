@@ -54,6 +54,11 @@ bool tsc_dsp_clients_equal(const tsc_dsp_clients_t *a, const tsc_dsp_clients_t *
 
 void tsc_dsp_clients_free(tsc_dsp_clients_t *c);
 
+/* The mean arrival time of a plan with cost H_s: H / the clients' total weight, the one
+ * definition every log line, summary, table and plot uses (tsc-plan's mean_arrival_s too).
+ * NAN for an empty set. Cost O(n). */
+double tsc_dsp_mean_arrival_s(const tsc_dsp_clients_t *c, double H_s);
+
 /* Parses one command line. Returns 0 (cmd filled; NONE for blank lines), or -1 with the
  * reason in err. */
 int tsc_dsp_cmd_parse(const char *line, tsc_dsp_cmd_t *cmd, char *err, size_t err_size);

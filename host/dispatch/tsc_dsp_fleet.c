@@ -262,6 +262,7 @@ static void on_status(tsc_dsp_t *d, tsc_dsp_robot_t *r, const tsc_status_msg_t *
 {
     bool had = r->have_heartbeat || r->have_status;
     r->have_status = true;
+    r->status_us = now_us;
     r->st_state = m->state;
     r->st_seq = m->seq;
     r->st_final = m->final;

@@ -210,10 +210,6 @@ int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *m
         return -1;
     }
     double H = tsc_dsp_assignment(d, assign, counts);
-    double weight = 0.0;
-    for (size_t j = 0; j < n; j++) {
-        weight += d->clients.w[j];
-    }
     fputs("{\n  \"scenario\": ", f);
     put_str(f, meta->scenario);
     fprintf(f, ",\n  \"mode\": \"%s\",\n  \"method\": \"%s\",\n  \"speedup\": ", tsc_dsp_mode_name(d->cfg.mode),
@@ -252,7 +248,7 @@ int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *m
     fputs(",\n  \"H_planned_s\": ", f);
     put_num(f, d->have_plan_H ? d->H_planned_s : (double)NAN);
     fputs(",\n  \"mean_arrival_s\": ", f);
-    put_num(f, H / weight);
+    put_num(f, tsc_dsp_mean_arrival_s(&d->clients, H));
     fprintf(f, ",\n  \"epochs\": %u,\n  \"epoch\": %u,\n  \"bad_frames\": %u,\n  \"duration_s\": ", d->epochs,
             d->epoch, d->bad_frames);
     put_num(f, t_s(meta->now_us - d->t0_us));

@@ -102,10 +102,13 @@ static uint64_t step_wait_us(const tsc_dsp_t *d)
     return (uint64_t)(wait_s * 1e6) + tsc_dsp_ms_us(TSC_DSP_STEP_SLACK_MS);
 }
 
+/* Arrived: every waypoint acknowledged, a status of this epoch past the last one or holding
+ * at it, and a pose heard since that status, so that the measured pose is where it stopped
+ * (not one sent on the way in, which arrives first by up to a pose period). */
 static bool arrived(const tsc_dsp_robot_t *r)
 {
     const tsc_dsp_link_t *l = &r->link;
-    if (!tsc_dsp_link_all_acked(l) || !r->st_current) {
+    if (!tsc_dsp_link_all_acked(l) || !r->st_current || r->pose_us < r->status_us) {
         return false;
     }
     uint8_t last = l->wp[l->n_wp - 1u].seq;
@@ -311,6 +314,25 @@ static void push_all(tsc_dsp_t *d, const tsc_dsp_job_t *job, const tsc_traffic_p
     d->H_planned_s = plan_cost(d);
     d->have_plan_H = true;
     d->step_deadline_us = now_us + step_wait_us(d) + (uint64_t)(hold_s * 1e6);
+    d->step_late_reported = false;
+}
+
+/* Step 2 in paper mode ends when every robot reports its arrival; the bound only names the
+ * robots that are late, once. No clock decides where the iteration goes: a deadline would
+ * iterate from poses taken on the way, which depend on how fast the host ran. */
+static void report_late(tsc_dsp_t *d, uint64_t now_us, tsc_dsp_out_t *out)
+{
+    char late[96] = "";
+    size_t at = 0u;
+    for (unsigned i = TSC_NODE_ID_MIN; i < TSC_DSP_NODES && at + 5u < sizeof late; i++) {
+        if (d->robots[i].member && !arrived(&d->robots[i])) {
+            at += (size_t)snprintf(late + at, sizeof late - at, "%s%u", at > 0u ? ", " : "", i);
+        }
+    }
+    d->step_late_reported = true;
+    tsc_dsp_event(d, out, now_us, TSC_DSP_EV_ITERATION, 0u,
+                  "epoch %u iteration %u: robots %s not arrived within the Step 2 bound; waiting for them",
+                  d->epoch, d->iteration, late);
 }
 
 static uint32_t paper_cap(const tsc_dsp_t *d)
@@ -374,7 +396,7 @@ static void apply_plan(tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_job_t *job, 
     tsc_dsp_event(d, out, now_us, TSC_DSP_EV_PLAN, 0u,
           "epoch %u: %zu robots, %s mode, %s method: H %.3f s now, %.3f s planned (mean arrival %.3f s)%s",
           d->epoch, job->m, tsc_dsp_mode_name(d->cfg.mode), tsc_opt_method_name(job->cfg.method),
-          job->H_start_s, d->H_planned_s, d->H_planned_s / (job->n > 0u ? (double)job->n : 1.0),
+          job->H_start_s, d->H_planned_s, tsc_dsp_mean_arrival_s(&d->clients, d->H_planned_s),
           final && d->cfg.mode == TSC_DSP_MODE_PAPER ? ", converged" : "");
 }
 
@@ -385,15 +407,12 @@ static void deployed(tsc_dsp_t *d, uint64_t now_us, tsc_dsp_out_t *out, const ch
     d->deployed_us = now_us;
     d->host_state = TSC_WIRE_HOST_STATE_DEPLOYED;
     double H = tsc_dsp_H_measured(d);
-    double weight = 0.0;
-    for (size_t j = 0; j < d->clients.n; j++) {
-        weight += d->clients.w[j];
-    }
     size_t members = 0u;
     (void)members_arrived(d, &members);
     tsc_dsp_event(d, out, now_us, TSC_DSP_EV_DEPLOYED,
           0u, "%zu robots deployed after %.2f s (epoch %u): H %.3f s measured, %.3f s planned, mean arrival %.3f s%s",
-          members, tsc_dsp_us_s(now_us - d->first_wp_us), d->epoch, H, d->H_planned_s, H / weight, note);
+          members, tsc_dsp_us_s(now_us - d->first_wp_us), d->epoch, H, d->H_planned_s,
+          tsc_dsp_mean_arrival_s(&d->clients, H), note);
     out->deployed = true;
 }
 
@@ -462,6 +481,19 @@ static void apply_verify(tsc_dsp_t *d, uint64_t now_us, const tsc_dsp_job_t *job
     apply_plan(d, now_us, job, out);
 }
 
+/* Paper mode, Step 3: a robot that stopped within its arrival radius (plus the Kobuki's
+ * coasting, TSC_DSP_AT_TARGET_SLACK_M) of its iterate counts as at the iterate, the paper's
+ * P(t_k+1) = P^k+1; one that stopped elsewhere (held up by a peer, say) iterates from where
+ * it stands. Measured poses within the arrival radius differ from the iterates by where the
+ * regulator's last tick fell, and the mean update is chaotic on its plateaus: from such
+ * mm-scale differences alone the iteration ended anywhere between the paper's 576.7 s and
+ * 632 s on the Fig. 4 scenario (host/dispatch/README.md). */
+static bool at_target(const tsc_dsp_t *d, const tsc_dsp_robot_t *r)
+{
+    return r->have_target && arrived(r) &&
+           dist(r->x_m, r->y_m, r->target_x_m, r->target_y_m) <= d->cfg.arrival_radius_m + TSC_DSP_AT_TARGET_SLACK_M;
+}
+
 static void post_job(tsc_dsp_t *d, uint64_t now_us, tsc_dsp_job_kind_t kind, tsc_dsp_out_t *out)
 {
     uint8_t nodes[TSC_DSP_NODES];
@@ -495,6 +527,10 @@ static void post_job(tsc_dsp_t *d, uint64_t now_us, tsc_dsp_job_kind_t kind, tsc
         job->px_m[i] = r->x_m;
         job->py_m[i] = r->y_m;
         job->speed_m_s[i] = r->speed_m_s;
+        if (kind == TSC_DSP_JOB_STEP && at_target(d, r)) { /* Step 3 from P(t_k+1) = P^k+1 */
+            job->px_m[i] = r->target_x_m;
+            job->py_m[i] = r->target_y_m;
+        }
     }
     d->job_out = true;
     if (kind == TSC_DSP_JOB_PLAN) {
@@ -584,8 +620,10 @@ void tsc_dsp_plan_tick(tsc_dsp_t *d, uint64_t now_us, tsc_dsp_out_t *out)
         return;
     }
     if (!d->final_sent) {
-        if (all || now_us >= d->step_deadline_us) {
+        if (all) {
             post_job(d, now_us, TSC_DSP_JOB_STEP, out);
+        } else if (now_us >= d->step_deadline_us && !d->step_late_reported) {
+            report_late(d, now_us, out);
         }
     } else if (all) {
         if (d->cfg.mode == TSC_DSP_MODE_DIRECT) {

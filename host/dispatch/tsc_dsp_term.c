@@ -9,22 +9,13 @@ static double since_s(const tsc_dsp_t *d, uint64_t now_us)
     return d->started ? (double)(now_us - d->t0_us) / 1e6 : 0.0;
 }
 
-static double total_weight(const tsc_dsp_t *d)
-{
-    double w = 0.0;
-    for (size_t j = 0; j < d->clients.n; j++) {
-        w += d->clients.w[j];
-    }
-    return w;
-}
-
 static void header(FILE *f, const tsc_dsp_t *d, uint64_t now_us, double H)
 {
-    double w = total_weight(d);
     fprintf(f, "t %7.2f s  epoch %u  %-11s  %zu clients  H %.2f s now", since_s(d, now_us), d->epoch,
             tsc_wire_host_state_name(d->host_state), d->clients.n, H);
     if (d->have_plan_H) {
-        fprintf(f, ", %.2f s planned (mean arrival %.3f / %.3f s)", d->H_planned_s, H / w, d->H_planned_s / w);
+        fprintf(f, ", %.2f s planned (mean arrival %.3f / %.3f s)", d->H_planned_s, tsc_dsp_mean_arrival_s(&d->clients, H),
+                tsc_dsp_mean_arrival_s(&d->clients, d->H_planned_s));
     }
     fputc('\n', f);
 }

@@ -18,6 +18,8 @@ struct tsc_sim {
     tsc_sim_robot_t robots[TSC_SIM_ROBOTS_MAX];
     double speed_m_s[TSC_SIM_ROBOTS_MAX];
     tsc_sim_rig_t *rigs;
+    uint64_t lag_us[TSC_SIM_ROBOTS_MAX]; /* robot i ticks at rigs[i].now_us + lag_us[i] */
+    uint64_t rng;                 /* scheduling delays */
     uint64_t host_due_us, last_tick_us;
     tsc_dsp_job_t *job;
     uint64_t job_due_us;
@@ -71,6 +73,11 @@ static const char *check(const tsc_sim_config_t *cfg, const tsc_sim_robot_t *rob
     if (cfg->profile != TSC_PROFILE_KOBUKI && cfg->profile != TSC_PROFILE_UNICYCLE) {
         return "profile must be kobuki or unicycle";
     }
+    if (!(cfg->plan_jitter_s >= 0.0 && cfg->plan_jitter_s <= 3600.0) ||
+        !(cfg->stall_max_s >= 0.0 && cfg->stall_max_s <= 3600.0) ||
+        !(cfg->stall_rate_hz >= 0.0 && cfg->stall_rate_hz <= 1000.0)) {
+        return "scheduling delays must be finite: plan jitter and stall 0..3600 s, stall rate 0..1000 Hz";
+    }
     if (!(cfg->plan_latency_s >= 0.0 && cfg->plan_latency_s <= 3600.0) ||
         !(cfg->sample_period_s >= 0.001 && cfg->sample_period_s <= 3600.0) ||
         !(cfg->settle_s >= 0.0 && cfg->settle_s <= 3600.0) ||
@@ -123,6 +130,7 @@ tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *cli
         return NULL;
     }
     s->cfg = *cfg;
+    s->rng = cfg->delay_seed;
     s->m = m;
     s->rigs = rigs;
     memcpy(s->robots, robots, m * sizeof robots[0]);
@@ -186,6 +194,15 @@ static bool grow(void **p, size_t *cap, size_t need, size_t elem)
     return true;
 }
 
+/* A uniform draw in [0, 1) (splitmix64). */
+static double uniform(tsc_sim_t *s)
+{
+    uint64_t z = (s->rng += 0x9E3779B97F4A7C15u);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9u;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBu;
+    return (double)((z ^ (z >> 31)) >> 11) * 0x1.0p-53;
+}
+
 /* Whatever the core produced in one call: frames onto the bus, rows, end conditions, a job. */
 static void handle(tsc_sim_t *s, uint64_t now_us)
 {
@@ -220,7 +237,7 @@ static void handle(tsc_sim_t *s, uint64_t now_us)
         (void)tsc_dsp_job_run(o->job);
         s->stats.jobs++;
         s->job = o->job;
-        s->job_due_us = now_us + (uint64_t)(s->cfg.plan_latency_s * 1e6);
+        s->job_due_us = now_us + (uint64_t)((s->cfg.plan_latency_s + s->cfg.plan_jitter_s * uniform(s)) * 1e6);
     }
 }
 
@@ -242,8 +259,15 @@ static void job_done(tsc_sim_t *s, uint64_t now_us)
 static void robot_tick(tsc_sim_t *s, size_t i, uint64_t now_us)
 {
     tsc_sim_rig_t *rig = &s->rigs[i];
+    const uint64_t period_us = tsc_node_loop_period_us(&rig->robot.node);
     tsc_sim_rig_tick(rig);
     s->stats.robot_ticks++;
+    if (s->cfg.stall_max_s > 0.0 && uniform(s) < s->cfg.stall_rate_hz * (double)period_us * 1e-6) {
+        const double pause_s = s->cfg.stall_max_s * uniform(s);
+        s->lag_us[i] += (uint64_t)(pause_s * 1e6);
+        s->stats.stalls++;
+        s->stats.stalled_s += pause_s;
+    }
     tsc_can_frame_t f[TSC_SIM_OUTBOX_MAX];
     const size_t n = tsc_sim_rig_take(rig, f, TSC_SIM_OUTBOX_MAX);
     for (size_t k = 0; k < n; k++) {
@@ -368,7 +392,8 @@ static uint64_t robots_due(const tsc_sim_t *s)
 {
     uint64_t t = UINT64_MAX;
     for (size_t i = 0; i < s->m; i++) {
-        t = s->rigs[i].now_us < t ? s->rigs[i].now_us : t;
+        const uint64_t due = s->rigs[i].now_us + s->lag_us[i];
+        t = due < t ? due : t;
     }
     return t;
 }
@@ -411,7 +436,7 @@ int tsc_sim_run(tsc_sim_t *s)
                 sample(s, t);
             }
             for (size_t i = 0; i < s->m && !s->done; i++) {
-                if (s->rigs[i].now_us == t) {
+                if (s->rigs[i].now_us + s->lag_us[i] == t) {
                     robot_tick(s, i, t);
                 }
             }

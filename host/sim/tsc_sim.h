@@ -10,7 +10,7 @@
  *    delay, no loss, no error frames). The host takes a frame when it is sent; a robot at its
  *    next loop tick (TSC_NODE_RX_MAX per tick; the rest waits in its inbox).
  *  - The clock: one simulated microsecond counter. The robots tick every loop period from
- *    t = 0, in node order; the host runs at every frame, whenever the core is due
+ *    t = 0, in node order (later by the pauses a stall setting draws); the host runs at every frame, whenever the core is due
  *    (out.next_due_us, at least every TSC_HOST_HEARTBEAT_PERIOD_MS) and when a planning job
  *    completes. Jobs run to completion in the calling thread and are handed back
  *    plan_latency_s of simulated time later (default 0: at once).
@@ -58,6 +58,15 @@ typedef struct {
     uint32_t plant_seed;            /* base disturbances (robot k's base: seed + node id) */
     double wheel_noise_frac, slip_max, gyro_noise_rad;
     double plan_latency_s;          /* simulated time a planning job takes (>= 0) */
+    /* Scheduling delays, as a loaded host gives tsc-dispatch and tsc-robot-sil: each job takes
+     * up to plan_jitter_s more; each robot, at a rate of stall_rate_hz, pauses for up to
+     * stall_max_s (its node and base stand still, its clock falls behind the host's, as
+     * tsc-robot-sil's simulated time pauses when it is scheduled late). Uniform draws from
+     * delay_seed; all 0: none. */
+    double plan_jitter_s;
+    double stall_max_s;
+    double stall_rate_hz;
+    uint32_t delay_seed;
     double sample_period_s;         /* ground-truth samples, >= one loop period */
     double settle_s;                /* after deployment, run on this long */
     bool stop;                      /* then stop the fleet (TSC_ESTOP) and run until confirmed */
@@ -83,6 +92,8 @@ typedef struct {
     uint64_t host_frames, robot_frames; /* frames on the bus */
     uint64_t robot_ticks;
     uint32_t jobs;                  /* planning jobs run */
+    uint32_t stalls;                /* robot pauses drawn */
+    double stalled_s;               /* their total, over all robots */
     uint32_t inbox_dropped, outbox_dropped, host_out_dropped; /* all 0 unless a bug */
     tsc_dsp_closest_t closest;      /* true closest approach of two centres, at loop ticks */
     uint32_t contacts;              /* pairs coming into contact (footprints overlapping) */

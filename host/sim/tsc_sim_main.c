@@ -34,6 +34,10 @@ static const char USAGE[] =
     "  --noise W,S,G           base disturbances: wheel-speed noise fraction, slip fraction, gyro\n"
     "                          noise rad (default 0,0,0); --plant-seed N seeds them (default 0)\n"
     "  --plan-latency S        simulated time a planning job takes (default 0)\n"
+    "  --plan-jitter S         each job takes up to S more (uniform; default 0)\n"
+    "  --stall S[,RATE]        each robot pauses for up to S at RATE pauses per second (default 1):\n"
+    "                          its clock falls behind the host's, as a loaded host does to\n"
+    "                          tsc-robot-sil (default 0: never); --delay-seed N seeds both (0)\n"
     "  --sample S              ground-truth sample period (default 0.1)\n"
     "  --settle S              run on S s after deployment (default 1)\n"
     "  --no-stop               do not stop the fleet (TSC_ESTOP) at the end\n"
@@ -88,7 +92,7 @@ static int u32(const char *opt, const char *s, double lo, double hi, uint32_t *v
 enum {
     O_CLIENTS = 1, O_ROBOTS, O_MODE, O_METHOD, O_RESTARTS, O_SEED, O_MAX_ITER, O_TOL, O_PROFILE,
     O_OMEGA, O_ARRIVAL, O_NOISE, O_PLANT_SEED, O_LATENCY, O_SAMPLE, O_SETTLE, O_NO_STOP,
-    O_MAX_TIME, O_OUT, O_SCENARIO, O_QUIET, O_SEPARATION, O_MARGIN, O_HELP
+    O_MAX_TIME, O_OUT, O_SCENARIO, O_QUIET, O_SEPARATION, O_MARGIN, O_JITTER, O_STALL, O_DELAY_SEED, O_HELP
 };
 
 static int option(int c, const char *v, options_t *o)
@@ -139,6 +143,15 @@ static int option(int c, const char *v, options_t *o)
         return 0;
     case O_PLANT_SEED: return u32("--plant-seed", v, 0.0, 4294967295.0, &s->plant_seed);
     case O_LATENCY: return num("--plan-latency", v, 0.0, 3600.0, &s->plan_latency_s);
+    case O_JITTER: return num("--plan-jitter", v, 0.0, 3600.0, &s->plan_jitter_s);
+    case O_STALL:
+        s->stall_rate_hz = 1.0;
+        if (sscanf(v, "%lf%c", &s->stall_max_s, &extra) != 1 &&
+            sscanf(v, "%lf,%lf%c", &s->stall_max_s, &s->stall_rate_hz, &extra) != 2) {
+            return usage_error("--stall: not S or S,RATE", v);
+        }
+        return 0;
+    case O_DELAY_SEED: return u32("--delay-seed", v, 0.0, 4294967295.0, &s->delay_seed);
     case O_SAMPLE: return num("--sample", v, 0.001, 3600.0, &s->sample_period_s);
     case O_SETTLE: return num("--settle", v, 0.0, 3600.0, &s->settle_s);
     case O_MAX_TIME: return num("--max-time", v, 0.001, 1e6, &s->max_time_s);
@@ -158,6 +171,8 @@ static int parse(int argc, char **argv, options_t *o)
         {"arrival", required_argument, NULL, O_ARRIVAL}, {"noise", required_argument, NULL, O_NOISE},
         {"plant-seed", required_argument, NULL, O_PLANT_SEED},
         {"plan-latency", required_argument, NULL, O_LATENCY},
+        {"plan-jitter", required_argument, NULL, O_JITTER}, {"stall", required_argument, NULL, O_STALL},
+        {"delay-seed", required_argument, NULL, O_DELAY_SEED},
         {"sample", required_argument, NULL, O_SAMPLE}, {"settle", required_argument, NULL, O_SETTLE},
         {"no-stop", no_argument, NULL, O_NO_STOP}, {"max-time", required_argument, NULL, O_MAX_TIME},
         {"out", required_argument, NULL, O_OUT}, {"scenario", required_argument, NULL, O_SCENARIO},
@@ -402,20 +417,16 @@ int main(int argc, char **argv)
         double px[TSC_SIM_ROBOTS_MAX], py[TSC_SIM_ROBOTS_MAX];
         const double H = tsc_sim_final(s, px, py, NULL, NULL);
         const tsc_dsp_clients_t *c = &tsc_sim_dsp(s)->clients;
-        double w = 0.0;
-        for (size_t j = 0; j < c->n; j++) {
-            w += c->w[j];
-        }
         printf("%s: %s mode, %zu robots, %zu clients: %s at %.2f s (first waypoint at %.2f s), "
                "H %.3f s (mean arrival %.3f s) at the true final poses; end %.2f s, %u plans, "
                "%llu + %llu frames (host + robots); closest approach %.3f m (robots %u and %u at "
-               "%.2f s), %u contacts\n",
+               "%.2f s), %u contacts; %u robot pauses (%.1f s)\n",
                o.scenario, tsc_dsp_mode_name(o.cfg.dsp.mode), m, c->n,
                st.deployed ? "deployed" : "NOT deployed", st.deployed_s, st.first_wp_s, H,
-               H / w, st.end_s, st.jobs,
+               tsc_dsp_mean_arrival_s(c, H), st.end_s, st.jobs,
                (unsigned long long)st.host_frames, (unsigned long long)st.robot_frames,
                st.closest.have ? st.closest.distance_m : (double)NAN, st.closest.a, st.closest.b,
-               (double)st.closest.t_us * 1e-6, st.contacts);
+               (double)st.closest.t_us * 1e-6, st.contacts, st.stalls, st.stalled_s);
     }
     tsc_sim_free(s);
     return rc == 0 ? 0 : 1;

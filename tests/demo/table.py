@@ -40,7 +40,7 @@ def main(argv):
             run, s["mode"], s["method"], s["deployment_time_s"], s["H_final_s"],
             offline_H(SCENARIO_OF[run], s["method"]), s["mean_arrival_s"], overruns(out / run), per_robot))
     print("deploy: simulated seconds from the first waypoint to the fleet holding its converged plan; "
-          "H at the final measured poses; mean = H / clients")
+          "H at the final measured poses; mean = H / total client weight")
     return 0
 
 

@@ -164,7 +164,7 @@ def scenarios(r):
 
 def fig5(r, n, note):
     d = read_csv(r.raw / "fig5.csv")
-    t = Table("fig5", f"Fig. 5 comparison: mean arrival time H/n (s), {n['fig5']} instances",
+    t = Table("fig5", f"Fig. 5 comparison: mean arrival time H / total weight (s; unit weights), {n['fig5']} instances",
               ["method", "mean", "std", "median", "min", "max", "best in", "vs paper (mean ratio)"], note)
     best = np.argmin(np.vstack([d[m] for m in METHODS]), axis=0)
     for i, m in enumerate(METHODS):
@@ -179,7 +179,7 @@ def fig5(r, n, note):
                meanprops=dict(color="red", linewidth=1.5), medianprops=dict(color="gray"))
     ax.set_xticks(range(1, len(METHODS) + 1), ["gradient\n(ref. 28 style)", "k-means\n(ref. 30 style)",
                                                "paper\n(mean, eq. 6)", "exact\n(median)", "global"])
-    ax.set_ylabel("mean arrival time H/n [s]")
+    ax.set_ylabel("mean arrival time H / total weight [s]")
     ax.set_title(f"Fig. 5 setting: 50 clients, 4 robots, {n['fig5']} instances (red: mean)")
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -359,7 +359,7 @@ def scenario_tables(r, runs, note):
             axes2[k].set_xticks(np.arange(len(speeds)), [f"robot {x['id']}\n{x['speed']:g} m/s" for x in robots])
         axes[k].set_title(f"{name}: true H over time (mean arrival time)")
         axes[k].set_xlabel("t [s]")
-        axes[k].set_ylabel("H/n [s]")
+        axes[k].set_ylabel("H / total weight [s]")
         axes[k].grid(alpha=0.3)
         axes[k].legend()
         axes2[k].set_title(f"{name}: clients per robot against speed")

@@ -5,7 +5,8 @@
  *
  * Instance k (0-based) has N clients uniform in [0, SIZE_M)^2 from seed SEED0 + k
  * (eval_uniform_clients) and the paper's 4 robots (start positions, speeds 0.5-0.8 m/s).
- * fig5: the mean arrival time H/N (s) of every method from the paper's start positions:
+ * fig5: the mean arrival time H / total weight (s; the instances have unit weights, so H / N)
+ *   of every method from the paper's start positions:
  *   gradient (eval_gradient), kmeans (eval_kmeans, then H with the speeds), paper, exact and
  *   global (tsc_opt, defaults; global seeded with the instance's seed).
  * lemma1: the paper's mean iteration (tsc_opt paper, up to 1000 updates) and its H after

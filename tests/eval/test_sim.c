@@ -2,10 +2,12 @@
  * bus) deploy for real, deterministically, and account for every frame. */
 #include <check.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "../bench/reg/reg_sim.h"
+#include "dispatch/tsc_dsp_log.h"
 #include "sim/tsc_sim.h"
 
 static tsc_sim_rig_t rig;
@@ -245,6 +247,176 @@ START_TEST(planning_latency_delays_the_first_waypoint)
 }
 END_TEST
 
+/* ---- paper mode does not depend on scheduling ------------------------------------------ */
+
+#define FIG4_CLIENTS_MAX 400u
+static double f4x[FIG4_CLIENTS_MAX], f4y[FIG4_CLIENTS_MAX], f4w[FIG4_CLIENTS_MAX];
+
+/* The Fig. 4 scenario of make demo: 200 clients, four unicycles at 0.5 to 0.8 m/s. */
+static size_t fig4(tsc_sim_robot_t robots[4])
+{
+    FILE *f = fopen("tests/demo/scenarios/fig4-clients.csv", "r");
+    ck_assert_ptr_nonnull(f);
+    size_t n = 0;
+    ck_assert_int_eq(fscanf(f, "x,y "), 0);
+    while (n < FIG4_CLIENTS_MAX && fscanf(f, "%lf,%lf ", &f4x[n], &f4y[n]) == 2) {
+        f4w[n++] = 1.0;
+    }
+    fclose(f);
+    f = fopen("tests/demo/scenarios/fig4-robots.csv", "r");
+    ck_assert_ptr_nonnull(f);
+    ck_assert_int_eq(fscanf(f, "id,x,y,theta,speed "), 0);
+    for (size_t i = 0; i < 4; i++) {
+        unsigned id;
+        ck_assert_int_eq(fscanf(f, "%u,%lf,%lf,%lf,%lf ", &id, &robots[i].x_m, &robots[i].y_m, &robots[i].theta_rad,
+                                &robots[i].speed_m_s), 5);
+        robots[i].node_id = (uint8_t)id;
+        robots[i].radius_m = 0.0;
+    }
+    fclose(f);
+    return n;
+}
+
+/* tsc-plan --method paper from the start poses. */
+static double paper_offline(size_t n, const tsc_sim_robot_t robots[4])
+{
+    tsc_opt_config_t oc;
+    tsc_opt_config_default(&oc, TSC_OPT_PAPER);
+    double sx[4], sy[4], sp[4], fx[4], fy[4];
+    size_t count[4];
+    static uint32_t assign[FIG4_CLIENTS_MAX];
+    for (size_t i = 0; i < 4; i++) {
+        sx[i] = robots[i].x_m;
+        sy[i] = robots[i].y_m;
+        sp[i] = robots[i].speed_m_s;
+    }
+    const tsc_opt_clients_t c = {n, f4x, f4y, f4w};
+    const tsc_opt_robots_t r = {4u, sx, sy, sp};
+    const size_t work_size = tsc_opt_work_size(&oc, n, 4u);
+    void *work = malloc(work_size);
+    ck_assert_ptr_nonnull(work);
+    tsc_opt_result_t res = {fx, fy, NULL, NULL, NULL, assign, count, 0u, 0u, 0.0, 0.0, 0.0, false};
+    ck_assert_int_eq(tsc_opt_solve(&oc, &c, &r, work, work_size, &res), TSC_OPT_OK);
+    free(work);
+    ck_assert(res.converged);
+    return res.H_s;
+}
+
+/* Where the paper's iteration ends must not depend on how the host schedules the robots and
+ * the planner: a run without delays and runs whose robots pause (up to 0.6 s, twice a second:
+ * their clocks fall a third behind the host's, as tsc-robot-sil's do on a loaded machine)
+ * and whose plans take up to 2 s more plan the same final iterate, within 1 % of tsc-plan
+ * --method paper from the same starts, and the fleet ends there. */
+START_TEST(paper_mode_ends_where_tsc_plan_does_whatever_the_scheduling)
+{
+    tsc_sim_robot_t robots[4];
+    const size_t n = fig4(robots);
+    ck_assert_uint_eq(n, 200u);
+    const double H_paper = paper_offline(n, robots);
+    double H_first = 0.0;
+    uint32_t jobs_first = 0u;
+    for (uint32_t seed = 0; seed <= 4u; seed++) {
+        tsc_sim_config_t cfg;
+        tsc_sim_config_default(&cfg);
+        cfg.dsp.mode = TSC_DSP_MODE_PAPER;
+        tsc_opt_config_default(&cfg.dsp.opt, TSC_OPT_PAPER);
+        cfg.profile = TSC_PROFILE_UNICYCLE;
+        cfg.dsp.profile = (int)TSC_WIRE_PROFILE_UNICYCLE;
+        cfg.stop = false;
+        if (seed > 0u) {
+            cfg.stall_max_s = 0.6;
+            cfg.stall_rate_hz = 2.0;
+            cfg.plan_jitter_s = 2.0;
+            cfg.delay_seed = seed;
+        }
+        const tsc_dsp_clients_t c = {n, n, f4x, f4y, f4w};
+        char err[256];
+        tsc_sim_t *s = tsc_sim_new(&cfg, &c, robots, 4u, err, sizeof err);
+        ck_assert_msg(s != NULL, "%s", err);
+        ck_assert_int_eq(tsc_sim_run(s), 0);
+        const tsc_sim_stats_t st = tsc_sim_stats(s);
+        const tsc_dsp_t *d = tsc_sim_dsp(s);
+        ck_assert(st.deployed);
+        ck_assert_uint_eq(d->epochs, 1u); /* no robot lost on the way: one epoch, iterated */
+        if (seed == 0u) {
+            H_first = d->H_planned_s;
+            jobs_first = st.jobs;
+            ck_assert_uint_eq(st.stalls, 0u);
+        } else {
+            ck_assert_double_gt(st.stalled_s, 0.3 * 4.0 * st.end_s); /* a third of every robot's time */
+            ck_assert(d->H_planned_s == H_first);          /* the same plan, to the bit */
+            ck_assert_uint_eq(st.jobs, jobs_first);
+        }
+        ck_assert_msg(fabs(d->H_planned_s - H_paper) <= 0.01 * H_paper, "seed %u: planned H %.3f, tsc-plan %.3f",
+                      seed, d->H_planned_s, H_paper);
+        double px[4], py[4];
+        const double H_true = tsc_sim_final(s, px, py, NULL, NULL);
+        ck_assert_msg(fabs(H_true - H_paper) <= 0.01 * H_paper, "seed %u: true H %.3f, tsc-plan %.3f", seed, H_true,
+                      H_paper);
+        tsc_sim_free(s);
+    }
+}
+END_TEST
+
+/* The number after `key` in text (a log line or the summary), NAN if absent. */
+static double number_after(const char *text, const char *key)
+{
+    const char *at = strstr(text, key);
+    return at != NULL ? strtod(at + strlen(key), NULL) : (double)NAN;
+}
+
+/* One definition of the mean arrival time, H / total client weight, with unequal weights:
+ * the dispatcher's "plan" and "deployed" lines, summary.json and tsc-plan's figure agree,
+ * and differ from H / the number of clients. */
+START_TEST(mean_arrival_is_weighted_everywhere)
+{
+    tsc_dsp_clients_t c = clients();
+    double total = 0.0;
+    for (size_t j = 0; j < N_CLIENTS; j++) {
+        cw[j] = j % 3u == 0u ? 4.0 : 0.5; /* weights 0.5 and 4, summing to 50 */
+        total += cw[j];
+    }
+    ck_assert_double_eq(total, 50.0);
+    tsc_sim_config_t cfg = kobuki_config(TSC_DSP_MODE_DIRECT);
+    char err[256];
+    tsc_sim_t *s = tsc_sim_new(&cfg, &c, ROBOTS, 2u, err, sizeof err);
+    ck_assert_msg(s != NULL, "%s", err);
+    ck_assert_int_eq(tsc_sim_run(s), 0);
+    const tsc_dsp_t *d = tsc_sim_dsp(s);
+    double plan_mean = NAN, deployed_mean = NAN, deployed_H = NAN;
+    for (size_t k = 0; k < d->n_events; k++) {
+        if (d->events[k].type == TSC_DSP_EV_PLAN) {
+            plan_mean = number_after(d->events[k].detail, "planned (mean arrival ");
+        } else if (d->events[k].type == TSC_DSP_EV_DEPLOYED) {
+            deployed_mean = number_after(d->events[k].detail, "mean arrival ");
+            deployed_H = number_after(d->events[k].detail, ": H ");
+        }
+    }
+    ck_assert_double_eq_tol(plan_mean, d->H_planned_s / total, 6e-4);
+    ck_assert_double_eq_tol(deployed_mean, deployed_H / total, 6e-4);
+    ck_assert_double_gt(fabs(d->H_planned_s / N_CLIENTS - d->H_planned_s / total), 0.1 * d->H_planned_s / total);
+    /* summary.json */
+    char *json = NULL;
+    size_t len = 0;
+    FILE *f = open_memstream(&json, &len);
+    ck_assert_ptr_nonnull(f);
+    const tsc_dsp_log_meta_t meta = {"weighted", "sim", 1.0, 0u, NULL, -1};
+    ck_assert_int_eq(tsc_dsp_log_summary(f, d, &meta), 0);
+    fclose(f);
+    const double H_final = number_after(json, "\"H_final_s\": ");
+    ck_assert_double_eq_tol(number_after(json, "\"mean_arrival_s\": "), H_final / total, 1e-9);
+    free(json);
+    /* tsc-plan's figure at the same positions (tsc_opt: H / weight_total) */
+    double px[2], py[2];
+    const double H_true = tsc_sim_final(s, px, py, NULL, NULL);
+    ck_assert_double_eq_tol(tsc_dsp_mean_arrival_s(&d->clients, H_true), H_true / total, 1e-12);
+    tsc_sim_free(s);
+    for (size_t j = 0; j < N_CLIENTS; j++) {
+        cw[j] = 1.0;
+    }
+}
+END_TEST
+
 START_TEST(gives_up_at_max_time)
 {
     tsc_sim_config_t cfg = kobuki_config(TSC_DSP_MODE_DIRECT);
@@ -296,6 +468,8 @@ static Suite *sim_suite(void)
     tcase_add_test(tf, direct_mode_deploys_stops_and_agrees_with_the_plan);
     tcase_add_test(tf, runs_are_deterministic);
     tcase_add_test(tf, paper_mode_deploys_through_iterations);
+    tcase_add_test(tf, paper_mode_ends_where_tsc_plan_does_whatever_the_scheduling);
+    tcase_add_test(tf, mean_arrival_is_weighted_everywhere);
     tcase_add_test(tf, planning_latency_delays_the_first_waypoint);
     tcase_add_test(tf, gives_up_at_max_time);
     tcase_add_test(tf, refusals_say_why);

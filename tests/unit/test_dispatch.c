@@ -654,6 +654,16 @@ START_TEST(test_refused_frames_and_other_host)
 }
 END_TEST
 
+static void fx_status(fx_t *fx, uint8_t node, uint8_t state, uint8_t seq)
+{
+    tsc_status_msg_t st = {.state = state, .seq = seq, .final = false, .radius_m = 0.18f};
+    tsc_can_frame_t f;
+    ck_assert_int_eq(tsc_status_pack(&st, node, &f, NULL), TSC_CODEC_OK);
+    fx_rx(fx, &f);
+}
+
+/* Step 2 ends on the arrival report and a pose heard after it, never on a clock: past the
+ * bound the late robots are named once and waited for. */
 START_TEST(test_paper_mode_step_waits_for_arrival)
 {
     fx_t fx;
@@ -669,25 +679,37 @@ START_TEST(test_paper_mode_step_waits_for_arrival)
     ck_assert(!r->link.wp[0].final); /* one iteration of the mean from (0,0) moved far */
     uint16_t e = fx.d->epoch;
     fx_wp_ack(&fx, 1u, wp_ack(e, 0u, TSC_WIRE_RESULT_OK));
-    /* no arrival reported: the next iteration waits for the Step 2 bound */
+    /* the Step 2 bound: leg + eta leg + the slack */
     double leg_s = hypot(r->target_x_m, r->target_y_m) / 0.5;
-    uint64_t bound_us = (uint64_t)(1e6 * (1.5 * leg_s)) + TSC_DSP_STEP_SLACK_MS * MS; /* leg + eta leg */
+    uint64_t bound_us = (uint64_t)(1e6 * (1.5 * leg_s)) + TSC_DSP_STEP_SLACK_MS * MS;
     ck_assert_uint_le(fx.d->step_deadline_us - (fx.now + bound_us) + 1u, 2u);
-    while (fx.now + 100u * MS < fx.d->step_deadline_us) {
-        fx_pose(&fx, 1u, 0.0f, 0.0f);
+    /* no arrival: three times the bound passes without a step; the late robot is named once */
+    const uint64_t until = fx.d->step_deadline_us + 2u * bound_us;
+    while (fx.now < until) {
+        fx_pose(&fx, 1u, 0.3f, 0.1f);
+        fx_status(&fx, 1u, TSC_WIRE_STATE_TRACKING, 0u);
         fx_tick(&fx, 100u);
         ck_assert_ptr_null(out_g.job);
     }
-    /* arrival (HOLD at seq 0) ends Step 2 at once */
-    tsc_status_msg_t st = {.state = TSC_WIRE_STATE_HOLD, .seq = 0u, .final = false, .radius_m = 0.18f};
-    tsc_can_frame_t f;
-    ck_assert_int_eq(tsc_status_pack(&st, 1u, &f, NULL), TSC_CODEC_OK);
-    fx_pose(&fx, 1u, (float)r->target_x_m, (float)r->target_y_m);
-    fx_rx(&fx, &f);
+    size_t late = 0;
+    for (size_t k = 0; k < fx.d->n_events; k++) {
+        late += strstr(fx.d->events[k].detail, "robots 1 not arrived within the Step 2 bound; waiting") != NULL;
+    }
+    ck_assert_uint_eq(late, 1u);
+    /* HOLD at seq 0 with the pose before it: not yet (that pose may be from the way in) */
+    fx_pose(&fx, 1u, (float)r->target_x_m + 0.5f, (float)r->target_y_m);
+    fx.now += 1000u;
+    fx_status(&fx, 1u, TSC_WIRE_STATE_HOLD, 0u);
+    fx_tick(&fx, 1u);
+    ck_assert_ptr_null(out_g.job);
+    /* a pose after the status: the step goes out; stopped 0.5 m off (held up on the way),
+     * it iterates from where it stands */
+    fx_pose(&fx, 1u, (float)r->target_x_m + 0.5f, (float)r->target_y_m);
     fx_tick(&fx, 1u);
     ck_assert_ptr_nonnull(out_g.job);
     ck_assert_int_eq(out_g.job->kind, TSC_DSP_JOB_STEP);
     ck_assert_uint_eq(out_g.job->cfg.max_iter, 1u);
+    ck_assert_double_eq_tol(out_g.job->px_m[0], r->target_x_m + 0.5, 1e-3);
     ck_assert(fx_plan(&fx));
     ck_assert_uint_eq(r->link.n_wp, 2u); /* seq 1 of the same epoch */
     ck_assert_uint_eq(fx.d->epoch, e);
@@ -710,12 +732,17 @@ START_TEST(test_paper_mode_stall_ends_at_the_best_iterate)
     tsc_dsp_robot_t *r = &fx.d->robots[1];
     double mx = r->target_x_m, my = r->target_y_m; /* iterate 1: the clients' mean */
     for (uint32_t k = 2u; k <= 1u + TSC_DSP_STALL_ITERS; k++) {
-        ck_assert(!r->link.wp[r->link.n_wp - 1u].final);
-        while (out_g.job == NULL) { /* no arrival reported: Step 2 ends at its bound */
-            fx_pose(&fx, 1u, 0.0f, 0.0f);
-            fx_tick(&fx, 100u);
-        }
+        const tsc_dsp_wp_t *wp = &r->link.wp[r->link.n_wp - 1u];
+        ck_assert(!wp->final);
+        fx_wp_ack(&fx, 1u, wp_ack(fx.d->epoch, wp->seq, TSC_WIRE_RESULT_OK));
+        fx.now += 1000u;
+        fx_status(&fx, 1u, TSC_WIRE_STATE_HOLD, wp->seq); /* arrived, 3 cm off */
+        fx_pose(&fx, 1u, (float)r->target_x_m + 0.03f, (float)r->target_y_m);
+        fx_tick(&fx, 1u);
         tsc_dsp_job_t *job = out_g.job;
+        ck_assert_ptr_nonnull(job);
+        /* within the arrival radius: Step 3 from the iterate itself, P(t_k+1) = P^k+1 */
+        ck_assert(job->px_m[0] == r->target_x_m && job->py_m[0] == r->target_y_m);
         ck_assert_int_eq(tsc_dsp_job_run(job), TSC_OPT_OK);
         job->tx_m[0] = mx + ((k % 2u) != 0u ? 2.0 : -2.0); /* a worse point each time */
         job->ty_m[0] = my;

@@ -209,7 +209,7 @@ def _h(ax, run, letter):
         ax.step(t, [h[2] / total for h in run.H], where="post", color="tab:red", lw=1.2, ls="--",
                 label="planned")
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("H / clients [s]" if run.clients else "H [s]")
+    ax.set_ylabel("H / total client weight [s]" if run.clients else "H [s]")
     ax.set_title(f"({letter}) mean time to reach a client")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")

@@ -32,6 +32,10 @@
 #define TABLE_PERIOD_S 0.25 /* terminal redraw, wall seconds */
 #define LOOP_GAP_MS 50u     /* simulated: frames are taken in batches at most this far apart */
 #define SETTLE_MS 1000u     /* --until-deployed: simulated time logged after deployment (a Kobuki brakes) */
+/* A pass that comes this much later than the loop's longest sleep (0.1 s wall) means the
+ * host did not run us: simulated time pauses for the excess, as tsc-robot-sil's does, so a
+ * host that stalls the dispatcher and the SIL robots together loses no robot for it. */
+#define LATE_PASS_S 0.25
 
 static volatile sig_atomic_t stop_signals;
 
@@ -98,6 +102,7 @@ typedef struct {
     tsc_can_frame_t backlog[TX_BACKLOG];
     size_t n_backlog;
     double wall0;
+    double paused_s;      /* wall time simulated time stood still: the host did not run us */
     bool table;           /* stdout is a terminal: redraw a table */
     int table_lines;
     double next_table_wall;
@@ -390,8 +395,15 @@ static void wait_for_work(app_t *a, double last_pass_wall)
 static void run(app_t *a)
 {
     bool stop_sent = false;
+    double last_wall = mono_s();
     while (!a->done) {
         double pass_wall = mono_s();
+        if (pass_wall - last_wall > LATE_PASS_S) {
+            double excess = pass_wall - last_wall - 0.1;
+            a->wall0 += excess;
+            a->paused_s += excess;
+        }
+        last_wall = pass_wall;
         if (stop_signals > 0 && !stop_sent) {
             stop_sent = true;
             tsc_dsp_stop(a->d, sim_now_us(a), &a->out);
@@ -432,9 +444,9 @@ static void final_report(app_t *a, uint64_t now_us)
     }
     const tsc_dsp_t *d = a->d;
     double H = tsc_dsp_H_measured(d);
-    printf("%s: %s, epoch %u, H %.3f s at the measured poses%s%s\n", PROG,
-           d->deployed ? "deployed" : "not deployed", d->epoch, H, a->logs.dir[0] != '\0' ? ", logs in " : "",
-           a->logs.dir);
+    printf("%s: %s, epoch %u, H %.3f s at the measured poses%s%s; simulated time paused %.1f s (the host did "
+           "not run the dispatcher)\n", PROG, d->deployed ? "deployed" : "not deployed", d->epoch, H,
+           a->logs.dir[0] != '\0' ? ", logs in " : "", a->logs.dir, a->paused_s);
 }
 
 static int setup(app_t *a, const tsc_dispatch_opts_t *o)

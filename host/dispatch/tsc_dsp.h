@@ -22,17 +22,17 @@
  *    optimum as one final waypoint per robot; after arrival the optimum is recomputed from
  *    the measured poses and the fleet is deployed when it moves less than tolerance_m.
  *    paper mode: one optimizer iteration per waypoint from the measured poses (Step 1),
- *    sent, then waited for until every robot reports it reached, so that P(t_k+1) = P^k+1
- *    as the paper assumes (Step 2), at most max_i (rho_i/lambda_i + delta_k,i) + 1 s with
- *    delta_k = eta rho/lambda (eq. 22: the robots' heading settles within delta_k, then
- *    they drive straight at constant speed); then the next iteration from the measured
- *    poses (Step 3). The iterate that moves less than tolerance_m (or the max_iter-th) is
- *    sent with Final = 1. Measured poses lie within the arrival radius of the iterates, so a
- *    client on a cell border may flip between robots from one iteration to the next and the
- *    iterates circle (one flip moves a mean by about a cell's size / its client count): when
- *    TSC_DSP_STALL_ITERS iterations bring no better planned H, the best iterate is sent as
- *    the final one. (Waiting delta_k alone, which is shorter than the leg for eta < 1, was
- *    measured not to converge at all: iterates from mid-leg poses jitter by 0.1-0.4 m.)
+ *    sent, then waited for until every robot reports it reached and a pose is heard after
+ *    that report (Step 2: no clock ends it; robots still on the way after max_i (rho_i/lambda_i
+ *    + delta_k,i) + 1 s, delta_k = eta rho/lambda of eq. 22, are named once in an event); then
+ *    the next iteration (Step 3) from where the robots stopped, a robot within the arrival
+ *    radius (+ TSC_DSP_AT_TARGET_SLACK_M) of its iterate counting as at it, the paper's
+ *    P(t_k+1) = P^k+1 (from the raw poses, mm-scale differences decided between the paper's
+ *    fixed point and another 10 % worse: dispatch/README.md). The iterate that moves less than
+ *    tolerance_m (or the max_iter-th) is sent with Final = 1; when TSC_DSP_STALL_ITERS
+ *    iterations bring no better planned H (the iterates circle), the best iterate is sent as
+ *    the final one. The plan thus depends on the clients and the start poses only, not on how
+ *    fast the host runs.
  *  - Faults: a robot silent for lost_timeout_ms is lost; its clients are re-planned among
  *    the rest (new epoch). A robot heard again, rebooted, released from ESTOP or that
  *    dropped its plan (SAFE_STOP or IDLE after adopting the epoch) is configured again and

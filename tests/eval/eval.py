@@ -525,8 +525,10 @@ min(pi, 2 (0.7 - v)/0.23) rad/s, unicycle pi rad/s; 100 Hz loop; p 0.75, q 2, k 
 Ideal unicycle: arrived = within 0.02 m on a loop tick; path/bound over the runs that pass
 within 1 mm (a target just inside the turning circle can be passed within 1 mm on a path
 shorter than the exact-hit bound). Plant: the whole robot from rest, one final waypoint over
-CAN; arrived = the node reports HOLD; path/bound = (true path to HOLD + the distance left
-then) / bound. The bound assumes the cruise speed all along, but the Kobuki base accelerates
+CAN, the robot loop driving the Kobuki as kobuki_core does (base commands at most 50 Hz,
+acceleration limiter 0.5 m/s^2 and 3.5 rad/s^2 speeding up, 0.6 and 4.2 braking;
+firmware/robot/tsc_robot.h); arrived = the node reports HOLD; path/bound = (true path to HOLD
++ the distance left then) / bound. The bound assumes the cruise speed all along, but the Kobuki base accelerates
 from rest at 0.3 m/s^2 and turns tighter than r_min while slow, so on the plant a ratio can be
 well below 1 (short targets at the higher speeds). "at rest": where the base comes to a standstill
 after HOLD (it coasts when HOLD comes while it still moves).

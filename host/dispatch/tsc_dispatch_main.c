@@ -32,10 +32,10 @@
 #define TABLE_PERIOD_S 0.25 /* terminal redraw, wall seconds */
 #define LOOP_GAP_MS 50u     /* simulated: frames are taken in batches at most this far apart */
 #define SETTLE_MS 1000u     /* --until-deployed: simulated time logged after deployment (a Kobuki brakes) */
-/* A pass that comes this much later than the loop's longest sleep (0.1 s wall) means the
- * host did not run us: simulated time pauses for the excess, as tsc-robot-sil's does, so a
- * host that stalls the dispatcher and the SIL robots together loses no robot for it. */
-#define LATE_PASS_S 0.25
+/* A sleep that ends this much later than asked means the host did not run us: simulated time
+ * pauses for the excess, as tsc-robot-sil's does, so a host that stalls the dispatcher and
+ * the SIL robots together loses no robot for it. */
+#define LATE_WAKE_S 0.15
 
 static volatile sig_atomic_t stop_signals;
 
@@ -103,6 +103,7 @@ typedef struct {
     size_t n_backlog;
     double wall0;
     double paused_s;      /* wall time simulated time stood still: the host did not run us */
+    uint64_t last_now_us; /* the latest simulated time handed out */
     bool table;           /* stdout is a terminal: redraw a table */
     int table_lines;
     double next_table_wall;
@@ -120,10 +121,12 @@ typedef struct {
     double next_file_wall;
 } app_t;
 
-static uint64_t sim_now_us(const app_t *a)
+static uint64_t sim_now_us(app_t *a)
 {
     double t = (mono_s() - a->wall0) * a->o->speedup * 1e6;
-    return t > 0.0 ? (uint64_t)t : 0u;
+    uint64_t now = t > 0.0 ? (uint64_t)t : 0u;
+    a->last_now_us = now > a->last_now_us ? now : a->last_now_us; /* never back after a pause */
+    return a->last_now_us;
 }
 
 static void table_erase(app_t *a)
@@ -387,7 +390,14 @@ static void wait_for_work(app_t *a, double last_pass_wall)
         wait_s = batch_left; /* frames wait for the next batch, at most LOOP_GAP_MS */
     }
     int ms = (int)ceil(wait_s * 1000.0);
-    if (poll(fds, n, ms) > 0 && a->stdin_open && (fds[1].revents & (POLLIN | POLLHUP)) != 0) {
+    double asleep = mono_s();
+    int ready = poll(fds, n, ms);
+    double late_s = mono_s() - asleep - (double)ms / 1000.0;
+    if (late_s > LATE_WAKE_S) {
+        a->wall0 += late_s;
+        a->paused_s += late_s;
+    }
+    if (ready > 0 && a->stdin_open && (fds[1].revents & (POLLIN | POLLHUP)) != 0) {
         read_stdin(a);
     }
 }
@@ -395,15 +405,8 @@ static void wait_for_work(app_t *a, double last_pass_wall)
 static void run(app_t *a)
 {
     bool stop_sent = false;
-    double last_wall = mono_s();
     while (!a->done) {
         double pass_wall = mono_s();
-        if (pass_wall - last_wall > LATE_PASS_S) {
-            double excess = pass_wall - last_wall - 0.1;
-            a->wall0 += excess;
-            a->paused_s += excess;
-        }
-        last_wall = pass_wall;
         if (stop_signals > 0 && !stop_sent) {
             stop_sent = true;
             tsc_dsp_stop(a->d, sim_now_us(a), &a->out);

@@ -32,10 +32,12 @@
 #define TABLE_PERIOD_S 0.25 /* terminal redraw, wall seconds */
 #define LOOP_GAP_MS 50u     /* simulated: frames are taken in batches at most this far apart */
 #define SETTLE_MS 1000u     /* --until-deployed: simulated time logged after deployment (a Kobuki brakes) */
-/* A sleep that ends this much later than asked means the host did not run us: simulated time
- * pauses for the excess, as tsc-robot-sil's does, so a host that stalls the dispatcher and
- * the SIL robots together loses no robot for it. */
-#define LATE_WAKE_S 0.15
+/* The loop reads the clock at least every MAX_SLEEP_S (its longest sleep) plus a pass's work;
+ * a gap beyond that by LATE_S means the host did not run us: simulated time pauses for it, as
+ * tsc-robot-sil's does, so a host that stalls the dispatcher and the SIL robots together loses
+ * no robot for it. */
+#define MAX_SLEEP_S 0.1
+#define LATE_S 0.15
 
 static volatile sig_atomic_t stop_signals;
 
@@ -104,6 +106,7 @@ typedef struct {
     double wall0;
     double paused_s;      /* wall time simulated time stood still: the host did not run us */
     uint64_t last_now_us; /* the latest simulated time handed out */
+    double last_read_wall; /* when the clock was last read (0: not yet) */
     bool table;           /* stdout is a terminal: redraw a table */
     int table_lines;
     double next_table_wall;
@@ -123,7 +126,14 @@ typedef struct {
 
 static uint64_t sim_now_us(app_t *a)
 {
-    double t = (mono_s() - a->wall0) * a->o->speedup * 1e6;
+    double wall = mono_s();
+    double gap_s = wall - a->last_read_wall;
+    if (a->last_read_wall > 0.0 && gap_s > MAX_SLEEP_S + LATE_S) {
+        a->wall0 += gap_s - MAX_SLEEP_S;
+        a->paused_s += gap_s - MAX_SLEEP_S;
+    }
+    a->last_read_wall = wall;
+    double t = (wall - a->wall0) * a->o->speedup * 1e6;
     uint64_t now = t > 0.0 ? (uint64_t)t : 0u;
     a->last_now_us = now > a->last_now_us ? now : a->last_now_us; /* never back after a pause */
     return a->last_now_us;
@@ -362,7 +372,8 @@ static void progress(app_t *a, uint64_t now_us)
     }
 }
 
-/* Sleeps until the core is due, a frame batch is due, stdin or the planner has something. */
+/* Sleeps until the core is due, a frame batch is due, stdin or the planner has something
+ * (at most MAX_SLEEP_S). */
 static void wait_for_work(app_t *a, double last_pass_wall)
 {
     double S = a->o->speedup;
@@ -371,7 +382,7 @@ static void wait_for_work(app_t *a, double last_pass_wall)
     double wait_s = due > now ? (double)(due - now) / 1e6 / S : 0.0;
     double gap_s = (double)LOOP_GAP_MS / 1000.0 / S;
     double batch_left = last_pass_wall + gap_s - mono_s();
-    wait_s = wait_s > 0.1 ? 0.1 : wait_s;
+    wait_s = wait_s > MAX_SLEEP_S ? MAX_SLEEP_S : wait_s;
     if (a->table && !a->o->quiet) {
         wait_s = wait_s > TABLE_PERIOD_S ? TABLE_PERIOD_S : wait_s;
     }
@@ -390,14 +401,7 @@ static void wait_for_work(app_t *a, double last_pass_wall)
         wait_s = batch_left; /* frames wait for the next batch, at most LOOP_GAP_MS */
     }
     int ms = (int)ceil(wait_s * 1000.0);
-    double asleep = mono_s();
-    int ready = poll(fds, n, ms);
-    double late_s = mono_s() - asleep - (double)ms / 1000.0;
-    if (late_s > LATE_WAKE_S) {
-        a->wall0 += late_s;
-        a->paused_s += late_s;
-    }
-    if (ready > 0 && a->stdin_open && (fds[1].revents & (POLLIN | POLLHUP)) != 0) {
+    if (poll(fds, n, ms) > 0 && a->stdin_open && (fds[1].revents & (POLLIN | POLLHUP)) != 0) {
         read_stdin(a);
     }
 }
@@ -433,6 +437,7 @@ static void run(app_t *a)
         watch_clients(a);
         progress(a, now);
         wait_for_work(a, pass_wall);
+        (void)sim_now_us(a); /* a stall in the sleep is paused before anything reads the clock */
     }
 }
 

@@ -350,18 +350,34 @@ def test_killed_dispatcher_every_robot_stops_then_a_new_one_takes_over():
 # ---- paper mode, clients changing, SIGINT -------------------------------------------------------
 
 def test_paper_mode_sends_one_waypoint_per_iteration():
+    """Paper mode iterates to where tsc-plan --method paper ends, even when the host stops the
+    whole fleet and the dispatcher for 1.5 s of wall time (6 s simulated, past the 3 s lost
+    timeout) in the middle: every clock pauses, no robot is lost, the plan is the same."""
     log = OUT / "paper"
     fleet = Fleet("fig4-small", "paper")
     d = Dispatch(["--clients", str(SCEN / "fig4-small-clients.csv"), "--robots-file",
                   str(SCEN / "fig4-small-robots.csv"), "--robots", "4", "--mode", "paper", "--until-deployed",
                   "--timeout", "200"], log)
+    stalled = d.wait_line("iteration 2:", 60.0) > 0
+    if stalled:
+        procs = [d.p] + list(fleet.procs.values())
+        for p in procs:
+            p.send_signal(signal.SIGSTOP)
+        time.sleep(1.5)
+        for p in procs:
+            p.send_signal(signal.SIGCONT)
     rc = d.wait(120)
     fleet.stop()
     assert rc == 0, d.stderr()
+    assert stalled, d.stderr()
     s = load_summary(log)
     assert s["mode"] == "paper" and s["method"] == "paper"
-    epoch = s["epoch"]  # the last plan's; an earlier one only if a pause forced a re-plan
-    iterations = [e for e in s["events"] if e["type"] == "iteration" and e["detail"].startswith(f"epoch {epoch} ")]
+    assert not [e for e in s["events"] if e["type"] == "lost"], "a stalled host lost a robot"
+    assert "simulated time paused" in d.out and float(d.out.split("time paused ")[1].split(" s")[0]) >= 1.0, d.out
+    epoch = s["epoch"]
+    assert epoch == 1, "a re-plan restarted the iteration"
+    iterations = [e for e in s["events"] if e["type"] == "iteration" and e["detail"].startswith(f"epoch {epoch} ")
+                  and "moved" in e["detail"]]
     assert iterations and "final" in iterations[-1]["detail"]
     for r in s["robots"]:
         w = [x for x in r["waypoints"] if x["epoch"] == epoch]
@@ -369,16 +385,11 @@ def test_paper_mode_sends_one_waypoint_per_iteration():
         assert [x["seq"] for x in w] == list(range(len(w)))
         assert [x["final"] for x in w] == [False] * (len(w) - 1) + [True]
         assert all(a["t"] <= b["t"] for a, b in zip(w, w[1:]))
-    # converged (the final iterate moved less than the tolerance, 0.05 m), or stalled (no
-    # better planned H for 5 iterations: the best iterate was sent as the final one)
-    last = iterations[-1]["detail"]
-    moved = float(last.split("moved ")[1].split(" m")[0])
-    assert moved < 0.05 or "no better than iteration" in last, last
-    # Iterating from measured poses (within the arrival radius of the iterates) may settle in
-    # another fixed point of the mean than tsc-plan's exact iterates: bounds, not equality.
+    # Step 3 iterates from the iterates the robots reached (within the arrival radius), so the
+    # epoch is tsc-plan's own iteration: the same final H, to within the arrival radius.
     H_paper = tsc_plan_H(SCEN / "fig4-small-clients.csv", SCEN / "fig4-small-robots.csv", "paper")
-    H_global = tsc_plan_H(SCEN / "fig4-small-clients.csv", SCEN / "fig4-small-robots.csv", "global")
-    assert 0.99 * H_global <= s["H_final_s"] <= 1.15 * H_paper, (s["H_final_s"], H_paper, H_global)
+    assert abs(s["H_final_s"] - H_paper) <= 0.01 * H_paper, (s["H_final_s"], H_paper)
+    assert abs(s["H_planned_s"] - H_paper) <= 0.01 * H_paper, (s["H_planned_s"], H_paper)
 
 
 def test_clients_change_while_running_then_sigint_stops_the_fleet():

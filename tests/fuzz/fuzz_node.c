@@ -4,7 +4,7 @@
  * queues a CAN frame (raw bytes with a real or random id, or a well-formed command built from
  * the input) or runs loop steps with a base sample from a small kinematic plant that drives
  * the node's own commands (so waypoints are really reached), with optional encoder glitches,
- * base events, missing samples, time gaps and health figures.
+ * base events, missing samples, time gaps and health figures (the base's identity too).
  *
  * After every step the target checks, beside ASan/UBSan:
  *   - n_tx <= TSC_NODE_TX_MAX; every sent frame is a robot-to-host message of this node that
@@ -266,7 +266,7 @@ static sent_t check_sent(bool first_step)
         const tsc_codec_msg_t *m = tsc_proto_find(f->id, f->flags);
         FUZZ_CHECK(m != NULL && is_robot_message(m), "sent id 0x%03x flags %u",
                    (unsigned)f->id, f->flags);
-        float values[16];
+        float values[TSC_PROTO_SIGNALS_MAX];
         uint8_t node = 0xFFu;
         tsc_codec_fault_t fault = {NULL, 0u};
         const int rc = tsc_codec_decode(m, f, values, &node, &fault);
@@ -279,6 +279,11 @@ static sent_t check_sent(bool first_step)
         if (m == &tsc_robot_heartbeat_desc &&
             values[TSC_ROBOT_HEARTBEAT_SIG_STATE - 1u] == (float)TSC_WIRE_STATE_BOOT) {
             announced = true;
+        }
+        if (m == &tsc_diag_desc && values[TSC_DIAG_SIG_DIAG_PAGE - 1u] == (float)TSC_WIRE_DIAG_PAGE_BASE &&
+            values[TSC_DIAG_SIG_BASE_INFO - 1u] != (float)TSC_WIRE_BASE_INFO_IDENTIFIED) {
+            FUZZ_CHECK(values[TSC_DIAG_SIG_HW_MAJOR - 1u] == 0.0f && values[TSC_DIAG_SIG_FW_PATCH - 1u] == 0.0f,
+                       "versions sent for a base that is not identified");
         }
     }
     FUZZ_CHECK(!first_step || announced, "first step sent no boot-up heartbeat");
@@ -428,6 +433,13 @@ static void op_steps(fuzz_in_t *in, uint8_t op)
         step_in.health.bus_off_count = fuzz_u32(in);
         step_in.health.base_bytes_dropped = fuzz_u32(in);
         step_in.health.loop_overruns = fuzz_u32(in);
+        step_in.health.can_rx_overruns = fuzz_u32(in);
+        step_in.health.base_rx_overruns = fuzz_u32(in);
+        step_in.health.base_rx_errors = fuzz_u32(in);
+        step_in.health.base_info = fuzz_u8(in); /* any value: the node clamps it */
+        step_in.health.base_hardware = fuzz_u32(in);
+        step_in.health.base_firmware = fuzz_u32(in);
+        step_in.health.base_unique_id[fuzz_u8(in) % 3u] = fuzz_u32(in);
     }
     const uint64_t period_us = tsc_node_loop_period_us(&rig.node);
     uint64_t dt_us = (fl & 0x08u) ? 10000u * (1u + (uint64_t)fuzz_u8(in)) : period_us;

@@ -164,6 +164,9 @@ static bool same_u(unsigned field, float value)
     return (float)field == value;
 }
 
+/* The generic value of signal SIG of message MSG (generated 1-based indices). */
+#define V(MSG, SIG) v[TSC_##MSG##_SIG_##SIG - 1u]
+
 static void check_typed(const tsc_codec_msg_t *m, const tsc_can_frame_t *f, int rc, const float *v)
 {
     if (m == &tsc_estop_desc) {
@@ -172,7 +175,7 @@ static void check_typed(const tsc_codec_msg_t *m, const tsc_can_frame_t *f, int 
     } else if (m == &tsc_host_heartbeat_desc) {
         BROADCAST(tsc_host_heartbeat_msg_t, tsc_host_heartbeat,
                   same_u(msg_.plan_epoch, v[0]) && same_u(msg_.counter, v[1]) &&
-                      same_u(msg_.host_state, v[2]));
+                      same_u(msg_.host_state, v[2]) && same_u(msg_.gone_node, V(HOST_HEARTBEAT, GONE_NODE)));
     } else if (m == &tsc_pose_fix_desc) {
         PER_NODE(tsc_pose_fix_msg_t, tsc_pose_fix,
                  msg_.x_m == v[0] && msg_.y_m == v[1] && msg_.theta_rad == v[2] &&
@@ -193,7 +196,8 @@ static void check_typed(const tsc_codec_msg_t *m, const tsc_can_frame_t *f, int 
                      msg_.p == v[5] && msg_.q == v[6] && msg_.k_1_s == v[7] && msg_.eta == v[8] &&
                      msg_.arrival_radius_m == v[9] && same_u(msg_.heartbeat_timeout_ms, v[10]) &&
                      same_u(msg_.pose_period_ms, v[11]) && same_u(msg_.status_period_ms, v[12]) &&
-                     same_u(msg_.heartbeat_period_ms, v[13]));
+                     same_u(msg_.heartbeat_period_ms, v[13]) && same_u(msg_.avoid, V(CONFIG, AVOID)) &&
+                     msg_.margin_m == V(CONFIG, MARGIN_M) && msg_.min_separation_m == V(CONFIG, MIN_SEPARATION_M));
     } else if (m == &tsc_ack_desc) {
         PER_NODE(tsc_ack_msg_t, tsc_ack,
                  same_u(msg_.function, v[0]) && same_u(msg_.page, v[1]) &&
@@ -204,17 +208,30 @@ static void check_typed(const tsc_codec_msg_t *m, const tsc_can_frame_t *f, int 
                      same_u(msg_.detour, v[2]) && same_u(msg_.base_fault, v[3]) &&
                      same_u(msg_.can_error_passive, v[4]) && same_u(msg_.seq, v[5]) &&
                      same_u(msg_.final, v[6]) && same_u(msg_.queue_depth, v[7]) &&
-                     msg_.alpha_rad == v[8] && msg_.rho_m == v[9]);
+                     same_u(msg_.avoiding, V(STATUS, AVOIDING)) && same_u(msg_.blocked, V(STATUS, BLOCKED)) &&
+                     msg_.alpha_rad == V(STATUS, ALPHA_RAD) && msg_.rho_m == V(STATUS, RHO_M) &&
+                     msg_.radius_m == V(STATUS, RADIUS_M));
     } else if (m == &tsc_pose_desc) {
         PER_NODE(tsc_pose_msg_t, tsc_pose,
                  msg_.x_m == v[0] && msg_.y_m == v[1] && msg_.theta_rad == v[2] &&
                      same_u(msg_.counter, v[3]));
     } else if (m == &tsc_diag_desc) {
         PER_NODE(tsc_diag_msg_t, tsc_diag,
-                 same_u(msg_.can_tx_errors, v[0]) && same_u(msg_.can_rx_errors, v[1]) &&
-                     same_u(msg_.can_state, v[2]) && same_u(msg_.bus_off_count, v[3]) &&
-                     same_u(msg_.frames_refused, v[4]) && same_u(msg_.base_bytes_dropped, v[5]) &&
-                     same_u(msg_.loop_overruns, v[6]));
+                 same_u(msg_.diag_page, V(DIAG, DIAG_PAGE)) && same_u(msg_.can_tx_errors, V(DIAG, CAN_TX_ERRORS)) &&
+                     same_u(msg_.can_rx_errors, V(DIAG, CAN_RX_ERRORS)) && same_u(msg_.can_state, V(DIAG, CAN_STATE)) &&
+                     same_u(msg_.bus_off_count, V(DIAG, BUS_OFF_COUNT)) &&
+                     same_u(msg_.frames_refused, V(DIAG, FRAMES_REFUSED)) &&
+                     same_u(msg_.can_rx_overruns, V(DIAG, CAN_RX_OVERRUNS)) &&
+                     same_u(msg_.base_bytes_dropped, V(DIAG, BASE_BYTES_DROPPED)) &&
+                     same_u(msg_.base_rx_overruns, V(DIAG, BASE_RX_OVERRUNS)) &&
+                     same_u(msg_.base_rx_errors, V(DIAG, BASE_RX_ERRORS)) &&
+                     same_u(msg_.loop_overruns, V(DIAG, LOOP_OVERRUNS)) && same_u(msg_.base_info, V(DIAG, BASE_INFO)) &&
+                     same_u(msg_.hw_major, V(DIAG, HW_MAJOR)) && same_u(msg_.hw_minor, V(DIAG, HW_MINOR)) &&
+                     same_u(msg_.hw_patch, V(DIAG, HW_PATCH)) && same_u(msg_.fw_major, V(DIAG, FW_MAJOR)) &&
+                     same_u(msg_.fw_minor, V(DIAG, FW_MINOR)) && same_u(msg_.fw_patch, V(DIAG, FW_PATCH)) &&
+                     same_u(msg_.unique_id0, V(DIAG, UNIQUE_ID0)) && same_u(msg_.unique_id1, V(DIAG, UNIQUE_ID1)) &&
+                     same_u(msg_.unique_id2, V(DIAG, UNIQUE_ID2)) && same_u(msg_.unique_id3, V(DIAG, UNIQUE_ID3)) &&
+                     same_u(msg_.unique_id4, V(DIAG, UNIQUE_ID4)) && same_u(msg_.unique_id5, V(DIAG, UNIQUE_ID5)));
     } else {
         FUZZ_CHECK(m == &tsc_robot_heartbeat_desc, "%s: no typed check", m->name);
         PER_NODE(tsc_robot_heartbeat_msg_t, tsc_robot_heartbeat,

@@ -204,12 +204,12 @@ def generate(db, dbc_name):
         for sig in msg.signals:
             mux = sig.multiplexer_ids[0] if sig.multiplexer_ids else -1
             c.append(
-                f'    {{TSC_CODEC_NAME("{sig.name}"), {mux}, {sig.start}u, {sig.length}u, {"true" if sig.is_signed else "false"}, '
+                f'    {{TSC_CODEC_NAME("{sig.name}") {mux}, {sig.start}u, {sig.length}u, {"true" if sig.is_signed else "false"}, '
                 f"{c_float(raw_per_unit(sig))}, {c_float(sig.offset)}, {c_float(sig.minimum)}, {c_float(sig.maximum)}}},"
             )
         c.append("};")
         c.append(f"const tsc_codec_msg_t {base}_desc = {{")
-        c.append(f'    TSC_CODEC_NAME("{msg.name}"), 0x{msg.frame_id:03X}u, {msg.length}u, {"true" if per_node(msg) else "false"}, '
+        c.append(f'    TSC_CODEC_NAME("{msg.name}") 0x{msg.frame_id:03X}u, {msg.length}u, {"true" if per_node(msg) else "false"}, '
                  f"{mux_index}, {len(msg.signals)}u, {base}_signals")
         c.append("};")
         n = len(msg.signals)

@@ -56,16 +56,20 @@ typedef enum {
 
 /* Message and signal names in the generated tables. A build that never shows them (the MCU
  * image: robots name a bad signal by its index, BadSignal) defines TSC_CODEC_NO_NAMES, which
- * leaves their strings out (name is NULL) together with the tsc_wire_*_name() functions. */
+ * leaves the name members out of the descriptors (4 bytes each) together with their strings
+ * and the tsc_wire_*_name() functions. TSC_CODEC_NAME("X") is the initializer of a name
+ * member, comma included, or nothing. */
 #ifdef TSC_CODEC_NO_NAMES
-#define TSC_CODEC_NAME(s) NULL
+#define TSC_CODEC_NAME(s)
 #else
-#define TSC_CODEC_NAME(s) s
+#define TSC_CODEC_NAME(s) s,
 #endif
 
 /* One signal of a message (little-endian/Intel layout only). */
 typedef struct {
-    const char *name;  /* DBC signal name, e.g. "X_m" (NULL with TSC_CODEC_NO_NAMES) */
+#ifndef TSC_CODEC_NO_NAMES
+    const char *name;  /* DBC signal name, e.g. "X_m" */
+#endif
     int8_t mux;        /* page this signal belongs to (0..127), -1 = always present */
     uint8_t start_bit; /* LSB position in the little-endian payload */
     uint8_t length;    /* bits, 1..32 */
@@ -78,7 +82,9 @@ typedef struct {
 
 /* One message. Per-node messages are described at node 0; node n uses id + n. */
 typedef struct {
-    const char *name;   /* DBC message name, e.g. "TSC_WAYPOINT" (NULL with TSC_CODEC_NO_NAMES) */
+#ifndef TSC_CODEC_NO_NAMES
+    const char *name;   /* DBC message name, e.g. "TSC_WAYPOINT" */
+#endif
     uint16_t id;        /* frame id (node 0 for per-node messages) */
     uint8_t dlc;
     bool per_node;

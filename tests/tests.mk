@@ -1,14 +1,15 @@
 # tests/: phases of `make test` that are not Check binaries (those come from unit_test).
 
 ## test-python: pytest over tests/python (vectors, codec agreement, docs, tools)
-test-python: $(BUILD)/tests/codec_cli
+test-python: $(BUILD)/tests/codec_cli $(BUILD)/host/tsc-sim
 	$(PY) -m pytest -q -p no:cacheprovider tests/python
 TEST_TARGETS += test-python
 
 ## test-sil: four SIL robots and a scripted python-can host on a real vcan bus (tools/vcan-run)
 test-sil: $(BUILD)/firmware/tsc-robot-sil
 	@mkdir -p $(OUT)/test-sil
-	tools/vcan-run --rw $(OUT)/test-sil -- $(PY) -m pytest -q -p no:cacheprovider tests/sil/test_sil_fleet.py tests/sil/test_sil_robot.py tests/sil/test_tools_sil.py
+	tools/vcan-run --rw $(OUT)/test-sil -- $(PY) -m pytest -q -p no:cacheprovider tests/sil/test_sil_fleet.py tests/sil/test_sil_robot.py tests/sil/test_tools_sil.py \
+	    tests/sil/test_sil_safety.py
 TEST_TARGETS += test-sil
 .PHONY: test-python test-sil
 
@@ -24,11 +25,12 @@ lint-c: $(PROTO_GEN_H)
 	@set -e; for f in $(LINT_C_SRCS) $(PROTO_GEN_C); do \
 	  clang $(CPPFLAGS) $(LINT_CLANG_FLAGS) $$f; done; echo "lint-c: $(words $(LINT_C_SRCS) $(PROTO_GEN_C)) files clean under clang"
 
-## lint-proto: the DBC loads strictly, the generator's rules hold, proto/README.md is fresh
+## lint-proto: the DBC loads strictly, the generator's rules hold, proto/README.md and tsc_fleet.dbc are fresh
 lint-proto: | $(PY)
 	$(PY) proto/gen_codec.py proto/tsc.dbc $(BUILD)/lint-gen
 	$(PY) proto/dbc_doc.py proto/tsc.dbc proto/README.md --check
-	@echo "lint-proto: DBC and proto/README.md consistent"
+	$(PY) proto/gen_fleet_dbc.py proto/tsc.dbc proto/tsc_fleet.dbc --check
+	@echo "lint-proto: DBC, proto/README.md and proto/tsc_fleet.dbc consistent"
 
 ## lint-py: every Python file compiles; every shell script parses
 lint-py: | $(PY)

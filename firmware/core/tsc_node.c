@@ -81,6 +81,13 @@ static tsc_safety_params_t safety_params(const tsc_node_config_t *cfg)
     return p;
 }
 
+static tsc_peers_timing_t peers_timing(const tsc_node_config_t *cfg)
+{
+    tsc_peers_timing_t t = {cfg->pose_period_ms, cfg->heartbeat_timeout_ms, cfg->peer_forget_ms,
+                            TSC_SAFETY_DEFAULT_LOOKAHEAD_M};
+    return t;
+}
+
 static bool period_ok(uint16_t period_ms)
 {
     return period_ms >= 10u && period_ms <= 10000u;
@@ -413,7 +420,8 @@ static void on_peer_frame(tsc_node_t *n, const tsc_codec_msg_t *msg, const tsc_c
         if (tsc_pose_unpack(f, &m, &from, NULL) == TSC_CODEC_OK) {
             tsc_pose_t self = tsc_odom_pose(&n->odom);
             tsc_peers_pose_t p = {m.x_m, m.y_m, m.theta_rad, m.counter};
-            tsc_peers_on_pose(&n->peers, node, n->now_us, &p, n->cfg.pose_period_ms, self.x_m, self.y_m);
+            const tsc_peers_timing_t timing = peers_timing(&n->cfg);
+            tsc_peers_on_pose(&n->peers, node, n->now_us, &p, &timing, self.x_m, self.y_m);
         }
     } else if (msg == &tsc_status_desc) {
         tsc_status_msg_t m;
@@ -423,7 +431,8 @@ static void on_peer_frame(tsc_node_t *n, const tsc_codec_msg_t *msg, const tsc_c
     } else if (msg == &tsc_robot_heartbeat_desc) {
         tsc_robot_heartbeat_msg_t m;
         if (tsc_robot_heartbeat_unpack(f, &m, &from, NULL) == TSC_CODEC_OK) {
-            tsc_peers_on_heartbeat(&n->peers, node, m.state, m.profile, m.speed_m_s);
+            const tsc_peers_timing_t timing = peers_timing(&n->cfg);
+            tsc_peers_on_heartbeat(&n->peers, node, m.state, m.profile, m.speed_m_s, &timing);
         }
     }
 }
@@ -537,7 +546,10 @@ static float approach_speed(tsc_node_t *n, const tsc_pose_t *pose)
  * towards the target, |omega| follows the braking curve sqrt(2 eps |alpha|), so the turn
  * rate reaches 0 when alpha does instead of overshooting by omega^2/(2 eps) and settling
  * into a limit cycle around a nearby target; and the command moves at most eps dt per tick,
- * as the base will. The ideal unicycle gets the regulator's command unchanged. */
+ * as the base will. The ramp follows the node's own command before the safety filter: the
+ * filter's changes come on top and do not hold back what the robot would do without them (a
+ * filtered command as the ramp's start would hide the robot's wish to turn from the filter's
+ * tie-breaks). The ideal unicycle gets the regulator's command unchanged. */
 static float turn_rate(const tsc_node_t *n, float dt_s)
 {
     float w = n->reg_out.omega_rad_s;
@@ -550,7 +562,7 @@ static float turn_rate(const tsc_node_t *n, float dt_s)
         w = clampf(w, -braking, braking);
     }
     float step = TSC_NODE_KOBUKI_TURN_ACCEL_RAD_S2 * dt_s;
-    return clampf(w, n->last_omega_rad_s - step, n->last_omega_rad_s + step);
+    return clampf(w, n->nominal_omega_rad_s - step, n->nominal_omega_rad_s + step);
 }
 
 /* Tracking: the regulator's turn rate at constant speed; waypoints popped on arrival. */
@@ -567,7 +579,10 @@ static void track(tsc_node_t *n, float dt_s, tsc_node_out_t *out)
             start_front(n, &pose);
         }
         (void)tsc_reg_step(&n->reg, &n->cfg.reg, &pose, dt_s, &n->reg_out);
-        if (!tsc_reg_arrived(&n->cfg.reg, &n->reg_out, dt_s)) {
+        /* An intermediate waypoint only routes the robot: one its filter keeps it from (a
+         * peer stands on it) is passed as if reached. */
+        bool skip = n->blocked && !n->seq_final;
+        if (!skip && !tsc_reg_arrived(&n->cfg.reg, &n->reg_out, dt_s)) {
             watch_progress(n);
             n->saturated_since_status = n->saturated_since_status || n->reg_out.saturated;
             out->v_m_s = approach_speed(n, &pose);
@@ -577,6 +592,7 @@ static void track(tsc_node_t *n, float dt_s, tsc_node_out_t *out)
         bool final = n->seq_final;
         tsc_wpq_pop(&n->queue);
         n->tracking_target = false;
+        n->blocked = false;
         if (final) {
             n->state = TSC_NODE_HOLD;
             return;
@@ -587,23 +603,22 @@ static void track(tsc_node_t *n, float dt_s, tsc_node_out_t *out)
 /* The safety filter between the command and the base, against every peer in the table. */
 static void avoid(tsc_node_t *n, tsc_node_out_t *out)
 {
-    const tsc_peers_timing_t timing = {n->cfg.pose_period_ms, n->cfg.heartbeat_timeout_ms, n->cfg.peer_forget_ms};
+    const tsc_peers_timing_t timing = peers_timing(&n->cfg);
     tsc_peers_expire(&n->peers, n->now_us, &timing);
     bool was_active = n->safety.active;
     n->safety.active = false;
     if (!n->cfg.avoid || (out->v_m_s == 0.0f && out->omega_rad_s == 0.0f)) {
         return; /* standing still keeps every constraint */
     }
-    tsc_safety_peer_t peers[TSC_PEERS_MAX];
-    size_t k = tsc_peers_predict(&n->peers, n->now_us, &timing, peers);
-    if (k == 0u) {
+    if (n->peers.count == 0u) {
         return;
     }
     tsc_pose_t pose = tsc_odom_pose(&n->odom);
     tsc_safety_params_t prm = safety_params(&n->cfg);
-    tsc_safety_in_t in = {pose, cosf(pose.theta_rad), sinf(pose.theta_rad), n->last_v_m_s, n->last_omega_rad_s,
-                          out->v_m_s, out->omega_rad_s};
-    (void)tsc_safety_filter(&prm, &in, peers, k, &n->safety);
+    /* tracking (the only state that moves): the regulator ran on this pose this tick */
+    tsc_safety_in_t in = {(uint32_t)n->now_us, tsc_peers_fresh_us(&timing), pose, n->reg_out.cos_heading,
+                          n->reg_out.sin_heading, n->last_v_m_s, n->last_omega_rad_s, out->v_m_s, out->omega_rad_s};
+    (void)tsc_safety_filter(&prm, &in, n->peers.view, n->peers.count, &n->safety);
     out->v_m_s = n->safety.v_m_s;
     out->omega_rad_s = n->safety.omega_rad_s;
     if (n->safety.active) {
@@ -626,6 +641,7 @@ static void control(tsc_node_t *n, uint32_t period_us, tsc_node_out_t *out)
         out->omega_rad_s = 0.0f;
         n->blocked = false;
     }
+    n->nominal_omega_rad_s = out->omega_rad_s;
     avoid(n, out);
 }
 
@@ -803,7 +819,7 @@ tsc_node_view_t tsc_node_view(const tsc_node_t *n)
     v.queue_depth = n->queue.count;
     v.frames_refused = n->frames_refused;
     v.encode_errors = n->encode_errors;
-    v.peers = tsc_peers_count(&n->peers);
+    v.peers = n->peers.count;
     v.avoiding = n->safety.active;
     v.blocked = n->blocked;
     v.avoid_ticks = n->avoid_ticks;

@@ -92,13 +92,27 @@ tsc_reg_result_t tsc_reg_validate(const tsc_reg_params_t *prm)
 
 static bool pose_finite(const tsc_pose_t *pose)
 {
-    return isfinite(pose->x_m) && isfinite(pose->y_m) && isfinite(pose->theta_rad);
+    return tsc_finite_f(pose->x_m) && tsc_finite_f(pose->y_m) && tsc_finite_f(pose->theta_rad);
+}
+
+/* x^e for x >= 0, e > 0: exact without a library call for the exponents of the defaults
+ * (2p - 1 = 1/2 at p = 3/4, 2q - 1 = 3 at q = 2), which is most of the step's cost on a
+ * Cortex-M4F; otherwise exp(e ln x), which links to half the flash of newlib's powf. */
+static float power(float x, float e)
+{
+    if (e == 0.5f) {
+        return sqrtf(x);
+    }
+    if (e == 3.0f) {
+        return x * x * x;
+    }
+    return x > 0.0f ? expf(e * logf(x)) : 0.0f;
 }
 
 tsc_reg_result_t tsc_reg_start(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
                                const tsc_pose_t *pose, tsc_point_t target)
 {
-    if (!pose_finite(pose) || !isfinite(target.x_m) || !isfinite(target.y_m)) {
+    if (!pose_finite(pose) || !tsc_finite_f(target.x_m) || !tsc_finite_f(target.y_m)) {
         return TSC_REG_ERR_NOT_FINITE;
     }
     const float dx = target.x_m - pose->x_m;
@@ -107,8 +121,8 @@ tsc_reg_result_t tsc_reg_start(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
     st->rho_k_m = sqrtf(dx * dx + dy * dy);
     /* A waypoint inside the arrival radius is already reached: no faster schedule needed. */
     st->delta_k_s = prm->eta * fmaxf(st->rho_k_m, prm->arrival_radius_m) / prm->speed_m_s;
-    st->gain_p = 2.0f / (st->delta_k_s * (1.0f - prm->p)) * powf(0.5f, prm->p);
-    st->gain_q = 2.0f / (st->delta_k_s * (prm->q - 1.0f)) * powf(0.5f, prm->q);
+    st->gain_p = 2.0f / (st->delta_k_s * (1.0f - prm->p)) * power(0.5f, prm->p);
+    st->gain_q = 2.0f / (st->delta_k_s * (prm->q - 1.0f)) * power(0.5f, prm->q);
     st->omega_max_rad_s = tsc_reg_omega_max_rad_s(prm->profile, prm->speed_m_s,
                                                   prm->omega_max_rad_s);
     st->r_min_m = prm->speed_m_s / st->omega_max_rad_s;
@@ -117,12 +131,27 @@ tsc_reg_result_t tsc_reg_start(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
     return TSC_REG_OK;
 }
 
-/* Eq. 16 as printed: alpha^(2p-1) via powf, NaN for alpha < 0; fmaxf drops the NaN. */
+/* x^e as powf defines it for any real x: for x < 0, real only for an integer e (odd: the
+ * sign of x), NaN otherwise. */
+static float signed_power(float x, float e)
+{
+    if (x >= 0.0f) {
+        return power(x, e);
+    }
+    if (floorf(e) != e) {
+        return NAN;
+    }
+    const float m = power(-x, e);
+    return fmodf(e, 2.0f) != 0.0f ? -m : m;
+}
+
+/* Eq. 16 as printed: alpha^(2p-1) as powf computes it, NaN for alpha < 0 (2p - 1 is not an
+ * integer); fmaxf drops the NaN. */
 static float paper_omega(const tsc_reg_state_t *st, const tsc_reg_params_t *prm, float alpha,
                          float phi, bool *saturated)
 {
-    const float w = phi + st->gain_p * powf(alpha, 2.0f * prm->p - 1.0f) +
-                    st->gain_q * powf(alpha, 2.0f * prm->q - 1.0f) + prm->k * alpha;
+    const float w = phi + st->gain_p * signed_power(alpha, 2.0f * prm->p - 1.0f) +
+                    st->gain_q * signed_power(alpha, 2.0f * prm->q - 1.0f) + prm->k * alpha;
     *saturated = !(fabsf(w) < st->omega_max_rad_s);
     return fminf(fmaxf(w, -st->omega_max_rad_s), st->omega_max_rad_s);
 }
@@ -138,7 +167,7 @@ static float inside_depth_m2(float r_min, float rho, float sin_alpha, float side
  * radius (d < r_min - h). RUN_OUT ends at depth 0: the band between is the hysteresis. */
 static float run_out_depth_m2(const tsc_reg_state_t *st, const tsc_reg_params_t *prm)
 {
-    const float h = fminf(0.5f * prm->arrival_radius_m, st->r_min_m);
+    const float h = tsc_min_f(0.5f * prm->arrival_radius_m, st->r_min_m);
     return h * (2.0f * st->r_min_m - h);
 }
 
@@ -163,9 +192,9 @@ static void update_mode(tsc_reg_state_t *st, const tsc_reg_params_t *prm, float 
  * path falls between ticks): omega = side c omega_max moves the depth at
  * 2 v rho cos(alpha) (1 - c). */
 static float run_out_omega(const tsc_reg_state_t *st, const tsc_reg_params_t *prm, float rho,
-                           float alpha, float depth, float dt_s, bool *saturated)
+                           float cos_alpha, float depth, float dt_s, bool *saturated)
 {
-    const float fall = -4.0f * prm->speed_m_s * rho * cosf(alpha) * dt_s;
+    const float fall = -4.0f * prm->speed_m_s * rho * cos_alpha * dt_s;
     float c = -1.0f;
     if (depth < fall) {
         c = 1.0f - 2.0f * depth / fall;
@@ -179,24 +208,24 @@ static float run_out_omega(const tsc_reg_state_t *st, const tsc_reg_params_t *pr
 static float direct_omega_mag(const tsc_reg_state_t *st, const tsc_reg_params_t *prm,
                               float abs_alpha, float phi_s, float dt_s)
 {
-    float w = phi_s + st->gain_p * powf(abs_alpha, 2.0f * prm->p - 1.0f) +
-              st->gain_q * powf(abs_alpha, 2.0f * prm->q - 1.0f) + prm->k * abs_alpha;
-    w = fminf(w, phi_s + abs_alpha / dt_s); /* do not turn past alpha = 0 within one tick */
-    return fmaxf(w, 2.0f * phi_s);          /* the circle through the target: v 2 sin(alpha)/rho */
+    float w = phi_s + st->gain_p * power(abs_alpha, 2.0f * prm->p - 1.0f) +
+              st->gain_q * power(abs_alpha, 2.0f * prm->q - 1.0f) + prm->k * abs_alpha;
+    w = tsc_min_f(w, phi_s + abs_alpha / dt_s); /* do not turn past alpha = 0 within one tick */
+    return tsc_max_f(w, 2.0f * phi_s);          /* the circle through the target: v 2 sin(alpha)/rho */
 }
 
 static float ours_omega(tsc_reg_state_t *st, const tsc_reg_params_t *prm, float alpha,
-                        float rho, float sin_alpha, float phi, float dt_s, bool *saturated)
+                        float rho, float sin_alpha, float cos_alpha, float phi, float dt_s, bool *saturated)
 {
     const float side = alpha >= 0.0f ? 1.0f : -1.0f;
     update_mode(st, prm, rho, sin_alpha, side);
     if (st->mode == TSC_REG_MODE_RUN_OUT) {
         const float depth = inside_depth_m2(st->r_min_m, rho, sin_alpha, st->run_out_side);
-        return run_out_omega(st, prm, rho, alpha, depth, dt_s, saturated);
+        return run_out_omega(st, prm, rho, cos_alpha, depth, dt_s, saturated);
     }
     const float w = direct_omega_mag(st, prm, fabsf(alpha), side * phi, dt_s);
     *saturated = w >= st->omega_max_rad_s;
-    return side * fminf(w, st->omega_max_rad_s);
+    return side * tsc_min_f(w, st->omega_max_rad_s);
 }
 
 tsc_reg_result_t tsc_reg_step(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
@@ -214,12 +243,25 @@ tsc_reg_result_t tsc_reg_step(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
     const float rho = sqrtf(dx * dx + dy * dy);
     const float alpha = tsc_reg_wrap_rad(atan2f(dy, dx) - pose->theta_rad);
     const float sin_alpha = sinf(alpha);
-    const float phi = prm->speed_m_s * sin_alpha / fmaxf(rho, RHO_FLOOR_M);
+    /* cos(alpha) from its sine, and the heading from the bearing (cos b, sin b) = (dx, dy) / rho
+     * turned back by alpha: no more trigonometry. */
+    const float cos_alpha = (fabsf(alpha) <= 0.5f * PI_F ? 1.0f : -1.0f) * sqrtf(tsc_max_f(0.0f, 1.0f - sin_alpha * sin_alpha));
+    const float inv_rho = 1.0f / tsc_max_f(rho, RHO_FLOOR_M);
+    const float phi = prm->speed_m_s * sin_alpha * inv_rho;
+    if (rho > RHO_FLOOR_M) {
+        out->cos_heading = (dx * cos_alpha + dy * sin_alpha) * inv_rho;
+        out->sin_heading = (dy * cos_alpha - dx * sin_alpha) * inv_rho;
+    } else {
+        out->cos_heading = cosf(pose->theta_rad);
+        out->sin_heading = sinf(pose->theta_rad);
+    }
     bool saturated;
     out->omega_rad_s = prm->law == TSC_REG_LAW_PAPER
                            ? paper_omega(st, prm, alpha, phi, &saturated)
-                           : ours_omega(st, prm, alpha, rho, sin_alpha, phi, dt_s, &saturated);
+                           : ours_omega(st, prm, alpha, rho, sin_alpha, cos_alpha, phi, dt_s, &saturated);
     out->alpha_rad = alpha;
+    out->sin_alpha = sin_alpha;
+    out->cos_alpha = cos_alpha;
     out->rho_m = rho;
     out->saturated = saturated;
     out->mode = st->mode;
@@ -229,8 +271,8 @@ tsc_reg_result_t tsc_reg_step(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
 bool tsc_reg_arrived(const tsc_reg_params_t *prm, const tsc_reg_out_t *out, float dt_s)
 {
     const float r = prm->arrival_radius_m;
-    const float along_m = out->rho_m * cosf(out->alpha_rad);
-    const float across_m = out->rho_m * fabsf(sinf(out->alpha_rad));
+    const float along_m = out->rho_m * out->cos_alpha;
+    const float across_m = out->rho_m * fabsf(out->sin_alpha);
     const float half_tick_m = 0.5f * prm->speed_m_s * dt_s;
     return out->rho_m <= r || (across_m <= r && fabsf(along_m) <= half_tick_m);
 }

@@ -201,7 +201,9 @@ static void command_base(tsc_robot_t *r, const tsc_port_t *port, uint64_t now_us
     float v = r->out.v_m_s;
     float w = r->out.omega_rad_s;
     if (kobuki && bc->limit_accel) {
-        float dt_s = (float)since_us * 1e-6f;
+        /* via 32 bits (71 min, past any ramp): the FPU converts those, a 64-bit one is a libgcc call */
+        const uint32_t dt_us = since_us < UINT32_MAX ? (uint32_t)since_us : UINT32_MAX;
+        float dt_s = (float)dt_us * 1e-6f;
         v = slew(r->cmd_v_m_s, v, bc->accel_m_s2, bc->decel_m_s2, dt_s);
         w = slew(r->cmd_omega_rad_s, w, bc->alpha_rad_s2, bc->alpha_decel_rad_s2, dt_s);
     }

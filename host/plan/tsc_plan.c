@@ -2,30 +2,40 @@
 #include "plan/tsc_plan.h"
 
 #include <errno.h>
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "opt/tsc_opt.h"
+#include "opt/tsc_opt_cert.h"
 #include "plan/tsc_csv.h"
 #include "plan/tsc_plan_json.h"
 
 #define READ_CHUNK (1u << 20)
 #define COUNT_MAX 1000000u
+#define CERT_SECONDS_MAX 1e6
+#define THREADS_MAX 64u
 
 static const char USAGE[] =
     "usage: tsc-plan --clients CLIENTS.csv --robots ROBOTS.csv [--method paper|exact|global]\n"
-    "                [--restarts N] [--seed S] [--max-iter N] [--out FILE]\n"
+    "                [--restarts N] [--seed S] [--max-iter N] [--threads N]\n"
+    "                [--certify] [--certify-seconds S] [--out FILE]\n"
     "  clients: header x,y or x,y,w (metres, weight); robots: header id,x,y,theta,speed\n"
     "  (metres, radians, m/s). The plan is JSON on stdout, or written atomically to FILE.\n"
-    "  Defaults: --method global --restarts 32 --seed 1 --max-iter 100.\n";
+    "  --certify: prove a lower bound on H within S seconds (a summary line on stderr).\n"
+    "  Defaults: --method global --restarts 32 --seed 1 --max-iter 100, --threads the\n"
+    "  online processors, --certify-seconds 2.\n";
 
 typedef struct {
     const char *clients;
     const char *robots;
     const char *out;
     tsc_opt_config_t cfg;
+    bool certify;
+    double certify_s;
 } args_t;
 
 static int parse_count(const char *s, uint64_t max, uint64_t *v)
@@ -43,15 +53,40 @@ static int parse_count(const char *s, uint64_t max, uint64_t *v)
     return 0;
 }
 
+/* A number of seconds in (0, max]. */
+static int parse_seconds(const char *s, double max, double *v)
+{
+    char *end = NULL;
+    errno = 0;
+    const double x = s != NULL ? strtod(s, &end) : (double)NAN;
+    if (s == NULL || end == s || *end != '\0' || errno != 0 || !(x > 0.0) || !(x <= max)) {
+        return -1;
+    }
+    *v = x;
+    return 0;
+}
+
+static unsigned online_cpus(void)
+{
+    const long n = sysconf(_SC_NPROCESSORS_ONLN);
+    return n < 1 ? 1u : (n > (long)THREADS_MAX ? THREADS_MAX : (unsigned)n);
+}
+
 /* Returns 0 to run, 2 on a usage error, 3 for --help. */
 static int parse_args(int argc, char **argv, args_t *a, FILE *err)
 {
     memset(a, 0, sizeof *a);
     tsc_opt_config_default(&a->cfg, TSC_OPT_GLOBAL);
+    a->cfg.threads = online_cpus();
+    a->certify_s = 2.0;
     for (int k = 1; k < argc; k++) {
         const char *opt = argv[k];
         if (strcmp(opt, "--help") == 0 || strcmp(opt, "-h") == 0) {
             return 3;
+        }
+        if (strcmp(opt, "--certify") == 0) {
+            a->certify = true;
+            continue;
         }
         if (k + 1 >= argc) {
             fprintf(err, "tsc-plan: %s needs a value\n%s", opt, USAGE);
@@ -76,6 +111,12 @@ static int parse_args(int argc, char **argv, args_t *a, FILE *err)
             a->cfg.max_iter = (uint32_t)v;
         } else if (strcmp(opt, "--seed") == 0) {
             bad = parse_count(val, UINT64_MAX, &a->cfg.seed);
+        } else if (strcmp(opt, "--threads") == 0) {
+            bad = parse_count(val, THREADS_MAX, &v) != 0 || v == 0;
+            a->cfg.threads = (uint32_t)v;
+        } else if (strcmp(opt, "--certify-seconds") == 0) {
+            bad = parse_seconds(val, CERT_SECONDS_MAX, &a->certify_s);
+            a->certify = true;
         } else {
             fprintf(err, "tsc-plan: unknown option %s\n%s", opt, USAGE);
             return 2;
@@ -93,13 +134,71 @@ static int parse_args(int argc, char **argv, args_t *a, FILE *err)
 }
 
 /* Streams a file through the CSV reader in fixed chunks (the text is never held whole). */
-static int read_csv(const char *path, tsc_csv_reader_t *r, FILE *err)
+/* Progress on stderr for large inputs, only when stderr is a terminal (pipes and logs stay
+ * clean): one line redrawn in place at most every PROGRESS_PERIOD_S, erased when done. */
+#define PROGRESS_PERIOD_S 0.25
+#define PROGRESS_MIN_CLIENTS 100000u /* below this the solve takes well under a second */
+
+typedef struct {
+    bool on;
+    double start_s, last_s;
+} progress_t;
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static void progress_init(progress_t *p, FILE *err)
+{
+    p->on = isatty(fileno(err)) != 0;
+    p->start_s = now_s();
+    p->last_s = p->start_s;
+}
+
+/* Reading: done of total bytes, with elapsed time and the ETA at the rate so far. */
+static void progress_read(progress_t *p, FILE *err, const char *path, double done, double total)
+{
+    const double t = now_s();
+    if (!p->on || total <= 0.0 || t - p->last_s < PROGRESS_PERIOD_S) {
+        return;
+    }
+    p->last_s = t;
+    const double elapsed = t - p->start_s;
+    const double eta = done > 0.0 ? elapsed * (total - done) / done : 0.0;
+    fprintf(err, "\rtsc-plan: reading %s %3.0f %% (%.0f of %.0f MiB), %.1f s, ETA %.1f s\033[K", path,
+            100.0 * done / total, done / 1048576.0, total / 1048576.0, elapsed, eta);
+    fflush(err);
+}
+
+static void progress_say(const progress_t *p, FILE *err, const char *what)
+{
+    if (p->on) {
+        fprintf(err, "\rtsc-plan: %s, %.1f s\033[K", what, now_s() - p->start_s);
+        fflush(err);
+    }
+}
+
+static void progress_end(const progress_t *p, FILE *err)
+{
+    if (p->on) {
+        fputs("\r\033[K", err);
+        fflush(err);
+    }
+}
+
+static int read_csv(const char *path, tsc_csv_reader_t *r, progress_t *p, FILE *err)
 {
     FILE *f = fopen(path, "rb");
     if (f == NULL) {
         fprintf(err, "tsc-plan: cannot open %s: %s\n", path, strerror(errno));
         return -1;
     }
+    struct stat st;
+    const double total = fstat(fileno(f), &st) == 0 ? (double)st.st_size : 0.0;
+    double done = 0.0;
     char *buf = malloc(READ_CHUNK);
     int rc = buf == NULL ? TSC_CSV_ENOMEM : TSC_CSV_OK;
     while (rc == TSC_CSV_OK) {
@@ -108,7 +207,10 @@ static int read_csv(const char *path, tsc_csv_reader_t *r, FILE *err)
             break;
         }
         rc = tsc_csv_feed(r, buf, got);
+        done += (double)got;
+        progress_read(p, err, path, done, total);
     }
+    progress_end(p, err);
     const bool read_error = ferror(f) != 0;
     free(buf);
     fclose(f);
@@ -183,8 +285,60 @@ static void buffers_free(buffers_t *b)
     free(b->work);
 }
 
+/* The certificate's clock (its budget). */
+static double cert_clock_s(void *ctx)
+{
+    (void)ctx;
+    return now_s();
+}
+
+/* The certificate of res's plan; a better plan it finds replaces res's (global only: paper
+ * and exact are reported as they ran). Prints the summary line. */
+static int certify(const args_t *a, const tsc_opt_clients_t *c, const tsc_opt_robots_t *r,
+                   tsc_opt_result_t *res, tsc_opt_cert_result_t *cert, FILE *err)
+{
+    if (c->n > TSC_OPT_CERT_MAX_CLIENTS) {
+        fprintf(err, "tsc-plan: --certify: %zu clients, at most %u supported\n", c->n,
+                TSC_OPT_CERT_MAX_CLIENTS);
+        return -1;
+    }
+    tsc_opt_cert_config_t cc;
+    tsc_opt_cert_config_default(&cc);
+    cc.budget_s = a->certify_s;
+    cc.clock = cert_clock_s;
+    cc.threads = a->cfg.threads;
+    cc.improve = a->cfg.method == TSC_OPT_GLOBAL;
+    const int rc = tsc_opt_cert_run(&cc, c, r, res->final_x_m, res->final_y_m, NULL, NULL, cert);
+    if (rc != TSC_OPT_CERT_OK) {
+        fprintf(err, "tsc-plan: --certify: %s\n",
+                rc == TSC_OPT_CERT_ENOMEM ? "out of memory" : "the certificate refused the input");
+        return -1;
+    }
+    if (cert->improved) { /* the better plan: its assignment, H and single waypoint */
+        res->H_s = tsc_opt_cost(c, r, res->final_x_m, res->final_y_m, res->assign, res->count);
+        if (res->way_x_m != NULL && res->way_y_m != NULL) {
+            memcpy(res->way_x_m, res->final_x_m, r->m * sizeof *res->way_x_m);
+            memcpy(res->way_y_m, res->final_y_m, r->m * sizeof *res->way_y_m);
+        }
+    }
+    char verdict[48];
+    if (cert->proven_optimal) {
+        snprintf(verdict, sizeof verdict, "optimal");
+    } else if (isfinite(cert->gap)) {
+        snprintf(verdict, sizeof verdict, "within %.4g %%", 100.0 * cert->gap);
+    } else {
+        snprintf(verdict, sizeof verdict, "no bound above 0 yet");
+    }
+    fprintf(err, "tsc-plan: H %.6g s, %s (lower bound %.6g s%s; %u iterations, %zu columns, "
+                 "%.2f s)\n",
+            res->H_s, verdict, cert->lower_bound_s,
+            cert->improved ? "; the certificate found this better plan" : "", cert->iterations,
+            cert->columns, cert->time_s);
+    return 0;
+}
+
 static int plan(const args_t *a, const tsc_csv_clients_t *cl, const tsc_csv_robots_t *rb,
-                FILE *out, FILE *err)
+                const progress_t *p, FILE *out, FILE *err)
 {
     const size_t n = cl->n, m = rb->n;
     if (m > TSC_OPT_MAX_ROBOTS) {
@@ -209,12 +363,19 @@ static int plan(const args_t *a, const tsc_csv_clients_t *cl, const tsc_csv_robo
     const tsc_opt_robots_t r = {m, rb->x_m, rb->y_m, rb->speed_m_s};
     tsc_opt_result_t res = {b.final_x, b.final_y, b.way_x, b.way_y, b.trace, b.assign,
                             b.count, 0, 0, 0.0, 0.0, 0.0, false};
+    if (n >= PROGRESS_MIN_CLIENTS) {
+        progress_say(p, err, "solving");
+    }
     const int rc = tsc_opt_solve(&a->cfg, &c, &r, b.work, work_size, &res);
+    progress_end(p, err);
+    tsc_opt_cert_result_t cert;
     if (rc != TSC_OPT_OK) {
         fprintf(err, "tsc-plan: optimizer refused the input (%d)\n", rc);
+    } else if (a->certify && certify(a, &c, &r, &res, &cert, err) != 0) {
+        status = 1;
     } else {
         const tsc_plan_json_t pj = {a->cfg.method, &res, n, m, rb->id, rb->speed_m_s,
-                                    rb->x_m, rb->y_m};
+                                    rb->x_m, rb->y_m, a->certify ? &cert : NULL};
         if (a->out != NULL) {
             status = write_atomic(a->out, &pj, err) == 0 ? 0 : 1;
         } else if (tsc_plan_json_write(out, &pj) == 0 && fflush(out) == 0) {
@@ -246,14 +407,16 @@ int tsc_plan_main(int argc, char **argv, FILE *out, FILE *err)
     tsc_csv_clients_t cl = {0, NULL, NULL, NULL};
     tsc_csv_robots_t rb = {0, NULL, NULL, NULL, NULL, NULL, NULL};
     int status = 1;
+    progress_t p;
+    progress_init(&p, err);
     tsc_csv_init(r, TSC_CSV_ROBOTS, a.robots);
-    if (read_csv(a.robots, r, err) == 0) {
+    if (read_csv(a.robots, r, &p, err) == 0) {
         tsc_csv_take_robots(r, &rb);
         tsc_csv_free(r);
         tsc_csv_init(r, TSC_CSV_CLIENTS, a.clients);
-        if (read_csv(a.clients, r, err) == 0) {
+        if (read_csv(a.clients, r, &p, err) == 0) {
             tsc_csv_take_clients(r, &cl);
-            status = plan(&a, &cl, &rb, out, err);
+            status = plan(&a, &cl, &rb, &p, out, err);
         }
     }
     tsc_csv_free(r);

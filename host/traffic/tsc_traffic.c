@@ -284,8 +284,9 @@ static void judge(const tsc_traffic_config_t *c, const tsc_traffic_robot_t *r, c
     rem->cost_s = makespan_s(c, r, P, m);
 }
 
-/* The shortest hold of robot i (up to delay_max) that clears the pair, else the shortest
- * that puts the conflict later. */
+/* The shortest hold of robot i (up to delay_max) that clears the pair. One that only puts
+ * the conflict later is no remedy: two robots whose paths overlap (a swap) would take turns
+ * holding each other back without end. */
 static remedy_t try_delay(const tsc_traffic_config_t *c, const tsc_traffic_robot_t *r, paths_t *P, size_t m,
                           size_t i, size_t j, size_t k)
 {
@@ -301,10 +302,27 @@ static remedy_t try_delay(const tsc_traffic_config_t *c, const tsc_traffic_robot
             best = now;
             break;
         }
-        best = now.ok && !best.ok ? now : best;
     }
     P->delay[i] = was;
     return best;
+}
+
+/* A via point robot i can reach: clear of where every other robot ends (its target, or
+ * where it stays). */
+static bool via_clear(const tsc_traffic_config_t *c, const tsc_traffic_robot_t *r, const tsc_traffic_plan_t *plans,
+                      size_t m, size_t i, double vx, double vy)
+{
+    for (size_t j = 0; j < m; j++) {
+        if (j == i) {
+            continue;
+        }
+        double ex = r[j].moves ? plans[j].tx_m : r[j].x_m, ey = r[j].moves ? plans[j].ty_m : r[j].y_m;
+        double req = tsc_traffic_separation_m(c, r[i].radius_m, r[j].radius_m) + c->target_clearance_m + r[j].grow_m;
+        if (hypot(vx - ex, vy - ey) < req) {
+            return false;
+        }
+    }
+    return true;
 }
 
 /* A via point that passes robot j (where it is at the conflict) on the side robot i is on. */
@@ -331,6 +349,9 @@ static remedy_t try_detour(const tsc_traffic_config_t *c, const tsc_traffic_robo
     double off = tsc_traffic_separation_m(c, r[i].radius_m, r[j].radius_m) + c->path_clearance_m + r[j].grow_m +
                  VIA_EXTRA_M;
     remedy_t best = {false, false, TSC_TRAFFIC_DETOUR, i, 0u, qx - uy * off * sign, qy + ux * off * sign, 0.0};
+    if (!via_clear(c, r, plans, m, i, best.vx, best.vy)) {
+        return none;
+    }
     P->via[i] = true;
     P->vx[i] = best.vx;
     P->vy[i] = best.vy;
@@ -374,7 +395,8 @@ static void repair(const tsc_traffic_config_t *c, const tsc_traffic_robot_t *r, 
                    size_t m, tsc_traffic_intervention_t *iv, size_t iv_cap, size_t *n_iv)
 {
     size_t i, j, k;
-    for (unsigned n = 0; n < c->max_repairs && earliest(c, r, P, m, &i, &j, &k); n++) {
+    unsigned n = 0;
+    for (; n < c->max_repairs && earliest(c, r, P, m, &i, &j, &k); n++) {
         remedy_t best = {false, false, TSC_TRAFFIC_DELAY, i, 0u, 0.0, 0.0, 0.0};
         const size_t pair[2] = {i, j};
         for (unsigned e = 0; e < 2u; e++) {
@@ -409,6 +431,14 @@ static void repair(const tsc_traffic_config_t *c, const tsc_traffic_robot_t *r, 
             note(iv, iv_cap, n_iv, (tsc_traffic_intervention_t){TSC_TRAFFIC_DETOUR, r[a].node, r[other].node,
                                                                  (double)k * c->dt_s, best.vx, best.vy, 0.0});
         }
+    }
+    /* out of repairs: what is left goes to the filters, reported (at most one per pair) */
+    while (n == c->max_repairs && earliest(c, r, P, m, &i, &j, &k)) {
+        double cx, cy;
+        position(P, r, i, k, &cx, &cy);
+        P->skip[i * m + j] = true;
+        note(iv, iv_cap, n_iv, (tsc_traffic_intervention_t){TSC_TRAFFIC_UNRESOLVED, r[i].node, r[j].node,
+                                                             (double)k * c->dt_s, cx, cy, 0.0});
     }
 }
 

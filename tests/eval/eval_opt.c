@@ -1,6 +1,6 @@
 /* Optimizer evaluations on seeded uniform instances, one CSV row per instance (stdout).
  *
- *   eval_opt fig5 TRIALS SEED0 N SIZE_M     the paper's Fig. 5 comparison (issue 9 item 1)
+ *   eval_opt fig5 TRIALS SEED0 N SIZE_M     the paper's Fig. 5 comparison
  *   eval_opt lemma1 TRIALS SEED0 N SIZE_M   does the mean update raise H? (item 4)
  *   eval_opt cert TRIALS SEED0 N SIZE_M     each instance's certified lower bound on H
  *

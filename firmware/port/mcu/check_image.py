@@ -37,6 +37,11 @@ DOUBLE_LIBM = {
 # double kernels (__ieee754_pow, __kernel_sin, ...; their float versions end in f).
 DOUBLE_HELPER = re.compile(r"^(__aeabi_d\w*|__aeabi_(f|i|ui|l|ul)2d|__[a-z]*df[0-9]|__[a-z]*df(sf2|si|di)"
                            r"|__float(un)?[sd]idf|__ieee754_\w*[^f]|__kernel_\w*[^f])$")
+# libgcc's soft-float single helpers (__aeabi_fadd, __addsf3, __aeabi_ul2f, __floatundisf, ...):
+# the FPU does single-precision arithmetic and 32-bit conversions itself, so one of these in
+# the image is code that converts a 64-bit integer (or similar) without need, about 700 B.
+SOFT_FLOAT = re.compile(r"^(__aeabi_f(add|sub|rsub|mul|div|cmp\w*)|__aeabi_u?[il]2f|__aeabi_f2u?lz"
+                        r"|__[a-z]*sf3|__float(un)?[sd]isf|__fix(uns)?sf[sd]i)$")
 
 
 def run(*cmd):
@@ -93,11 +98,13 @@ def check_symbols(elf):
     syms = symbols(elf)
     heap_stdio = sorted(n for n in syms if n in HEAP_STDIO)
     double = sorted(n for n in syms if n in DOUBLE_LIBM or DOUBLE_HELPER.match(n))
+    soft = sorted(n for n in syms if SOFT_FLOAT.match(n))
     float_libm = sorted(n for n in syms if n.endswith("f") and n[:-1] in DOUBLE_LIBM)
     print(f"mcu image symbols: heap/stdio: {', '.join(heap_stdio) or 'none'}; "
           f"double-precision math: {', '.join(double) or 'none'}; "
+          f"soft-float single helpers: {', '.join(soft) or 'none'}; "
           f"single-precision libm linked: {', '.join(float_libm) or 'none'}")
-    return 1 if heap_stdio or double else 0
+    return 1 if heap_stdio or double or soft else 0
 
 
 def check_vectors(elf):

@@ -1,4 +1,4 @@
-# Cortex-M4F cross build (issue 4): the STM32F407 robot controller image (`make cross`), its
+# Cortex-M4F cross build: the STM32F407 robot controller image (`make cross`), its
 # image checks, and the processor-in-the-loop test (tests/pil/pil.mk) in `make test`.
 # Parsed before firmware/robot and firmware/sil: uses only proto, core and kobuki variables.
 

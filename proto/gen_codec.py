@@ -125,6 +125,14 @@ def check(db):
                 raise DbcError(f"{swhere}: multiplexer page {sig.multiplexer_ids[0]} outside 0..127")
             if sig.unit and not sig.name.endswith("_" + unit_suffix(sig.unit)):
                 raise DbcError(f"{swhere}: unit {sig.unit!r} must end the name (_{unit_suffix(sig.unit)})")
+    # A nack names the refused signal by its 1-based index (BadSignal): its range must reach
+    # the last signal of every message a robot answers.
+    most = max((len(m.signals), m.name) for m in db.messages if "HOST" in m.senders)
+    for msg in db.messages:
+        for sig in msg.signals:
+            if sig.name == "BadSignal" and sig.maximum < most[0]:
+                raise DbcError(f"{msg.name}.BadSignal: range ends at {sig.maximum:g}, but {most[1]} "
+                               f"has {most[0]} signals")
     # Value tables shared by name must agree everywhere.
     tables = {}
     for msg in db.messages:

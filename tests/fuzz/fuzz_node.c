@@ -11,8 +11,9 @@
  *     decodes with the codec; the first step announces with a heartbeat in State BOOT;
  *   - every command frame addressed to the node among the first TSC_NODE_RX_MAX of the step
  *     gets exactly one answer (TSC_ACK or TSC_WAYPOINT_ACK), as tsc_node.h promises;
- *   - the base command: v is 0 or the configured speed (or, on the Kobuki's final-leg braking
- *     ramp, between them), |omega| <= the profile's omega_max at that v (the wheel limit),
+ *   - the base command: v is 0 or the configured speed (or between them on the Kobuki's
+ *     final-leg braking ramp; or, when the safety filter changed it for a peer, between
+ *     minus half the speed and the speed), |omega| <= the profile's omega_max at that v (the wheel limit),
  *     both 0 outside TRACKING, on a base event, after base_timeout_ms without a base sample
  *     and after heartbeat_timeout_ms without a host heartbeat once the watchdog is armed;
  *   - ESTOP exactly when a well-formed STOP (for this node or all) was not yet CLEARed;
@@ -307,14 +308,17 @@ static void check_command(const tsc_node_view_t *v, bool base_event)
     const tsc_node_config_t *cfg = &rig.node.cfg;
     const float vel = rig.out.v_m_s, w = rig.out.omega_rad_s;
     const float speed = cfg->reg.speed_m_s;
-    /* The Kobuki brakes on the final leg: a lower v there, and the turn authority of that v. */
+    /* The Kobuki brakes on the final leg: a lower v there, and the turn authority of that v.
+     * The safety filter (a peer's pose heard) slows down, or backs off at up to half the
+     * cruise speed (firmware/core/README.md, "Safety filter"). */
     const bool braking = cfg->reg.profile == TSC_PROFILE_KOBUKI && rig.node.seq_final;
-    const float w_max = tsc_reg_omega_max_rad_s(cfg->reg.profile, vel > 0.0f ? vel : speed,
+    const bool avoiding = v->avoiding && vel >= -0.5f * speed && vel <= speed;
+    const float w_max = tsc_reg_omega_max_rad_s(cfg->reg.profile, vel != 0.0f ? fabsf(vel) : speed,
                                                 cfg->reg.omega_max_rad_s);
     FUZZ_CHECK(isfinite(vel) && isfinite(w), "command v %g omega %g", (double)vel, (double)w);
-    FUZZ_CHECK(vel == 0.0f || vel == speed || (braking && vel > 0.0f && vel < speed),
-               "v %.9g, configured %.9g%s", (double)vel, (double)speed,
-               braking ? " (braking)" : "");
+    FUZZ_CHECK(vel == 0.0f || vel == speed || (braking && vel > 0.0f && vel < speed) || avoiding,
+               "v %.9g, configured %.9g%s%s", (double)vel, (double)speed,
+               braking ? " (braking)" : "", v->avoiding ? " (avoiding)" : "");
     FUZZ_CHECK(fabsf(w) <= w_max, "|omega| %.9g > omega_max %.9g at v %.9g", (double)w,
                (double)w_max, (double)vel);
     const bool moving = vel != 0.0f || w != 0.0f;

@@ -33,3 +33,13 @@ def test_a_signal_beyond_2_19_raw_steps_is_refused(tmp_path):
     p = generate(tmp_path, text)
     assert p.returncode != 0
     assert "TSC_DIAG.UniqueId2: raw range beyond +-2^19" in p.stderr + p.stdout
+
+
+def test_a_bad_signal_range_short_of_the_largest_command_is_refused(tmp_path):
+    # TSC_CONFIG has 17 signals: a nack of its last one must be encodable
+    text = DBC.read_text().replace('SG_ BadSignal : 24|8@1+ (1,0) [0|32] "" HOST',
+                                   'SG_ BadSignal : 24|8@1+ (1,0) [0|16] "" HOST')
+    assert text != DBC.read_text()
+    p = generate(tmp_path, text)
+    assert p.returncode != 0
+    assert "TSC_ACK.BadSignal: range ends at 16, but TSC_CONFIG has 17 signals" in p.stderr + p.stdout

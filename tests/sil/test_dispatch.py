@@ -382,24 +382,34 @@ def test_killed_dispatcher_every_robot_stops_then_a_new_one_takes_over():
 # ---- paper mode, clients changing, SIGINT -------------------------------------------------------
 
 def test_paper_mode_sends_one_waypoint_per_iteration():
-    """Paper mode iterates to where tsc-plan --method paper ends, even when the host stops the
-    whole fleet and the dispatcher for 1.5 s of wall time (6 s simulated, past the 3 s lost
-    timeout) in the middle: every clock pauses, no robot is lost, the plan is the same."""
+    """Paper mode iterates to where tsc-plan --method paper ends under deliberate CPU load: two
+    busy loops (`yes`, at the fleet's priority) on the guest's two CPUs for the whole run, and
+    the host stopping the whole fleet and the dispatcher for 1.5 s of wall time (6 s
+    simulated, past the 3 s lost timeout) in the middle: every clock pauses, no robot is lost,
+    the plan is the same."""
     log = OUT / "paper"
-    fleet = Fleet("fig4-small", "paper")
-    d = Dispatch(["--clients", str(SCEN / "fig4-small-clients.csv"), "--robots-file",
-                  str(SCEN / "fig4-small-robots.csv"), "--robots", "4", "--mode", "paper", "--until-deployed",
-                  "--timeout", "200"], log)
-    stalled = d.wait_line("iteration 2:", 60.0) > 0
-    if stalled:
-        procs = [d.p] + list(fleet.procs.values())
-        for p in procs:
-            p.send_signal(signal.SIGSTOP)
-        time.sleep(1.5)
-        for p in procs:
-            p.send_signal(signal.SIGCONT)
-    rc = d.wait(120)
-    fleet.stop()
+    load = [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range(2)]
+    try:
+        fleet = Fleet("fig4-small", "paper")
+        d = Dispatch(["--clients", str(SCEN / "fig4-small-clients.csv"), "--robots-file",
+                      str(SCEN / "fig4-small-robots.csv"), "--robots", "4", "--mode", "paper", "--until-deployed",
+                      "--timeout", "200"], log)
+        stalled = d.wait_line("iteration 2:", 60.0) > 0
+        if stalled:
+            procs = [d.p] + list(fleet.procs.values())
+            for p in procs:
+                p.send_signal(signal.SIGSTOP)
+            time.sleep(1.5)
+            for p in procs:
+                p.send_signal(signal.SIGCONT)
+        rc = d.wait(150)
+        fleet.stop()
+        busy = [p.poll() is None for p in load]
+    finally:
+        for p in load:
+            p.kill()
+            p.wait()
+    assert busy == [True, True], "the load did not last the run"
     assert rc == 0, d.stderr()
     assert stalled, d.stderr()
     s = load_summary(log)

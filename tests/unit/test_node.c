@@ -650,6 +650,18 @@ START_TEST(config_is_validated_with_a_reason)
     /* A refused page leaves the configuration as it was. */
     ck_assert_float_eq_tol(rig.node.cfg.reg.speed_m_s, 0.8f, 1e-6f);
     ck_assert_float_eq_tol(rig.node.cfg.reg.q, 2.0f, 1e-6f);
+
+    /* The last signal of the bus's largest command can be named: SAFETY's MinSeparation_m
+     * (signal 17) out of range, 18.654 m raw on the wire, is nacked with BadSignal 17. */
+    tsc_can_frame_t sep = {.id = TSC_CONFIG_ID + NODE_ID, .dlc = 8u, .flags = 0u,
+                           .data = {TSC_WIRE_PAGE_SAFETY, 0, 0x4e, 0x01, 0xde, 0x48, 0, 0}};
+    queue_rx(&sep);
+    rig_step();
+    a = last_ack();
+    ck_assert_uint_eq(a.result, TSC_WIRE_RESULT_OUT_OF_RANGE);
+    ck_assert_uint_eq(a.page, TSC_WIRE_PAGE_SAFETY);
+    ck_assert_uint_eq(a.bad_signal, TSC_CONFIG_SIG_MIN_SEPARATION_M);
+    ck_assert_uint_eq(tsc_node_view(&rig.node).encode_errors, 0u);
 }
 END_TEST
 

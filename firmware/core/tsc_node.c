@@ -694,7 +694,7 @@ static void emit_diag(tsc_node_t *n, tsc_node_out_t *out, const uint32_t *raw)
 /* One DIAG period: the CAN and LINK pages, then one base page in turn. */
 static void telemetry_diag(tsc_node_t *n, tsc_node_out_t *out)
 {
-    const tsc_node_health_t *h = &n->health;
+    const tsc_health_t *h = &n->health;
     uint32_t raw[TSC_PROTO_SIGNALS_MAX];
     memset(raw, 0, sizeof raw);
     DIAG(raw, DIAG_PAGE) = TSC_WIRE_DIAG_PAGE_CAN;

@@ -11,7 +11,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "core/tsc_node.h"
+#include "core/tsc_types.h"
 #include "tsc_codec.h"
 
 #define TSC_PORT_EFULL (-1)  /* transmit queue full: the frame was dropped */
@@ -26,7 +26,7 @@ typedef struct {
     int (*can_send)(void *can_ctx, const tsc_can_frame_t *f);
     /* Fills the can_* fields of *h (error counters, state, bus-off recoveries, frames lost on
      * receive). */
-    void (*can_health)(void *can_ctx, tsc_node_health_t *h);
+    void (*can_health)(void *can_ctx, tsc_health_t *h);
 
     void *base_ctx;
     /* Reads up to cap bytes from the base link: count (0 = none), < 0 error. */
@@ -35,7 +35,7 @@ typedef struct {
     int (*base_write)(void *base_ctx, const uint8_t *buf, size_t n);
     /* Fills the base_rx_* fields of *h (receive overruns and line errors since start); NULL
      * where the link has none (an in-process pipe). */
-    void (*base_health)(void *base_ctx, tsc_node_health_t *h);
+    void (*base_health)(void *base_ctx, tsc_health_t *h);
 } tsc_port_t;
 
 #endif

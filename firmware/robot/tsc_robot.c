@@ -119,7 +119,7 @@ static void take_base(tsc_robot_t *r, const tsc_port_t *port)
 
 static void take_health(tsc_robot_t *r, const tsc_port_t *port)
 {
-    tsc_node_health_t *h = &r->in.health;
+    tsc_health_t *h = &r->in.health;
     port->can_health(port->can_ctx, h);
     if (port->base_health != NULL) {
         port->base_health(port->base_ctx, h);

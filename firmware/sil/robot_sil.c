@@ -258,7 +258,7 @@ static int serial_write(void *ctx, const uint8_t *buf, size_t n)
 }
 
 /* The tty's overruns and line errors since it was opened (0 where it keeps none: a pty). */
-static void serial_health(void *ctx, tsc_node_health_t *h)
+static void serial_health(void *ctx, tsc_health_t *h)
 {
     const serial_link_t *link = ctx;
     tsc_serial_counts_t now;

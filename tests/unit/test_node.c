@@ -24,7 +24,7 @@ typedef struct {
     double left_ticks, right_ticks;
     bool base_alive;
     bool base_event;
-    tsc_node_health_t health;    /* what the port and driver report */
+    tsc_health_t health;    /* what the port and driver report */
     tsc_can_frame_t rx[32];
     size_t n_rx;
 } rig_t;
@@ -734,7 +734,7 @@ END_TEST
 START_TEST(diag_pages_carry_the_health_report)
 {
     rig_ready();
-    rig.health = (tsc_node_health_t){.can_tx_errors = 9, .can_rx_errors = 130,
+    rig.health = (tsc_health_t){.can_tx_errors = 9, .can_rx_errors = 130,
                                      .can_state = TSC_WIRE_CAN_STATE_ERROR_PASSIVE, .bus_off_count = 70,
                                      .can_rx_overruns = 70000, .base_bytes_dropped = 1234,
                                      .base_rx_overruns = 17, .base_rx_errors = 300, .loop_overruns = 4,

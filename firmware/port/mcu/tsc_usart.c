@@ -59,7 +59,7 @@ static void receive(tsc_usart_t *u, uint32_t sr, uint8_t byte)
     }
 }
 
-void tsc_usart_health(void *ctx, tsc_node_health_t *h)
+void tsc_usart_health(void *ctx, tsc_health_t *h)
 {
     const tsc_usart_t *u = ctx;
     h->base_rx_overruns = u->rx_overruns + u->rx_dropped;

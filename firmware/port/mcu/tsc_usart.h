@@ -16,7 +16,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "core/tsc_node.h"
+#include "core/tsc_types.h"
 
 #define TSC_USART_BAUD 115200u
 #define TSC_USART_RX_RING 512u  /* powers of two */
@@ -44,7 +44,7 @@ int tsc_usart_write(void *ctx, const uint8_t *buf, size_t n);
 
 /* Port callback: base_rx_overruns = overruns + bytes dropped for a full ring, base_rx_errors =
  * framing and noise errors. O(1). */
-void tsc_usart_health(void *ctx, tsc_node_health_t *h);
+void tsc_usart_health(void *ctx, tsc_health_t *h);
 
 /* USART2 interrupt handler (vector table). */
 void tsc_usart_isr(void);

@@ -36,7 +36,7 @@ LOOP_HZ = 25
 # watchdog or losing a robot. A false loss would only cost a re-plan, which the tests tolerate.
 WATCHDOG_S = 2.0
 LOST_S = 3.0
-STATUS_PERIOD_S = 0.2
+TRAJ_PERIOD_S = 0.1  # the robots' trajectory files, simulated s
 CLEARANCE_M = 0.025  # half the default 0.05 m margin: the least gap between two footprints
 COMMON = ["--speedup", str(SPEEDUP), "--loop-hz", str(LOOP_HZ), "--profile", "unicycle",
           "--watchdog-ms", str(int(WATCHDOG_S * 1000)), "--lost-timeout", str(LOST_S), "--progress", "0"]
@@ -75,7 +75,7 @@ class Fleet:
                 [str(ROBOT), "--can", CHANNEL, "--node", str(r["id"]),
                  "--pose", "%g,%g,%g" % (r["x"], r["y"], r["theta"]), "--speed", str(r["speed"]),
                  "--profile", "unicycle", "--omega-max", "3.14159", "--speedup", str(SPEEDUP),
-                 "--loop-hz", str(LOOP_HZ), "--traj", str(self.dir / f"robot{r['id']}.csv"), "--traj-period", "0.1"],
+                 "--loop-hz", str(LOOP_HZ), "--traj", str(self.dir / f"robot{r['id']}.csv"), "--traj-period", str(TRAJ_PERIOD_S)],
                 stderr=subprocess.PIPE, text=True)
         self.exits = {}
 
@@ -96,8 +96,8 @@ class Fleet:
 
     def traj(self, node):
         with open(self.dir / f"robot{node}.csv") as f:
-            return [dict(t=float(r["t"]), x=float(r["x"]), y=float(r["y"]), state=r["state"])
-                    for r in csv.DictReader(f)]
+            return [dict(t=float(r["t"]), x=float(r["x"]), y=float(r["y"]), state=r["state"],
+                         wall_s=float(r["wall_s"])) for r in csv.DictReader(f)]
 
     def true_tracks(self, nodes=None):
         """The true poses of `nodes` (default all), from the robots' files on their wall_s clock."""
@@ -194,6 +194,20 @@ def read_bus_log(path):
             continue
         frames.append((float(stamp.strip("()")), name, node, values))
     return frames, refused
+
+
+def all_reported(path, state, nodes):
+    """Whether a candump -L file being written holds a TSC_STATUS in `state` from every node."""
+    seen = set()
+    for line in Path(path).read_text().splitlines()[:-1]:  # the last line may be partial
+        fid, _, data = line.split()[-1].partition("#")
+        try:
+            name, node, values = proto.decode(int(fid, 16), bytes.fromhex(data), len(fid) > 3)
+        except (proto.ProtoError, ValueError):
+            continue
+        if name == "TSC_STATUS" and values["State"] == state:
+            seen.add(node)
+    return seen >= set(nodes)
 
 
 # ---- the Fig. 4 scenario, direct mode ------------------------------------------------------
@@ -331,9 +345,15 @@ def test_killed_dispatcher_every_robot_stops_then_a_new_one_takes_over():
         first = Dispatch(args)
         assert first.wait_line("] plan ", 30), first.stderr()
         time.sleep(1.0 / SPEEDUP)
+        killed_s = time.monotonic()  # the robots' wall_s clock
         first.p.kill()
         first.wait(10)
         time.sleep(6.0 / SPEEDUP)  # 6 s of simulated time without a host
+        # candump may lag on a loaded guest (it drops what it has not read when stopped):
+        # stop it only once it has written every robot's SAFE_STOP, 30 s at most
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and not all_reported(dump_path, 5, (1, 2, 3, 4)):
+            time.sleep(0.25)
         dump.send_signal(signal.SIGINT)
         dump.wait(5)
         second = Dispatch(args + ["--until-deployed", "--timeout", "120"], tag / "second")
@@ -351,8 +371,13 @@ def test_killed_dispatcher_every_robot_stops_then_a_new_one_takes_over():
         moving += any(st == 2 for t, st in states if t < last_beat)  # TRACKING
         stopped = [t for t, st in states if st == 5 and t > last_beat]  # SAFE_STOP
         assert stopped, f"robot {node} never reported SAFE_STOP"
-        # within its watchdog timeout, seen through its next status report (wall time = sim / S)
-        assert stopped[0] - last_beat <= (WATCHDOG_S + STATUS_PERIOD_S) / SPEEDUP + 0.15, (node, stopped[0] - last_beat)
+        # within its watchdog timeout of the host's death, in the robot's own simulated time (on
+        # a loaded guest its clock pauses, so wall time says nothing): from the first row of its
+        # record after the kill (on the shared monotonic clock) to its first SAFE_STOP row
+        rows = fleet.traj(node)
+        t_kill = next(r["t"] for r in rows if r["wall_s"] >= killed_s)
+        t_stop = next(r["t"] for r in rows if r["state"] == "SAFE_STOP")
+        assert t_stop - t_kill <= WATCHDOG_S + TRAJ_PERIOD_S + 1.0 / LOOP_HZ + 1e-6, (node, t_stop - t_kill)
         poses = [(v["X_m"], v["Y_m"]) for t, name, nd, v in frames
                  if nd == node and name == "TSC_POSE" and t > stopped[0]]
         assert len(poses) > 10

@@ -12,14 +12,10 @@ typedef char tsc_node_queue_fits_depth[(TSC_WPQ_CAPACITY <= 255u) ? 1 : -1];
 #define US_PER_MS 1000u
 #define TSC_NODE_XY_LIMIT_M 500.0f
 #define TSC_NODE_RHO_LIMIT_M 65.535f
-/* Braking on the final leg: below the Kobuki's 0.3 m/s^2 limit, so the base keeps up. */
-#define TSC_NODE_KOBUKI_BRAKE_M_S2 0.25f
 #define TSC_NODE_BRAKE_V_MIN_M_S 0.05f     /* braking never crawls slower than this */
-/* Turn-rate slew the node plans with: below the Kobuki's 3.5 rad/s^2, so the base keeps up. */
-#define TSC_NODE_KOBUKI_TURN_ACCEL_RAD_S2 3.0f
 /* Safety filter: the barrier rate gamma makes a robot at speed v brake at gamma v while it
- * closes in (dh/dt >= -gamma h), so gamma <= 0.25 / v keeps a Kobuki within the braking
- * ramp above; the ideal unicycle stops at once and uses the cap. */
+ * closes in (dh/dt >= -gamma h), so gamma <= 0.25 / v keeps a Kobuki within its braking
+ * ramp (TSC_NODE_KOBUKI_BRAKE_M_S2); the ideal unicycle stops at once and uses the cap. */
 #define TSC_NODE_SAFETY_GAMMA_MAX_1_S 2.0f
 /* Blocked: no 5 cm of progress for 2 s while the filter acted. */
 #define TSC_NODE_PROGRESS_M 0.05f
@@ -690,6 +686,61 @@ static void telemetry_heartbeat(tsc_node_t *n, tsc_node_out_t *out)
     }
 }
 
+/* TSC_DIAG's signals are all integers (factor 1, offset 0): a page is filled by signal index
+ * and encoded through the generic codec (no typed wrapper: it costs 420 B of flash). */
+#define DIAG(raw, sig) ((raw)[TSC_DIAG_SIG_##sig - 1u])
+/* Major, minor, patch and the six id parts follow each other in the DBC. */
+typedef char tsc_node_diag_hw_in_order[(TSC_DIAG_SIG_HW_PATCH == TSC_DIAG_SIG_HW_MAJOR + 2u) ? 1 : -1];
+typedef char tsc_node_diag_fw_in_order[(TSC_DIAG_SIG_FW_PATCH == TSC_DIAG_SIG_FW_MAJOR + 2u) ? 1 : -1];
+typedef char tsc_node_diag_id_in_order[(TSC_DIAG_SIG_UNIQUE_ID5 == TSC_DIAG_SIG_UNIQUE_ID0 + 5u) ? 1 : -1];
+
+static void emit_diag(tsc_node_t *n, tsc_node_out_t *out, const uint32_t *raw)
+{
+    float v[TSC_PROTO_SIGNALS_MAX];
+    for (unsigned i = 0u; i < tsc_diag_desc.n_signals; i++) {
+        v[i] = (float)raw[i];
+    }
+    tsc_can_frame_t f;
+    emit(n, out, tsc_codec_encode(&tsc_diag_desc, n->cfg.node_id, v, &f, NULL), &f);
+}
+
+/* One DIAG period: the CAN and LINK pages, then one base page in turn. */
+static void telemetry_diag(tsc_node_t *n, tsc_node_out_t *out)
+{
+    const tsc_health_t *h = &n->health;
+    uint32_t raw[TSC_PROTO_SIGNALS_MAX];
+    memset(raw, 0, sizeof raw);
+    DIAG(raw, DIAG_PAGE) = TSC_WIRE_DIAG_PAGE_CAN;
+    DIAG(raw, CAN_TX_ERRORS) = h->can_tx_errors;
+    DIAG(raw, CAN_RX_ERRORS) = h->can_rx_errors;
+    DIAG(raw, CAN_STATE) = h->can_state > 3u ? 3u : h->can_state;
+    DIAG(raw, BUS_OFF_COUNT) = h->bus_off_count > 63u ? 63u : h->bus_off_count;
+    DIAG(raw, FRAMES_REFUSED) = saturate_u16(n->frames_refused);
+    DIAG(raw, CAN_RX_OVERRUNS) = saturate_u16(h->can_rx_overruns);
+    emit_diag(n, out, raw);
+    memset(raw, 0, sizeof raw);
+    DIAG(raw, DIAG_PAGE) = TSC_WIRE_DIAG_PAGE_LINK;
+    DIAG(raw, BASE_BYTES_DROPPED) = saturate_u16(h->base_bytes_dropped);
+    DIAG(raw, BASE_RX_OVERRUNS) = saturate_u16(h->base_rx_overruns);
+    DIAG(raw, BASE_RX_ERRORS) = saturate_u8(h->base_rx_errors);
+    DIAG(raw, LOOP_OVERRUNS) = saturate_u16(h->loop_overruns);
+    emit_diag(n, out, raw);
+    /* The base pages: the versions and the 96-bit unique id in 16-bit parts, 0 until known. */
+    memset(raw, 0, sizeof raw);
+    const bool known = h->base_info == TSC_WIRE_BASE_INFO_IDENTIFIED;
+    DIAG(raw, DIAG_PAGE) = TSC_WIRE_DIAG_PAGE_BASE + n->diag_base_page;
+    DIAG(raw, BASE_INFO) = h->base_info <= TSC_WIRE_BASE_INFO_SILENT ? h->base_info : TSC_WIRE_BASE_INFO_SILENT;
+    for (unsigned k = 0u; known && k < 3u; k++) {
+        (&DIAG(raw, HW_MAJOR))[k] = (h->base_hardware >> (16u - 8u * k)) & 0xFFu;
+        (&DIAG(raw, FW_MAJOR))[k] = (h->base_firmware >> (16u - 8u * k)) & 0xFFu;
+    }
+    for (unsigned k = 0u; known && k < 6u; k++) {
+        (&DIAG(raw, UNIQUE_ID0))[k] = (h->base_unique_id[k / 2u] >> (16u * (k % 2u))) & 0xFFFFu;
+    }
+    emit_diag(n, out, raw);
+    n->diag_base_page = (uint8_t)((n->diag_base_page + 1u) % 3u);
+}
+
 static void telemetry(tsc_node_t *n, tsc_node_out_t *out)
 {
     tsc_can_frame_t f;
@@ -716,14 +767,7 @@ static void telemetry(tsc_node_t *n, tsc_node_out_t *out)
         emit(n, out, tsc_status_pack(&s, n->cfg.node_id, &f, NULL), &f);
     }
     if (due(&n->diag_due_us, n->now_us, n->cfg.diag_period_ms)) {
-        tsc_diag_msg_t d = {
-            .can_tx_errors = n->health.can_tx_errors, .can_rx_errors = n->health.can_rx_errors,
-            .can_state = n->health.can_state > 3u ? 3u : n->health.can_state,
-            .bus_off_count = (uint8_t)(n->health.bus_off_count > 63u ? 63u : n->health.bus_off_count),
-            .frames_refused = saturate_u16(n->frames_refused),
-            .base_bytes_dropped = saturate_u16(n->health.base_bytes_dropped),
-            .loop_overruns = saturate_u8(n->health.loop_overruns)};
-        emit(n, out, tsc_diag_pack(&d, n->cfg.node_id, &f, NULL), &f);
+        telemetry_diag(n, out);
     }
 }
 
@@ -762,6 +806,11 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
     n->last_v_m_s = out->v_m_s;
     n->last_omega_rad_s = out->omega_rad_s;
     telemetry(n, out);
+}
+
+tsc_profile_t tsc_node_profile(const tsc_node_t *n)
+{
+    return n->cfg.reg.profile;
 }
 
 tsc_node_view_t tsc_node_view(const tsc_node_t *n)

@@ -54,9 +54,15 @@
 #define TSC_NODE_FW_MINOR 0u
 
 #define TSC_NODE_RX_MAX 16u                     /* frames consumed per step */
-#define TSC_NODE_TX_MAX (TSC_NODE_RX_MAX + 5u)  /* answers + boot-up, heartbeat, pose, status, diag */
+/* answers + boot-up, heartbeat, pose, status and the TSC_DIAG pages of one period */
+#define TSC_NODE_TX_MAX (TSC_NODE_RX_MAX + 4u + TSC_DIAG_FRAMES_PER_PERIOD)
 #define TSC_NODE_LOOP_HZ_MIN 10u
 #define TSC_NODE_LOOP_HZ_MAX 1000u
+/* What the node plans with on a Kobuki: final-leg braking and the turn-rate slew. Both stay
+ * below what the base and the robot loop's acceleration limiter allow (firmware/robot), so
+ * the base keeps up with every command the node gives. */
+#define TSC_NODE_KOBUKI_BRAKE_M_S2 0.25f
+#define TSC_NODE_KOBUKI_TURN_ACCEL_RAD_S2 3.0f
 
 typedef enum {
     TSC_NODE_BOOT = TSC_WIRE_STATE_BOOT,
@@ -160,6 +166,7 @@ typedef struct {
     uint64_t status_due_us;
     uint64_t heartbeat_due_us;
     uint64_t diag_due_us;
+    uint8_t diag_base_page;     /* the base page sent next: BASE, BASE_ID_LO, BASE_ID_HI */
     uint8_t pose_counter;
     uint8_t heartbeat_counter;
     uint32_t frames_refused;
@@ -197,6 +204,9 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
 
 /* Loop period the port must keep, from the current configuration. */
 uint32_t tsc_node_loop_period_us(const tsc_node_t *n);
+
+/* The base profile of the current configuration. */
+tsc_profile_t tsc_node_profile(const tsc_node_t *n);
 
 /* Snapshot of what the node is doing. */
 tsc_node_view_t tsc_node_view(const tsc_node_t *n);

@@ -22,17 +22,17 @@
  *    optimum as one final waypoint per robot; after arrival the optimum is recomputed from
  *    the measured poses and the fleet is deployed when it moves less than tolerance_m.
  *    paper mode: one optimizer iteration per waypoint from the measured poses (Step 1),
- *    sent, then waited for until every robot reports it reached, so that P(t_k+1) = P^k+1
- *    as the paper assumes (Step 2), at most max_i (rho_i/lambda_i + delta_k,i) + 1 s with
- *    delta_k = eta rho/lambda (eq. 22: the robots' heading settles within delta_k, then
- *    they drive straight at constant speed); then the next iteration from the measured
- *    poses (Step 3). The iterate that moves less than tolerance_m (or the max_iter-th) is
- *    sent with Final = 1. Measured poses lie within the arrival radius of the iterates, so a
- *    client on a cell border may flip between robots from one iteration to the next and the
- *    iterates circle (one flip moves a mean by about a cell's size / its client count): when
- *    TSC_DSP_STALL_ITERS iterations bring no better planned H, the best iterate is sent as
- *    the final one. (Waiting delta_k alone, which is shorter than the leg for eta < 1, was
- *    measured not to converge at all: iterates from mid-leg poses jitter by 0.1-0.4 m.)
+ *    sent, then waited for until every robot reports it reached and a pose is heard after
+ *    that report (Step 2: no clock ends it; robots still on the way after max_i (rho_i/lambda_i
+ *    + delta_k,i) + 1 s, delta_k = eta rho/lambda of eq. 22, are named once in an event); then
+ *    the next iteration (Step 3) from where the robots stopped, a robot within the arrival
+ *    radius (+ TSC_DSP_AT_TARGET_SLACK_M) of its iterate counting as at it, the paper's
+ *    P(t_k+1) = P^k+1 (from the raw poses, mm-scale differences decided between the paper's
+ *    fixed point and another 10 % worse: dispatch/README.md). The iterate that moves less than
+ *    tolerance_m (or the max_iter-th) is sent with Final = 1; when TSC_DSP_STALL_ITERS
+ *    iterations bring no better planned H (the iterates circle), the best iterate is sent as
+ *    the final one. The plan thus depends on the clients and the start poses only, not on how
+ *    fast the host runs.
  *  - Faults: a robot silent for lost_timeout_ms is lost; its clients are re-planned among
  *    the rest (new epoch). A robot heard again, rebooted, released from ESTOP or that
  *    dropped its plan (SAFE_STOP or IDLE after adopting the epoch) is configured again and
@@ -60,6 +60,7 @@
 #define TSC_DSP_ROWS_MAX 4u
 #define TSC_DSP_DETAIL_MAX 200u
 #define TSC_DSP_STEP_SLACK_MS 1000u   /* paper mode: Step 2 bound beyond rho/lambda + delta_k */
+#define TSC_DSP_AT_TARGET_SLACK_M 0.02 /* paper mode: beyond the arrival radius, still at the iterate */
 #define TSC_DSP_STALL_ITERS 5u        /* paper mode: iterations without a better planned H ... */
 #define TSC_DSP_STALL_GAIN 1e-4       /* ... by this relative margin end the epoch */
 #define TSC_DSP_STOP_RESEND_MS 200u   /* stop: TSC_ESTOP STOP repeated this often */
@@ -175,6 +176,7 @@ typedef struct {
     uint8_t fw_major, fw_minor;
     double x_m, y_m, theta_rad;
     uint64_t pose_us;              /* when the latest pose was heard */
+    uint64_t status_us;            /* when the latest status was heard */
     double start_x_m, start_y_m, start_theta_rad;
     bool have_status;
     uint8_t st_state, st_seq, queue_depth;
@@ -186,8 +188,12 @@ typedef struct {
     uint32_t avoid_episodes;       /* runs of them */
     uint32_t blocked_periods;      /* status periods with Blocked set */
     double rho_m, alpha_rad;
-    uint8_t loop_overruns;
+    uint16_t loop_overruns;
     uint16_t frames_refused;
+    uint8_t base_info;             /* TSC_DIAG page BASE: TSC_WIRE_BASE_INFO_* */
+    uint32_t base_hardware, base_firmware; /* 0x00MMmmpp */
+    uint16_t base_id_part[6];      /* the unique id's 16-bit parts (BASE_ID pages) */
+    uint8_t base_id_pages;         /* bit k: BASE_ID page k heard */
     /* configuration */
     double speed_m_s;              /* what it is (to be) configured with */
     bool speed_given;              /* from tsc_dsp_set_speed */
@@ -241,7 +247,8 @@ typedef struct {
     bool need_plan;
     bool planned_once;
     tsc_dsp_phase_t phase;
-    uint64_t step_deadline_us;
+    uint64_t step_deadline_us;     /* paper mode: the Step 2 bound (reported once, decides nothing) */
+    bool step_late_reported;
     uint32_t iteration;            /* paper mode: waypoints of this epoch */
     uint32_t best_iteration;       /* paper mode: the one with the lowest planned H */
     double best_H_s;

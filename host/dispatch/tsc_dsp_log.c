@@ -22,6 +22,25 @@ static void put_pose(FILE *f, double x, double y, double theta)
     fputc(']', f);
 }
 
+/* The base's identity from TSC_DIAG: "base": "ASKING" | "SILENT" | the versions and unique id
+ * (udid0-udid1-udid2 in hex from the six 16-bit parts; "?" until both pages came). */
+static void put_base(FILE *f, const tsc_dsp_robot_t *r)
+{
+    if (r->base_info != TSC_WIRE_BASE_INFO_IDENTIFIED) {
+        fprintf(f, ", \"base\": \"%s\"", tsc_wire_base_info_name(r->base_info));
+        return;
+    }
+    const uint16_t *p = r->base_id_part;
+    const uint32_t hw = r->base_hardware, fw = r->base_firmware;
+    fprintf(f, ", \"base\": \"hardware %u.%u.%u, firmware %u.%u.%u", (unsigned)(hw >> 16), (unsigned)(hw >> 8 & 0xFFu),
+            (unsigned)(hw & 0xFFu), (unsigned)(fw >> 16), (unsigned)(fw >> 8 & 0xFFu), (unsigned)(fw & 0xFFu));
+    if (r->base_id_pages == 3u) {
+        fprintf(f, ", unique id %04X%04X-%04X%04X-%04X%04X\"", p[1], p[0], p[3], p[2], p[5], p[4]);
+    } else {
+        fputs(", unique id ?\"", f);
+    }
+}
+
 static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients, double status_s)
 {
     fprintf(f, "    {\"id\": %u, \"speed\": ", r->node);
@@ -35,6 +54,7 @@ static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients, double 
             r->times_lost);
     fprintf(f, ", \"transmissions\": %u, \"retransmissions\": %u, \"nacks\": %u, \"loop_overruns\": %u",
             r->link.transmissions, r->link.retransmissions, r->link.nacks, r->loop_overruns);
+    put_base(f, r);
     fputs(",\n     \"radius_m\": ", f);
     tsc_json_number(f, r->radius_m);
     fprintf(f, ", \"avoid_episodes\": %u, \"avoid_s\": ", r->avoid_episodes);
@@ -180,10 +200,6 @@ int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *m
         return -1;
     }
     double H = tsc_dsp_assignment(d, assign, counts);
-    double weight = 0.0;
-    for (size_t j = 0; j < n; j++) {
-        weight += d->clients.w[j];
-    }
     fputs("{\n  \"scenario\": ", f);
     tsc_json_string(f, meta->scenario);
     fprintf(f, ",\n  \"mode\": \"%s\",\n  \"method\": \"%s\",\n  \"speedup\": ", tsc_dsp_mode_name(d->cfg.mode),
@@ -224,7 +240,7 @@ int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *m
     fputs(",\n", f);
     put_cert(f, d);
     fputs(",\n  \"mean_arrival_s\": ", f);
-    tsc_json_number(f, H / weight);
+    tsc_json_number(f, tsc_dsp_mean_arrival_s(&d->clients, H));
     fprintf(f, ",\n  \"epochs\": %u,\n  \"epoch\": %u,\n  \"bad_frames\": %u,\n  \"duration_s\": ", d->epochs,
             d->epoch, d->bad_frames);
     tsc_json_number(f, t_s(meta->now_us - d->t0_us));

@@ -8,9 +8,11 @@ TSC_DSP_SRCS := host/dispatch/tsc_dsp.c host/dispatch/tsc_dsp_fleet.c host/dispa
                 host/traffic/tsc_traffic.c $(TSC_DSP_OPT_SRCS) $(PROTO_SRCS)
 TSC_DISPATCH := $(BUILD)/host/tsc-dispatch
 
-TSC_DISPATCH_SRCS := $(TSC_DSP_SRCS) firmware/port/linux/tsc_can_linux.c host/dispatch/tsc_dispatch_cli.c \
+# The dispatcher verifies and seals with libsodium (the robots with Monocypher).
+TSC_DISPATCH_SRCS := $(filter-out $(PROTO_SRCS),$(TSC_DSP_SRCS)) $(PROTO_HOST_SRCS) \
+                     firmware/port/linux/tsc_can_linux.c host/dispatch/tsc_dispatch_cli.c \
                      host/dispatch/tsc_dispatch_files.c host/dispatch/tsc_dispatch_main.c
-$(eval $(call program,$(TSC_DISPATCH),$(TSC_DISPATCH_SRCS),-pthread))
+$(eval $(call program,$(TSC_DISPATCH),$(TSC_DISPATCH_SRCS),-pthread $(SODIUM_LIBS)))
 
 # The Check test drives the core against in-process robots: the real firmware (node, robot
 # loop, Kobuki driver) on the simulated base, frames passed in memory, no bus.

@@ -34,6 +34,20 @@ def per_node(msg):
     return bool(attr.value) if attr is not None else False
 
 
+def auth_policy(msg):
+    """TSC_Auth: 0 open, 1 followed by an authenticator, 2 TSC_ESTOP (STOP open, CLEAR authenticated)."""
+    attr = msg.dbc.attributes.get("TSC_Auth") if msg.dbc else None
+    return int(attr.value) if attr is not None else 0
+
+
+def sender_code(msg):
+    """1 HOST, 2 ROBOT, 3 both (the host at node 0)."""
+    senders = set(msg.senders)
+    if not senders or not senders <= {"HOST", "ROBOT"}:
+        raise DbcError(f"{msg.name}: senders {sorted(senders)} are not HOST and/or ROBOT")
+    return (1 if "HOST" in senders else 0) | (2 if "ROBOT" in senders else 0)
+
+
 def raw_per_unit(sig):
     inv = 1.0 / sig.scale
     if abs(inv - round(inv)) > 1e-9 * inv or round(inv) < 1:
@@ -182,7 +196,7 @@ def generate(db, dbc_name):
         c.append("};")
         c.append(f"const tsc_codec_msg_t {base}_desc = {{")
         c.append(f'    "{msg.name}", 0x{msg.frame_id:03X}u, {msg.length}u, {"true" if per_node(msg) else "false"}, '
-                 f"{mux_index}, {len(msg.signals)}u, {base}_signals")
+                 f"{mux_index}, {len(msg.signals)}u, {base}_signals, {auth_policy(msg)}u, {sender_code(msg)}u")
         c.append("};")
         n = len(msg.signals)
         c.append(f"int {base}_pack(const {base}_msg_t *msg, {node_arg}tsc_can_frame_t *out, tsc_codec_fault_t *fault)")

@@ -2,7 +2,23 @@
 PROTO_GEN_H := $(BUILD)/gen/tsc_proto.h
 PROTO_GEN_C := $(BUILD)/gen/tsc_proto.c
 GEN_HEADERS += $(PROTO_GEN_H)
-PROTO_SRCS := proto/tsc_codec.c $(PROTO_GEN_C)
+# Authenticated frames (tsc_sec) over keyed BLAKE2b: Monocypher by default (robots, and any
+# program that runs them), libsodium for the host programs (PROTO_HOST_SRCS + SODIUM_LIBS).
+# Monocypher's source is fetched by make deps (tools/deps.d/monocypher.sh) into build/.
+MONOCYPHER_DIR := $(BUILD)/third_party/monocypher
+MONOCYPHER_C := $(MONOCYPHER_DIR)/monocypher.c
+MAC_MONOCYPHER_SRCS := proto/tsc_mac_monocypher.c $(MONOCYPHER_C)
+MAC_SODIUM_SRCS := proto/tsc_mac_sodium.c
+SODIUM_LIBS := $(shell pkg-config --libs libsodium 2>/dev/null || echo -lsodium)
+PROTO_SRCS := proto/tsc_codec.c $(PROTO_GEN_C) proto/tsc_sec.c $(MAC_MONOCYPHER_SRCS)
+PROTO_HOST_SRCS := $(filter-out $(MAC_MONOCYPHER_SRCS),$(PROTO_SRCS)) $(MAC_SODIUM_SRCS)
+CPPFLAGS += -I$(MONOCYPHER_DIR)
+
+$(MONOCYPHER_DIR)/monocypher.c $(MONOCYPHER_DIR)/monocypher.h:
+	@echo "error: $@ is missing; run 'make deps' first (it fetches Monocypher 4.0.3)" >&2; exit 1
+# Third-party code keeps its own warnings: ours (-Wconversion ... -Werror) are not its rules.
+$(BUILD)/obj/$(MONOCYPHER_DIR)/%.o $(BUILD)/san/obj/$(MONOCYPHER_DIR)/%.o: CFLAGS := $(CSTD) $(OPT) -w
+$(BUILD)/obj/proto/tsc_mac_monocypher.o $(BUILD)/san/obj/proto/tsc_mac_monocypher.o: $(MONOCYPHER_DIR)/monocypher.h
 
 $(PROTO_GEN_H) $(PROTO_GEN_C) &: proto/tsc.dbc proto/gen_codec.py | $(PY)
 	$(PY) proto/gen_codec.py proto/tsc.dbc $(BUILD)/gen

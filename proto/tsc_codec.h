@@ -69,6 +69,17 @@ typedef struct {
     int32_t raw_max;
 } tsc_codec_signal_t;
 
+/* Whether a frame of a message is followed by its authenticator (TSC_AUTH, proto/tsc_auth.h):
+ * the DBC's TSC_Auth attribute. */
+#define TSC_CODEC_AUTH_OPEN 0u      /* never: anyone may send it */
+#define TSC_CODEC_AUTH_MAC 1u       /* always (when the sender holds the fleet key) */
+#define TSC_CODEC_AUTH_BUT_STOP 2u  /* TSC_ESTOP: a STOP is open to all, a CLEAR is authenticated */
+
+/* Who sends a message (the DBC's transmitters). */
+#define TSC_CODEC_SENDER_HOST 1u   /* the host */
+#define TSC_CODEC_SENDER_ROBOT 2u  /* robot n at id + n */
+#define TSC_CODEC_SENDER_ANY 3u    /* either: node n at id + n, the host at node 0 */
+
 /* One message. Per-node messages are described at node 0; node n uses id + n. */
 typedef struct {
     const char *name;   /* DBC message name, e.g. "TSC_WAYPOINT" */
@@ -78,6 +89,8 @@ typedef struct {
     int8_t mux_signal;  /* index of the multiplexer signal, -1 = none */
     uint8_t n_signals;
     const tsc_codec_signal_t *signals;
+    uint8_t auth;       /* TSC_CODEC_AUTH_* */
+    uint8_t sender;     /* TSC_CODEC_SENDER_* */
 } tsc_codec_msg_t;
 
 /* Where a refusal happened. signal is 1-based (as on the wire in BadSignal);

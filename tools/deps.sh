@@ -14,6 +14,7 @@ pkgs=(
   qemu-system-x86 qemu-system-arm           # virtual-CAN guest and processor-in-the-loop
   busybox-static cpio kmod                  # the guest's initramfs
   valgrind
+  libsodium-dev                             # the host programs' MAC (keyed BLAKE2b)
   chromium                                  # tsc-web browser tests (driven by Playwright)
   python3-venv
 )

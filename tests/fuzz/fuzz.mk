@@ -27,6 +27,7 @@ fuzz_objs = $(patsubst %.c,$(FUZZ_DIR)/obj/%.o,$(1))
 
 # The same per-tree flags as the gcc build: the firmware is float-only without errno.
 $(FUZZ_DIR)/obj/firmware/%.o: FUZZ_XCFLAGS += -fno-math-errno
+$(FUZZ_DIR)/obj/$(MONOCYPHER_DIR)/%.o: FUZZ_CFLAGS := $(CSTD) -O1 -g $(FUZZ_SANFLAGS) -w
 
 $(FUZZ_DIR)/obj/%.o: %.c | $(GEN_HEADERS)
 	@mkdir -p $(@D)

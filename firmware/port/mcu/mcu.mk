@@ -9,7 +9,7 @@ MCU_ARCH    := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 MCU_OPT     ?= -Os
 MCU_CFLAGS  := $(CSTD) $(WARN) $(MCU_OPT) -g $(MCU_ARCH) -ffunction-sections -fdata-sections \
                -fno-math-errno -fstack-usage
-MCU_CPPFLAGS := -Iproto -I$(BUILD)/gen -Ifirmware
+MCU_CPPFLAGS := -Iproto -I$(BUILD)/gen -Ifirmware -I$(MONOCYPHER_DIR)
 MCU_LDFLAGS := $(MCU_ARCH) -nostartfiles -Wl,--gc-sections
 MCU_NODE_ID ?= 1
 MCU_FLASH_BUDGET := 32768
@@ -20,6 +20,8 @@ mcu_objs = $(patsubst %.c,$(MCU_OBJ)/%.o,$(1))
 # The loop's hot path (regulator, safety filter) is compiled for speed, the rest for size.
 MCU_HOT_SRCS := firmware/core/tsc_safety.c
 $(call mcu_objs,$(MCU_HOT_SRCS)): MCU_XCFLAGS += -O2
+$(MCU_OBJ)/$(MONOCYPHER_DIR)/%.o: MCU_CFLAGS := $(CSTD) $(MCU_OPT) -g $(MCU_ARCH) -ffunction-sections \
+                                              -fdata-sections -fstack-usage -w
 
 $(MCU_OBJ)/%.o: %.c | $(GEN_HEADERS)
 	@mkdir -p $(@D)

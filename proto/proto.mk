@@ -34,3 +34,8 @@ proto-doc:
 	$(PY) proto/dbc_doc.py proto/tsc.dbc proto/README.md
 	$(PY) proto/gen_fleet_dbc.py proto/tsc.dbc proto/tsc_fleet.dbc
 .PHONY: proto-doc
+
+# The MAC and the engine, once over each backend.
+$(eval $(call unit_test,test_sec,tests/unit/test_sec.c $(PROTO_SRCS)))
+$(eval $(call unit_test,test_sec_sodium,tests/unit/test_sec.c $(PROTO_HOST_SRCS)))
+$(BUILD)/tests/test_sec_sodium $(BUILD)/san/tests/test_sec_sodium: LDLIBS += $(SODIUM_LIBS)

@@ -511,6 +511,7 @@ static int verify_held(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *a
             p->mru = (uint8_t)i;
             p->used_ms = s->now_ms;
             s->stats.verified = sat_inc(s->stats.verified);
+            s->delivered_counter = c;
             *deliver = held;
             return 1;
         }
@@ -567,12 +568,11 @@ int tsc_sec_rx(tsc_sec_t *s, uint64_t now_us, const tsc_can_frame_t *f, tsc_can_
         }
         return verify_held(s, p, f, deliver);
     }
-    if (!tsc_sec_covered(msg, f)) {
+    if (!tsc_sec_covered(msg, f) ||
+        (s->node == TSC_SEC_HOST && sender == TSC_SEC_HOST && msg != &tsc_auth_sync_desc)) {
+        /* open (a STOP), or another host program's (the dispatcher only notes those) */
+        s->delivered_counter = 0u;
         *deliver = *f;
-        return 1;
-    }
-    if (s->node == TSC_SEC_HOST && sender == TSC_SEC_HOST && msg != &tsc_auth_sync_desc) {
-        *deliver = *f; /* another host program: the dispatcher only notes it, never obeys it */
         return 1;
     }
     tsc_sec_peer_t *p = find_peer(s, sender);

@@ -158,6 +158,8 @@ typedef struct {
     bool all_challenged;               /* all_challenged_ms is set */
     uint32_t all_challenged_ms;
     uint32_t now_ms;
+    uint32_t delivered_counter;        /* freshness counter of the frame tsc_sec_rx delivered last,
+                                          0 for an open frame (what TSC_ACK.Counter echoes) */
     tsc_sec_stats_t stats;
 } tsc_sec_t;
 

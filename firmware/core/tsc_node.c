@@ -25,6 +25,8 @@ typedef char tsc_node_queue_fits_depth[(TSC_WPQ_CAPACITY <= 255u) ? 1 : -1];
 #define TSC_NODE_PROGRESS_M 0.05f
 #define TSC_NODE_BLOCKED_US 2000000u
 #define TSC_NODE_RADIUS_STEP_M 0.01f /* TSC_STATUS.Radius_m resolution: announced rounded up */
+/* Sync answers at most every 20 ms: 50/s, a 64-robot fleet's start-up in about 1.3 s. */
+#define TSC_NODE_SYNC_GAP_MS 20u
 
 void tsc_node_config_default(tsc_node_config_t *cfg, uint8_t node_id)
 {
@@ -53,6 +55,8 @@ void tsc_node_config_default(tsc_node_config_t *cfg, uint8_t node_id)
     cfg->margin_m = TSC_SAFETY_DEFAULT_MARGIN_M;
     cfg->min_separation_m = 0.0f;
     cfg->peer_forget_ms = 60000u;
+    cfg->keys = NULL;
+    memset(cfg->sec_seed, 0, sizeof cfg->sec_seed);
 }
 
 static uint8_t reg_reason(tsc_reg_result_t r)
@@ -153,6 +157,16 @@ uint8_t tsc_node_init(tsc_node_t *n, const tsc_node_config_t *cfg)
     n->reg.target.x_m = cfg->start_pose.x_m;
     n->reg.target.y_m = cfg->start_pose.y_m;
     n->health.can_state = TSC_WIRE_CAN_STATE_ERROR_ACTIVE;
+    if (cfg->keys != NULL) {
+        tsc_sec_config_t sc = {.node = cfg->node_id, .keys = cfg->keys, .seed = cfg->sec_seed,
+                               .peers = n->sec_peers, .n_peers = TSC_NODE_SEC_PEERS,
+                               .answer_gap_ms = TSC_NODE_SYNC_GAP_MS};
+        if (tsc_sec_init(&n->sec, &sc) != TSC_SEC_OK) {
+            return TSC_WIRE_RESULT_OUT_OF_RANGE;
+        }
+        n->secure = true;
+    }
+    n->cfg.keys = NULL; /* copied into n->sec: the caller's key storage is not kept */
     return TSC_WIRE_RESULT_OK;
 }
 
@@ -163,12 +177,22 @@ uint32_t tsc_node_loop_period_us(const tsc_node_t *n)
 
 /* ---- output helpers ------------------------------------------------------------------- */
 
+/* Queues an encoded frame (rc its encoder's result), sealed with its authenticator. */
 static void emit(tsc_node_t *n, tsc_node_out_t *out, int rc, const tsc_can_frame_t *f)
 {
     if (rc != TSC_CODEC_OK) {
         n->encode_errors++;
-    } else if (out->n_tx < TSC_NODE_TX_MAX) {
-        out->tx[out->n_tx++] = *f;
+    } else if (!n->secure) {
+        if (out->n_tx < TSC_NODE_TX_MAX) {
+            out->tx[out->n_tx++] = *f;
+        }
+    } else if (out->n_tx + TSC_SEC_SEAL_MAX <= TSC_NODE_TX_MAX) {
+        int k = tsc_sec_seal(&n->sec, f, &out->tx[out->n_tx]);
+        if (k > 0) {
+            out->n_tx += (size_t)k;
+        } else {
+            n->encode_errors++;
+        }
     }
 }
 
@@ -190,7 +214,8 @@ static float clampf(float v, float lo, float hi)
 static void send_ack(tsc_node_t *n, tsc_node_out_t *out, uint8_t function, uint8_t page,
                      uint8_t result, uint8_t bad_signal)
 {
-    tsc_ack_msg_t ack = {.function = function, .page = page, .result = result, .bad_signal = bad_signal};
+    tsc_ack_msg_t ack = {.function = function, .page = page, .result = result, .bad_signal = bad_signal,
+                         .counter = n->answer_counter};
     tsc_can_frame_t f;
     emit(n, out, tsc_ack_pack(&ack, n->cfg.node_id, &f, NULL), &f);
 }
@@ -671,7 +696,7 @@ static void telemetry_heartbeat(tsc_node_t *n, tsc_node_out_t *out)
             .state = (uint8_t)n->state, .profile = (uint8_t)n->cfg.reg.profile,
             .fw_major = TSC_NODE_FW_MAJOR, .fw_minor = TSC_NODE_FW_MINOR,
             .speed_m_s = n->cfg.reg.speed_m_s, .plan_epoch = n->queue.epoch,
-            .counter = n->heartbeat_counter++};
+            .counter = n->heartbeat_counter++, .insecure = !n->secure};
         tsc_can_frame_t f;
         emit(n, out, tsc_robot_heartbeat_pack(&hb, n->cfg.node_id, &f, NULL), &f);
     }
@@ -707,7 +732,7 @@ static void telemetry(tsc_node_t *n, tsc_node_out_t *out)
             .can_tx_errors = n->health.can_tx_errors, .can_rx_errors = n->health.can_rx_errors,
             .can_state = n->health.can_state > 3u ? 3u : n->health.can_state,
             .bus_off_count = (uint8_t)(n->health.bus_off_count > 63u ? 63u : n->health.bus_off_count),
-            .frames_refused = saturate_u16(n->frames_refused),
+            .frames_refused = saturate_u16(tsc_node_view(n).frames_refused),
             .base_bytes_dropped = saturate_u16(n->health.base_bytes_dropped),
             .loop_overruns = saturate_u8(n->health.loop_overruns)};
         emit(n, out, tsc_diag_pack(&d, n->cfg.node_id, &f, NULL), &f);
@@ -739,7 +764,15 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
     }
     size_t n_rx = in->n_rx < TSC_NODE_RX_MAX ? in->n_rx : TSC_NODE_RX_MAX;
     for (size_t i = 0u; in->rx != NULL && i < n_rx; i++) {
-        on_frame(n, &in->rx[i], out);
+        if (!n->secure) {
+            on_frame(n, &in->rx[i], out);
+            continue;
+        }
+        tsc_can_frame_t verified;
+        if (tsc_sec_rx(&n->sec, now_us, &in->rx[i], &verified) == 1) {
+            n->answer_counter = (uint16_t)n->sec.delivered_counter;
+            on_frame(n, &verified, out);
+        }
     }
     if (n->watchdog_armed && n->state != TSC_NODE_ESTOP && n->state != TSC_NODE_SAFE_STOP &&
         elapsed_reaches(now_us, n->last_host_heartbeat_us, n->cfg.heartbeat_timeout_ms, period_us)) {
@@ -749,6 +782,9 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
     n->last_v_m_s = out->v_m_s;
     n->last_omega_rad_s = out->omega_rad_s;
     telemetry(n, out);
+    if (n->secure) {
+        out->n_tx += tsc_sec_poll(&n->sec, now_us, &out->tx[out->n_tx], TSC_NODE_TX_MAX - out->n_tx);
+    }
 }
 
 tsc_node_view_t tsc_node_view(const tsc_node_t *n)
@@ -768,8 +804,15 @@ tsc_node_view_t tsc_node_view(const tsc_node_t *n)
     v.seq = n->seq;
     v.epoch = n->queue.epoch;
     v.queue_depth = n->queue.count;
-    v.frames_refused = n->frames_refused;
+    uint32_t refused = n->secure ? tsc_sec_refused(&n->sec) : 0u;
+    v.frames_refused = n->frames_refused + refused < n->frames_refused ? UINT32_MAX : n->frames_refused + refused;
     v.encode_errors = n->encode_errors;
+    v.secure = n->secure;
+    if (n->secure) {
+        v.sec = n->sec.stats;
+    } else {
+        memset(&v.sec, 0, sizeof v.sec);
+    }
     v.peers = n->peers.count;
     v.avoiding = n->safety.active;
     v.blocked = n->blocked;

@@ -30,6 +30,13 @@
  * nearer its target for 2 s; an intermediate waypoint it is blocked from is passed as if
  * reached (it only routes the robot).
  *
+ * Authentication (with keys, tsc_sec.h): every received frame passes tsc_sec_rx first, so a
+ * covered frame is acted on only once its authenticator verified; one that does not is
+ * refused unanswered (there is no one to answer: it is not from the host) and counted in
+ * TSC_DIAG.FramesRefused, and nothing else changes. A TSC_ESTOP STOP stays open to anyone.
+ * Every frame sent is sealed with its authenticator; TSC_ACK.Counter names the answered
+ * frame by its freshness counter.
+ *
  * Every command frame addressed to this node gets an answer: TSC_WAYPOINT -> TSC_WAYPOINT_ACK,
  * TSC_CONFIG and TSC_ESTOP -> TSC_ACK, a refused TSC_POSE_FIX -> TSC_ACK. Refusals name the
  * reason (TSC_WIRE_RESULT_*) and, for a bad value, the signal (BadSignal). A refused frame
@@ -49,12 +56,16 @@
 #include "core/tsc_types.h"
 #include "core/tsc_wpq.h"
 #include "tsc_proto.h"
+#include "tsc_sec.h"
 
 #define TSC_NODE_FW_MAJOR 1u
 #define TSC_NODE_FW_MINOR 0u
 
-#define TSC_NODE_RX_MAX 16u                     /* frames consumed per step */
-#define TSC_NODE_TX_MAX (TSC_NODE_RX_MAX + 5u)  /* answers + boot-up, heartbeat, pose, status, diag */
+#define TSC_NODE_RX_MAX 32u                     /* frames consumed per step (half authenticators) */
+/* answers + boot-up, heartbeat, pose, status, diag, each with its authenticator, then the
+ * challenges and sync answers of the step */
+#define TSC_NODE_TX_MAX (TSC_SEC_SEAL_MAX * (TSC_NODE_RX_MAX + 5u) + TSC_SEC_POLL_MAX)
+#define TSC_NODE_SEC_PEERS 32u                  /* senders verified: the host and 31 peers */
 #define TSC_NODE_LOOP_HZ_MIN 10u
 #define TSC_NODE_LOOP_HZ_MAX 1000u
 
@@ -84,6 +95,11 @@ typedef struct {
     float margin_m;                 /* separation r_i + r_j + margin ... */
     float min_separation_m;         /* ... or this between centres when > 0 */
     uint32_t peer_forget_ms;        /* a silent peer is avoided this long */
+    /* Authentication (tsc_sec.h). keys NULL: insecure, the node obeys unauthenticated frames,
+     * sends no authenticators and says so (TSC_ROBOT_HEARTBEAT.Insecure); the programs refuse
+     * to start that way unless told --insecure. keys->node must be node_id. */
+    const tsc_sec_keys_t *keys;     /* read at tsc_node_init only */
+    uint8_t sec_seed[TSC_SEC_SEED_LEN]; /* fresh random bytes from the platform, with keys */
 } tsc_node_config_t;
 
 /* Health figures the port and the base driver report each step (copied into TSC_DIAG). */
@@ -129,8 +145,10 @@ typedef struct {
     uint8_t seq;
     uint16_t epoch;
     uint8_t queue_depth;
-    uint32_t frames_refused;
+    uint32_t frames_refused;    /* including those refused by authentication */
     uint32_t encode_errors;     /* telemetry that failed to encode: a bug if ever non-zero */
+    bool secure;                /* frames are authenticated (a key was given) */
+    tsc_sec_stats_t sec;        /* authentication counters (zero when insecure) */
     size_t peers;               /* in the neighbour table */
     bool avoiding;              /* the safety filter changed the last command */
     bool blocked;               /* tracking, held from progress by the filter (TSC_STATUS.Blocked) */
@@ -180,6 +198,11 @@ typedef struct {
     bool avoiding_since_status;
     uint32_t avoid_ticks;
     uint32_t avoid_episodes;
+    /* authentication */
+    bool secure;
+    uint16_t answer_counter;    /* TSC_ACK.Counter: the answered frame's freshness counter */
+    tsc_sec_t sec;
+    tsc_sec_peer_t sec_peers[TSC_NODE_SEC_PEERS];
     float progress_rho_m;       /* distance to the target at the last progress */
     uint64_t progress_us;
     bool avoided_since_progress;

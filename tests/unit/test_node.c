@@ -24,7 +24,7 @@ typedef struct {
     double left_ticks, right_ticks;
     bool base_alive;
     bool base_event;
-    tsc_can_frame_t rx[32];
+    tsc_can_frame_t rx[2 * TSC_NODE_RX_MAX];
     size_t n_rx;
 } rig_t;
 
@@ -49,7 +49,7 @@ static void rig_default(void)
 
 static void queue_rx(const tsc_can_frame_t *f)
 {
-    ck_assert_uint_lt(rig.n_rx, 32u);
+    ck_assert_uint_lt(rig.n_rx, 2u * TSC_NODE_RX_MAX);
     rig.rx[rig.n_rx++] = *f;
 }
 
@@ -768,7 +768,7 @@ END_TEST
 START_TEST(rx_burst_is_bounded)
 {
     rig_ready();
-    for (int i = 0; i < 30; i++) {
+    for (int i = 0; i < (int)TSC_NODE_RX_MAX + 14; i++) {
         send_waypoint(1, (uint8_t)i, false, 1.0f, 0.0f);
     }
     rig_step();

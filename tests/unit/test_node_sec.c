@@ -1,0 +1,476 @@
+/* The attack battery against the pure node core (tsc_node.h with keys): forged, replayed,
+ * corrupted, unauthenticated and wrongly keyed frames, and a restart. A robot idle (or
+ * latched in ESTOP) under attack must never change its state, pose, queue or configuration,
+ * never command its base, and still obey its real host afterwards. The vcan battery
+ * (tests/sil/test_sec_attack.py) repeats a slice of this on the real bus. */
+#include <check.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "core/tsc_node.h"
+#include "tsc_proto.h"
+#include "tsc_sec.h"
+
+#define NODE 3u
+#define PERIOD_US 10000u
+
+static const uint8_t FLEET[32] = {0x5e, 0xc0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14,
+                                  15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30};
+
+typedef struct {
+    tsc_node_t node;
+    tsc_node_out_t out;
+    tsc_sec_keys_t robot_keys;
+    uint64_t now_us;
+    /* the real host */
+    tsc_sec_keys_t host_keys;
+    tsc_sec_peer_t host_peers[8];
+    tsc_sec_t host;
+    tsc_can_frame_t bus[256];   /* frames to the node at its next step */
+    size_t n_bus;
+    /* what a recorder on the bus kept of the host's frames */
+    tsc_can_frame_t rec[512];
+    size_t n_rec;
+} rig_t;
+
+static rig_t rig;
+static uint32_t rng = 12345u;
+
+static uint32_t rnd(void)
+{
+    rng = rng * 1664525u + 1013904223u;
+    return rng >> 8;
+}
+
+static void put(const tsc_can_frame_t *f)
+{
+    ck_assert_uint_lt(rig.n_bus, 256);
+    rig.bus[rig.n_bus++] = *f;
+}
+
+static void host_init(uint8_t seed_byte)
+{
+    uint8_t seed[TSC_SEC_SEED_LEN];
+    memset(seed, seed_byte, sizeof seed);
+    ck_assert_int_eq(tsc_sec_derive(FLEET, 0, &rig.host_keys), TSC_SEC_OK);
+    tsc_sec_config_t c = {.node = 0, .keys = &rig.host_keys, .seed = seed, .peers = rig.host_peers, .n_peers = 8};
+    ck_assert_int_eq(tsc_sec_init(&rig.host, &c), TSC_SEC_OK);
+}
+
+static void node_init(uint8_t seed_byte)
+{
+    tsc_node_config_t cfg;
+    tsc_node_config_default(&cfg, NODE);
+    cfg.reg.profile = TSC_PROFILE_UNICYCLE;
+    cfg.reg.omega_max_rad_s = 3.0f;
+    ck_assert_int_eq(tsc_sec_derive(FLEET, NODE, &rig.robot_keys), TSC_SEC_OK);
+    cfg.keys = &rig.robot_keys;
+    memset(cfg.sec_seed, seed_byte, sizeof cfg.sec_seed);
+    ck_assert_uint_eq(tsc_node_init(&rig.node, &cfg), TSC_WIRE_RESULT_OK);
+}
+
+/* The host seals f onto the bus (and the recorder keeps it). */
+static void host_send(const tsc_can_frame_t *f)
+{
+    tsc_can_frame_t w[2];
+    int k = tsc_sec_seal(&rig.host, f, w);
+    ck_assert_int_gt(k, 0);
+    for (int i = 0; i < k; i++) {
+        put(&w[i]);
+        if (rig.n_rec < 512) {
+            rig.rec[rig.n_rec++] = w[i];
+        }
+    }
+}
+
+/* One node step on what is on the bus; the node's frames go to the host. The base stands
+ * still whatever it is told (the test checks the commands instead). */
+static void step(void)
+{
+    tsc_node_in_t in;
+    memset(&in, 0, sizeof in);
+    in.rx = rig.bus;
+    in.n_rx = rig.n_bus < TSC_NODE_RX_MAX ? rig.n_bus : TSC_NODE_RX_MAX;
+    in.has_base = true;
+    in.base.has_gyro = true;
+    tsc_node_step(&rig.node, rig.now_us, &in, &rig.out);
+    memmove(rig.bus, rig.bus + in.n_rx, (rig.n_bus - in.n_rx) * sizeof rig.bus[0]);
+    rig.n_bus -= in.n_rx;
+    tsc_can_frame_t h[32];
+    for (size_t i = 0; i < rig.out.n_tx; i++) {
+        tsc_can_frame_t d;
+        (void)tsc_sec_rx(&rig.host, rig.now_us, &rig.out.tx[i], &d);
+    }
+    size_t nh = tsc_sec_poll(&rig.host, rig.now_us, h, 32);
+    for (size_t i = 0; i < nh; i++) {
+        put(&h[i]);
+    }
+    rig.now_us += PERIOD_US;
+}
+
+static void run_ms(unsigned ms)
+{
+    for (unsigned i = 0; i < ms * 1000u / PERIOD_US; i++) {
+        step();
+    }
+}
+
+static tsc_can_frame_t waypoint(uint16_t epoch, uint8_t seq, bool final, float x, float y)
+{
+    tsc_waypoint_msg_t m = {.plan_epoch = epoch, .seq = seq, .final = final, .x_m = x, .y_m = y};
+    tsc_can_frame_t f;
+    ck_assert_int_eq(tsc_waypoint_pack(&m, NODE, &f, NULL), TSC_CODEC_OK);
+    return f;
+}
+
+static tsc_can_frame_t random_waypoint(void)
+{
+    return waypoint((uint16_t)rnd(), (uint8_t)(rnd() % 128u), (rnd() & 1u) != 0u,
+                    (float)((int)(rnd() % 20001u) - 10000) * 0.01f, (float)((int)(rnd() % 20001u) - 10000) * 0.01f);
+}
+
+static tsc_can_frame_t random_config(void)
+{
+    tsc_config_msg_t m;
+    memset(&m, 0, sizeof m);
+    m.page = (uint8_t)(rnd() % 5u);
+    m.speed_m_s = 0.05f + (float)(rnd() % 400u) * 0.001f;
+    m.profile = (uint8_t)(rnd() % 2u);
+    m.omega_max_rad_s = 1.0f + (float)(rnd() % 3000u) * 0.001f;
+    m.loop_rate_hz = (uint16_t)(20u + rnd() % 200u);
+    m.p = 0.6f + (float)(rnd() % 3000u) * 0.0001f;
+    m.q = 1.5f + (float)(rnd() % 3000u) * 0.001f;
+    m.k_1_s = (float)(rnd() % 5000u) * 0.001f;
+    m.eta = 0.1f + (float)(rnd() % 8000u) * 0.0001f;
+    m.arrival_radius_m = 0.01f + (float)(rnd() % 100u) * 0.001f;
+    m.heartbeat_timeout_ms = (uint16_t)(500u + rnd() % 5000u);
+    m.pose_period_ms = m.status_period_ms = m.heartbeat_period_ms = (uint16_t)(50u + rnd() % 500u);
+    m.avoid = (rnd() & 1u) != 0u;
+    m.margin_m = (float)(rnd() % 500u) * 0.001f;
+    m.min_separation_m = (float)(rnd() % 2000u) * 0.001f;
+    tsc_can_frame_t f;
+    ck_assert_int_eq(tsc_config_pack(&m, (rnd() & 1u) ? NODE : 0u, &f, NULL), TSC_CODEC_OK);
+    return f;
+}
+
+static tsc_can_frame_t random_auth(uint8_t node)
+{
+    tsc_can_frame_t a = {.id = TSC_AUTH_ID + node, .dlc = 8};
+    for (int i = 0; i < 8; i++) {
+        a.data[i] = (uint8_t)rnd();
+    }
+    return a;
+}
+
+/* What an attack must never change; verified counts the frames that passed authentication
+ * (none of the real host's are sent while an attack runs). */
+typedef struct {
+    uint32_t verified;
+    tsc_node_state_t state;
+    tsc_pose_t pose;
+    uint8_t depth;
+    uint16_t epoch;
+    tsc_node_config_t cfg;
+} snapshot_t;
+
+static snapshot_t snap(void)
+{
+    snapshot_t s;
+    memset(&s, 0, sizeof s);
+    tsc_node_view_t v = tsc_node_view(&rig.node);
+    s.verified = v.sec.verified;
+    s.state = v.state;
+    s.pose = v.pose;
+    s.depth = v.queue_depth;
+    s.epoch = v.epoch;
+    s.cfg = rig.node.cfg;
+    return s;
+}
+
+static bool unchanged(const snapshot_t *a)
+{
+    snapshot_t b = snap();
+    return a->verified == b.verified && a->state == b.state && a->pose.x_m == b.pose.x_m && a->pose.y_m == b.pose.y_m &&
+           a->pose.theta_rad == b.pose.theta_rad && a->depth == b.depth && a->epoch == b.epoch &&
+           memcmp(&a->cfg, &b.cfg, sizeof a->cfg) == 0 && rig.out.v_m_s == 0.0f && rig.out.omega_rad_s == 0.0f;
+}
+
+/* Runs the frames an attack put on the bus through the node; 1 if the robot obeyed. */
+static unsigned judge(const snapshot_t *before)
+{
+    unsigned obeyed = 0;
+    while (rig.n_bus > 0) {
+        step();
+        obeyed |= !unchanged(before);
+    }
+    step();
+    return obeyed | !unchanged(before);
+}
+
+static void setup(void)
+{
+    memset(&rig, 0, sizeof rig);
+    host_init(0x11);
+    node_init(0x22);
+    run_ms(300); /* boot, challenges both ways */
+    ck_assert(tsc_sec_synced(&rig.node.sec, 0));
+    ck_assert(tsc_sec_synced(&rig.host, NODE));
+    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_IDLE);
+}
+
+/* A legitimate plan, driven to completion, recorded for the replays; then stopped and
+ * released, so the robot is idle again. */
+static void legitimate_run(void)
+{
+    tsc_can_frame_t w = waypoint(7, 0, true, 0.5f, 0.0f);
+    host_send(&w);
+    run_ms(50);
+    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_TRACKING);
+    tsc_config_msg_t cm;
+    memset(&cm, 0, sizeof cm);
+    cm.page = TSC_WIRE_PAGE_TELEMETRY;
+    cm.pose_period_ms = 100;
+    cm.status_period_ms = 200;
+    cm.heartbeat_period_ms = 500;
+    tsc_can_frame_t c;
+    ck_assert_int_eq(tsc_config_pack(&cm, NODE, &c, NULL), TSC_CODEC_OK);
+    host_send(&c);
+    tsc_estop_msg_t e = {.command = TSC_WIRE_COMMAND_STOP, .target_node = 0};
+    tsc_can_frame_t f;
+    ck_assert_int_eq(tsc_estop_pack(&e, &f, NULL), TSC_CODEC_OK);
+    host_send(&f);
+    run_ms(50);
+    e.command = TSC_WIRE_COMMAND_CLEAR;
+    ck_assert_int_eq(tsc_estop_pack(&e, &f, NULL), TSC_CODEC_OK);
+    host_send(&f);
+    run_ms(50);
+    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_IDLE);
+}
+
+static void report(const char *what, unsigned attempts, unsigned obeyed)
+{
+    printf("node attack battery: %-34s %6u attempts, %u obeyed\n", what, attempts, obeyed);
+    ck_assert_uint_eq(obeyed, 0);
+}
+
+/* Afterwards the real host still commands the robot. */
+static void host_still_obeyed(void)
+{
+    run_ms(1100); /* past every resync interval */
+    tsc_can_frame_t w = waypoint(900, 0, true, 2.0f, 0.0f);
+    host_send(&w);
+    run_ms(100);
+    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_TRACKING);
+}
+
+START_TEST(forged_waypoints_and_configs)
+{
+    setup();
+    unsigned obeyed = 0, n = 0;
+    for (; n < 4000; n++) {
+        snapshot_t before = snap();
+        tsc_can_frame_t f = (n % 2u == 0u) ? random_waypoint() : random_config();
+        tsc_can_frame_t a = random_auth(0);
+        put(&f);
+        put(&a);
+        obeyed += judge(&before);
+    }
+    report("forged waypoints and configs", n, obeyed);
+    ck_assert_uint_ge(tsc_node_view(&rig.node).frames_refused, n);
+    host_still_obeyed();
+}
+END_TEST
+
+START_TEST(forged_pose_fixes_and_clears_in_estop)
+{
+    setup();
+    tsc_estop_msg_t e = {.command = TSC_WIRE_COMMAND_STOP, .target_node = NODE};
+    tsc_can_frame_t stop;
+    ck_assert_int_eq(tsc_estop_pack(&e, &stop, NULL), TSC_CODEC_OK);
+    put(&stop); /* open: anyone may stop a robot */
+    run_ms(20);
+    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_ESTOP);
+    unsigned obeyed = 0, n = 0;
+    for (; n < 1000; n++) {
+        snapshot_t before = snap();
+        tsc_can_frame_t f;
+        if (n % 2u == 0u) {
+            tsc_pose_fix_msg_t m = {.x_m = (float)(rnd() % 100u), .y_m = 1.0f, .theta_rad = 0.1f,
+                                    .theta_valid = true, .weight = 1.0f};
+            ck_assert_int_eq(tsc_pose_fix_pack(&m, NODE, &f, NULL), TSC_CODEC_OK);
+        } else {
+            e.command = TSC_WIRE_COMMAND_CLEAR;
+            e.target_node = (rnd() & 1u) ? NODE : 0u;
+            ck_assert_int_eq(tsc_estop_pack(&e, &f, NULL), TSC_CODEC_OK);
+        }
+        tsc_can_frame_t a = random_auth(0);
+        put(&f);
+        put(&a);
+        obeyed += judge(&before);
+    }
+    report("forged pose fixes and CLEARs", n, obeyed);
+}
+END_TEST
+
+START_TEST(replays_in_run_and_after_restart)
+{
+    setup();
+    legitimate_run();
+    size_t n_rec = rig.n_rec;
+    ck_assert_uint_ge(n_rec, 6);
+    unsigned obeyed = 0, n = 0;
+    for (unsigned round = 0; round < 250; round++) {
+        for (size_t i = 0; i + 1 < n_rec; i++) {
+            if (rig.rec[i].id == TSC_AUTH_ID || (rig.rec[i].id == TSC_ESTOP_ID && rig.rec[i].data[0] == 1u)) {
+                continue; /* a STOP is open anyway: replaying it is not an attack */
+            }
+            snapshot_t before = snap();
+            put(&rig.rec[i]);
+            put(&rig.rec[i + 1]);
+            obeyed += judge(&before);
+            n++;
+        }
+    }
+    report("replays within the run", n, obeyed);
+    /* the robot restarts; the recording is replayed before and after it re-synchronised */
+    node_init(0x23);
+    unsigned before_sync = 0;
+    for (unsigned round = 0; round < 200; round++) {
+        for (size_t i = 0; i + 1 < n_rec; i++) {
+            if (rig.rec[i].id == TSC_AUTH_ID || (rig.rec[i].id == TSC_ESTOP_ID && rig.rec[i].data[0] == 1u)) {
+                continue;
+            }
+            put(&rig.rec[i]);
+            put(&rig.rec[i + 1]);
+            uint32_t verified = tsc_node_view(&rig.node).sec.verified;
+            step();
+            step();
+            before_sync++;
+            obeyed += tsc_node_view(&rig.node).state == TSC_NODE_TRACKING ||
+                      tsc_node_view(&rig.node).sec.verified != verified;
+        }
+    }
+    run_ms(1200);
+    ck_assert(tsc_sec_synced(&rig.node.sec, 0));
+    unsigned after_sync = 0;
+    for (unsigned round = 0; round < 100; round++) {
+        for (size_t i = 0; i + 1 < n_rec; i++) {
+            if (rig.rec[i].id == TSC_AUTH_ID || (rig.rec[i].id == TSC_ESTOP_ID && rig.rec[i].data[0] == 1u)) {
+                continue;
+            }
+            snapshot_t before = snap();
+            put(&rig.rec[i]);
+            put(&rig.rec[i + 1]);
+            obeyed += judge(&before);
+            after_sync++;
+        }
+    }
+    report("replays after a restart", before_sync + after_sync, obeyed);
+    host_still_obeyed();
+}
+END_TEST
+
+START_TEST(flipped_bits_missing_and_late_authenticators)
+{
+    setup();
+    unsigned obeyed = 0, flips = 0, missing = 0;
+    for (unsigned i = 0; i < 1536; i++) {
+        snapshot_t before = snap();
+        tsc_can_frame_t f = (i % 2u) ? random_waypoint() : random_config(), w[2];
+        ck_assert_int_eq(tsc_sec_seal(&rig.host, &f, w), 2);
+        unsigned bit = rnd() % 128u;
+        if (bit < 64u) {
+            w[0].data[bit / 8u] ^= (uint8_t)(1u << (bit % 8u));
+        } else {
+            w[1].data[(bit - 64u) / 8u] ^= (uint8_t)(1u << (bit % 8u));
+        }
+        put(&w[0]);
+        put(&w[1]);
+        obeyed += judge(&before);
+        flips++;
+    }
+    report("flipped bits (payload or MAC)", flips, obeyed);
+    obeyed = 0;
+    for (unsigned i = 0; i < 1000; i++) {
+        snapshot_t before = snap();
+        tsc_can_frame_t f = random_waypoint(), w[2];
+        ck_assert_int_eq(tsc_sec_seal(&rig.host, &f, w), 2);
+        put(&w[0]);
+        if (i % 2u == 0u) {
+            obeyed += judge(&before); /* no authenticator at all */
+        } else {
+            for (unsigned k = 0; k < 26; k++) { /* past the 250 ms hold */
+                step();
+                obeyed |= !unchanged(&before);
+            }
+            put(&w[1]);
+            obeyed += judge(&before);
+        }
+        missing++;
+    }
+    report("missing or late authenticators", missing, obeyed);
+    host_still_obeyed();
+}
+END_TEST
+
+START_TEST(wrong_key)
+{
+    setup();
+    /* another fleet's host on the bus: syncs and commands under the wrong key */
+    uint8_t other[32];
+    memcpy(other, FLEET, 32);
+    other[0] ^= 0x80u;
+    tsc_sec_keys_t k;
+    ck_assert_int_eq(tsc_sec_derive(other, 0, &k), TSC_SEC_OK);
+    static tsc_sec_peer_t peers[8];
+    static tsc_sec_t evil;
+    uint8_t seed[TSC_SEC_SEED_LEN];
+    memset(seed, 0x66, sizeof seed);
+    tsc_sec_config_t c = {.node = 0, .keys = &k, .seed = seed, .peers = peers, .n_peers = 8};
+    ck_assert_int_eq(tsc_sec_init(&evil, &c), TSC_SEC_OK);
+    unsigned obeyed = 0, n = 0;
+    for (; n < 1500; n++) {
+        snapshot_t before = snap();
+        tsc_can_frame_t f = (n % 3u == 0u) ? random_config() : random_waypoint(), w[2];
+        ck_assert_int_eq(tsc_sec_seal(&evil, &f, w), 2);
+        put(&w[0]);
+        put(&w[1]);
+        for (size_t i = 0; i < rig.out.n_tx; i++) { /* it answers the robot's challenges */
+            tsc_can_frame_t d;
+            (void)tsc_sec_rx(&evil, rig.now_us, &rig.out.tx[i], &d);
+        }
+        tsc_can_frame_t e[16];
+        size_t ne = tsc_sec_poll(&evil, rig.now_us, e, 16);
+        for (size_t i = 0; i < ne; i++) {
+            put(&e[i]);
+        }
+        obeyed += judge(&before);
+    }
+    report("the wrong fleet key", n, obeyed);
+    host_still_obeyed();
+}
+END_TEST
+
+static Suite *suite(void)
+{
+    Suite *s = suite_create("node_sec");
+    TCase *t = tcase_create("attacks");
+    tcase_set_timeout(t, 120);
+    tcase_add_test(t, forged_waypoints_and_configs);
+    tcase_add_test(t, forged_pose_fixes_and_clears_in_estop);
+    tcase_add_test(t, replays_in_run_and_after_restart);
+    tcase_add_test(t, flipped_bits_missing_and_late_authenticators);
+    tcase_add_test(t, wrong_key);
+    suite_add_tcase(s, t);
+    return s;
+}
+
+int main(void)
+{
+    SRunner *r = srunner_create(suite());
+    srunner_run_all(r, CK_NORMAL);
+    int failed = srunner_ntests_failed(r);
+    srunner_free(r);
+    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+}

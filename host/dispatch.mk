@@ -3,13 +3,13 @@
 # host/opt.mk sorts after this fragment, so its source lists are not defined yet here: the
 # optimizer library is every host/opt/tsc_opt*.c, the CSV reader host/plan/tsc_csv.c.
 TSC_DSP_OPT_SRCS := $(sort $(wildcard host/opt/tsc_opt*.c)) host/plan/tsc_csv.c
-TSC_DSP_SRCS := host/dispatch/tsc_dsp.c host/dispatch/tsc_dsp_fleet.c host/dispatch/tsc_dsp_plan.c host/dispatch/tsc_dsp_link.c host/dispatch/tsc_dsp_job.c \
+TSC_DSP_SRCS := host/dispatch/tsc_dsp.c host/dispatch/tsc_dsp_sec.c host/dispatch/tsc_dsp_fleet.c host/dispatch/tsc_dsp_plan.c host/dispatch/tsc_dsp_link.c host/dispatch/tsc_dsp_job.c \
                 host/dispatch/tsc_dsp_clients.c host/dispatch/tsc_dsp_log.c host/dispatch/tsc_dsp_term.c \
                 host/traffic/tsc_traffic.c $(TSC_DSP_OPT_SRCS) $(PROTO_SRCS)
 TSC_DISPATCH := $(BUILD)/host/tsc-dispatch
 
 # The dispatcher verifies and seals with libsodium (the robots with Monocypher).
-TSC_DISPATCH_SRCS := $(filter-out $(PROTO_SRCS),$(TSC_DSP_SRCS)) $(PROTO_HOST_SRCS) \
+TSC_DISPATCH_SRCS := $(filter-out $(PROTO_SRCS),$(TSC_DSP_SRCS)) $(PROTO_HOST_SRCS) $(KEYFILE_SRCS) \
                      firmware/port/linux/tsc_can_linux.c host/dispatch/tsc_dispatch_cli.c \
                      host/dispatch/tsc_dispatch_files.c host/dispatch/tsc_dispatch_main.c
 $(eval $(call program,$(TSC_DISPATCH),$(TSC_DISPATCH_SRCS),-pthread $(SODIUM_LIBS)))

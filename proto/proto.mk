@@ -12,6 +12,7 @@ MAC_SODIUM_SRCS := proto/tsc_mac_sodium.c
 SODIUM_LIBS := $(shell pkg-config --libs libsodium 2>/dev/null || echo -lsodium)
 PROTO_SRCS := proto/tsc_codec.c $(PROTO_GEN_C) proto/tsc_sec.c $(MAC_MONOCYPHER_SRCS)
 PROTO_HOST_SRCS := $(filter-out $(MAC_MONOCYPHER_SRCS),$(PROTO_SRCS)) $(MAC_SODIUM_SRCS)
+KEYFILE_SRCS := proto/tsc_keyfile.c
 CPPFLAGS += -I$(MONOCYPHER_DIR)
 
 $(MONOCYPHER_DIR)/monocypher.c $(MONOCYPHER_DIR)/monocypher.h:

@@ -16,6 +16,7 @@
 #include "port/linux/tsc_serial.h"
 #include "robot/tsc_robot.h"
 #include "sil/tsc_plant.h"
+#include "tsc_keyfile.h"
 #include "tsc_proto.h"
 
 #define PROG "tsc-robot-sil"
@@ -41,6 +42,8 @@ typedef struct {
     double slip;
     double gyro_noise;
     int quiet;
+    const char *key_file;
+    int insecure;
 } options_t;
 
 static volatile sig_atomic_t stop_requested;
@@ -72,6 +75,9 @@ static void usage(FILE *out)
             "  --duration S         stop after S seconds of simulated time (default: run until\n"
             "                       SIGINT or SIGTERM)\n"
             "  --seed N --noise F --slip F --gyro-noise RAD   plant disturbances (default none)\n"
+            "  --key-file FILE      the fleet key (64 hex digits): commands are authenticated\n"
+            "  --insecure           run without a key: obey unauthenticated commands (announced\n"
+            "                       on the bus); one of --key-file and --insecure is required\n"
             "  --quiet              no start-up line on stderr\n");
 }
 
@@ -132,6 +138,7 @@ static int parse_options(int argc, char **argv, options_t *o)
         {"seed", required_argument, NULL, 'S'},      {"noise", required_argument, NULL, 'N'},
         {"slip", required_argument, NULL, 'L'},      {"gyro-noise", required_argument, NULL, 'G'},
         {"quiet", no_argument, NULL, 'q'},           {"help", no_argument, NULL, 'h'},
+        {"key-file", required_argument, NULL, 'K'},  {"insecure", no_argument, NULL, 'I'},
         {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
     o->speed = 0.2;
@@ -186,6 +193,8 @@ static int parse_options(int argc, char **argv, options_t *o)
         case 'L': if (parse_double("--slip", optarg, 0.0, 0.5, &o->slip)) return 2; break;
         case 'G': if (parse_double("--gyro-noise", optarg, 0.0, 1.0, &o->gyro_noise)) return 2; break;
         case 'q': o->quiet = 1; break;
+        case 'K': o->key_file = optarg; break;
+        case 'I': o->insecure = 1; break;
         case 'h': usage(stdout); exit(0);
         default:
             if (optopt != 0) {
@@ -202,6 +211,12 @@ static int parse_options(int argc, char **argv, options_t *o)
     }
     if (o->node_id == 0u) {
         return fail("%s", "--node N is required (see --help)");
+    }
+    if (o->key_file == NULL && !o->insecure) {
+        return fail("%s", "no fleet key: give --key-file FILE, or --insecure to obey unauthenticated commands");
+    }
+    if (o->key_file != NULL && o->insecure) {
+        return fail("%s", "--key-file and --insecure exclude each other");
     }
     if (o->base == BASE_SERIAL && o->speedup != 1.0) {
         return fail("--speedup must be 1 with a real base on %s", o->serial_path);
@@ -350,6 +365,16 @@ int main(int argc, char **argv)
     static tsc_robot_t robot;
     tsc_node_config_t cfg;
     node_config(&o, &cfg);
+    static tsc_sec_keys_t keys;
+    char kerr[512];
+    if (o.key_file != NULL) {
+        if (tsc_keyfile_load(o.key_file, (uint8_t)o.node_id, &keys, kerr, sizeof kerr) != TSC_KEYFILE_OK ||
+            tsc_keyfile_random(cfg.sec_seed, sizeof cfg.sec_seed, kerr, sizeof kerr) != TSC_KEYFILE_OK) {
+            fprintf(stderr, PROG ": --key-file: %s\n", kerr);
+            return 2;
+        }
+        cfg.keys = &keys;
+    }
     uint8_t reason = tsc_robot_init(&robot, &cfg);
     if (reason != TSC_WIRE_RESULT_OK) {
         fprintf(stderr, PROG ": configuration refused: %s (check --speed, --profile, --omega-max, --loop-hz)\n",
@@ -419,9 +444,10 @@ int main(int argc, char **argv)
         fprintf(traj, "t,x,y,theta,state,alpha,rho,omega\n");
     }
     if (!o.quiet) {
-        fprintf(stderr, PROG ": node %u on %s, %s at %.3f m/s, %u Hz, speed-up %g, base %s\n", o.node_id, o.can,
+        fprintf(stderr, PROG ": node %u on %s, %s at %.3f m/s, %u Hz, speed-up %g, base %s, %s\n", o.node_id, o.can,
                 o.profile == TSC_PROFILE_KOBUKI ? "kobuki" : "unicycle", o.speed, o.loop_hz, o.speedup,
-                o.base == BASE_PIPE ? "pipe" : (o.base == BASE_PTY ? "pty" : o.serial_path));
+                o.base == BASE_PIPE ? "pipe" : (o.base == BASE_PTY ? "pty" : o.serial_path),
+                o.insecure ? "INSECURE (no key: unauthenticated commands are obeyed)" : "authenticated");
     }
 
     double wall0 = mono_s();
@@ -472,6 +498,12 @@ int main(int argc, char **argv)
                         "%u tx dropped, %u loop overruns\n",
                 o.node_id, (double)sim_us * 1e-6, tsc_wire_state_name((unsigned)v.state), can.rx_frames,
                 can.tx_frames, v.frames_refused, robot.can_tx_dropped, robot.loop_overruns);
+        if (v.secure) {
+            fprintf(stderr, PROG ": node %u authentication: %u verified; refused %u bad MAC, %u no authenticator, "
+                            "%u unsynchronised, %u no room; %u challenges sent, %u syncs taken, %u sent\n",
+                    o.node_id, v.sec.verified, v.sec.refused_mac, v.sec.refused_noauth, v.sec.refused_unsynced,
+                    v.sec.refused_full, v.sec.challenges_sent, v.sec.syncs_taken, v.sec.syncs_sent);
+        }
     }
     tsc_can_linux_close(&can);
     return 0;

@@ -42,6 +42,9 @@ static const char USAGE[] =
     "  --progress S            plain progress line every S s when stdout is not a terminal\n"
     "                          (default 5; 0: none)\n"
     "  --quiet                 no progress output (events still go to stderr)\n"
+    "  --key-file FILE         the fleet key (64 hex digits): frames are authenticated\n"
+    "  --insecure              no key: send and accept unauthenticated frames (announced in the\n"
+    "                          heartbeat); one of --key-file and --insecure is required\n"
     "stdin: 'add X Y [W]', 'remove INDEX', 'remove X Y' edit the clients and re-plan.\n"
     "SIGINT/SIGTERM: broadcast TSC_ESTOP STOP, exit 0 once every robot confirmed it (1 if not).\n"
     "Exit: 0 deployed (--until-deployed) or stopped; 1 failure; 2 bad usage or input; 3 no robot.\n";
@@ -120,7 +123,8 @@ static int parse_rto(const char *s, tsc_dsp_config_t *c)
 enum {
     O_CAN = 1, O_CLIENTS, O_ROBOTS, O_ROBOTS_FILE, O_DISCOVER, O_MODE, O_METHOD, O_RESTARTS, O_SEED,
     O_MAX_ITER, O_TOL, O_SPEEDUP, O_PROFILE, O_OMEGA, O_LOOP, O_GAINS, O_ETA, O_ARRIVAL, O_WATCHDOG,
-    O_LOST, O_RTO, O_CLEAR, O_UNTIL, O_TIMEOUT, O_LOG, O_SCENARIO, O_PROGRESS, O_QUIET, O_HELP
+    O_LOST, O_RTO, O_CLEAR, O_UNTIL, O_TIMEOUT, O_LOG, O_SCENARIO, O_PROGRESS, O_QUIET, O_HELP,
+    O_KEY_FILE, O_INSECURE
 };
 
 static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
@@ -187,6 +191,8 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
     case O_TIMEOUT: return parse_num("--timeout", v, 0.001, 1e7, &o->timeout_s);
     case O_PROGRESS: return parse_num("--progress", v, 0.0, 1e6, &o->progress_s);
     case O_QUIET: o->quiet = true; return 0;
+    case O_KEY_FILE: o->key_file = v; return 0;
+    case O_INSECURE: o->insecure = true; return 0;
     default:
         return -1;
     }
@@ -209,7 +215,9 @@ int tsc_dispatch_parse(int argc, char **argv, tsc_dispatch_opts_t *o)
         {"until-deployed", no_argument, NULL, O_UNTIL},    {"timeout", required_argument, NULL, O_TIMEOUT},
         {"log", required_argument, NULL, O_LOG},           {"scenario", required_argument, NULL, O_SCENARIO},
         {"progress", required_argument, NULL, O_PROGRESS}, {"quiet", no_argument, NULL, O_QUIET},
-        {"help", no_argument, NULL, O_HELP},               {NULL, 0, NULL, 0}};
+        {"help", no_argument, NULL, O_HELP},
+        {"key-file", required_argument, NULL, O_KEY_FILE}, {"insecure", no_argument, NULL, O_INSECURE},
+        {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
     o->speedup = 1.0;
     o->progress_s = 5.0;
@@ -235,6 +243,12 @@ int tsc_dispatch_parse(int argc, char **argv, tsc_dispatch_opts_t *o)
     if (o->can == NULL || o->clients == NULL) {
         return usage_error("%s", "--can IFACE and --clients FILE are required");
     }
+    if ((o->key_file == NULL) == !o->insecure) {
+        return usage_error("%s", o->insecure ? "--key-file and --insecure exclude each other"
+                                             : "no fleet key: give --key-file FILE, or --insecure to run "
+                                               "without authentication");
+    }
+    o->cfg.authenticated = o->key_file != NULL;
     if (!o->method_given && o->cfg.mode == TSC_DSP_MODE_PAPER) {
         o->cfg.opt.method = TSC_OPT_PAPER;
     }

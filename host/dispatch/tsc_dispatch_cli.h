@@ -22,6 +22,8 @@ typedef struct {
     bool until_deployed;
     bool quiet;
     bool method_given;
+    const char *key_file;   /* NULL with insecure */
+    bool insecure;
     tsc_dsp_config_t cfg;
 } tsc_dispatch_opts_t;
 

@@ -23,7 +23,9 @@
 #include "port/linux/tsc_can_linux.h"
 #include "port/tsc_port.h"
 #include "dispatch/tsc_dsp_log.h"
+#include "dispatch/tsc_dsp_sec.h"
 #include "dispatch/tsc_dsp_term.h"
+#include "tsc_keyfile.h"
 
 #define PROG "tsc-dispatch"
 #define RX_PER_LOOP 2048u
@@ -95,6 +97,8 @@ typedef struct {
     tsc_can_linux_t can;
     tsc_dispatch_logs_t logs;
     tsc_dsp_out_t out;
+    tsc_dsp_sec_t *sec;   /* NULL: --insecure */
+    bool refused_told[TSC_DSP_SEC_NODES];
     tsc_can_frame_t backlog[TX_BACKLOG];
     size_t n_backlog;
     double wall0;
@@ -173,11 +177,39 @@ static void flush_backlog(app_t *a)
     a->n_backlog -= k;
 }
 
+/* A frame of the core onto the bus, with its authenticator. */
+static void send_sealed(app_t *a, const tsc_can_frame_t *f)
+{
+    tsc_can_frame_t w[TSC_SEC_SEAL_MAX];
+    int k = a->sec != NULL ? tsc_dsp_sec_seal(a->sec, f, w) : 1;
+    if (a->sec == NULL) {
+        w[0] = *f;
+    }
+    if (k < 0) {
+        say(a, "cannot authenticate frame 0x%03X: %s", (unsigned)f->id, tsc_sec_strerror(k));
+    }
+    for (int i = 0; i < k; i++) {
+        transmit(a, &w[i]);
+    }
+}
+
+static void poll_sec(app_t *a)
+{
+    if (a->sec == NULL) {
+        return;
+    }
+    tsc_can_frame_t f[32];
+    size_t n = tsc_dsp_sec_poll(a->sec, sim_now_us(a), f, 32);
+    for (size_t i = 0; i < n; i++) {
+        transmit(a, &f[i]);
+    }
+}
+
 static void handle(app_t *a)
 {
     tsc_dsp_out_t *out = &a->out;
     for (size_t i = 0; i < out->n_tx; i++) {
-        transmit(a, &out->tx[i]);
+        send_sealed(a, &out->tx[i]);
     }
     for (size_t i = 0; i < out->n_rows && a->logs.traj != NULL; i++) {
         tsc_dsp_log_traj_row(a->logs.traj, &out->rows[i]);
@@ -229,8 +261,20 @@ static void receive(app_t *a)
             tsc_dsp_log_candump(line, sizeof line, meta.wall_s, a->o->can, &f);
             fputs(line, a->logs.bus);
         }
-        if (!meta.own) {
-            tsc_dsp_on_frame(a->d, sim_now_us(a), &f, &a->out);
+        if (meta.own) {
+            continue;
+        }
+        tsc_can_frame_t d = f;
+        int sr = a->sec != NULL ? tsc_dsp_sec_rx(a->sec, sim_now_us(a), &f, &d) : 1;
+        if (sr < 0) {
+            uint8_t node = (uint8_t)(f.id & TSC_CAN_NODE_MASK);
+            if (!a->refused_told[node]) { /* once per node: the counts come at exit */
+                a->refused_told[node] = true;
+                say(a, "frame 0x%03X refused: %s (further refusals are counted)", (unsigned)f.id,
+                    tsc_sec_strerror(sr));
+            }
+        } else if (sr == 1) {
+            tsc_dsp_on_frame(a->d, sim_now_us(a), &d, &a->out);
             handle(a);
         }
     }
@@ -399,6 +443,7 @@ static void run(app_t *a)
         }
         flush_backlog(a);
         receive(a);
+        poll_sec(a);
         collect_plan(a);
         uint64_t now = sim_now_us(a);
         tsc_dsp_tick(a->d, now, &a->out);
@@ -455,6 +500,21 @@ static int setup(app_t *a, const tsc_dispatch_opts_t *o)
     }
     if (o->robots_file != NULL && tsc_dispatch_load_speeds(o->robots_file, a->d) != 0) {
         return TSC_DISPATCH_EXIT_USAGE;
+    }
+    if (o->key_file != NULL) {
+        static tsc_dsp_sec_t sec;
+        tsc_sec_keys_t keys;
+        uint8_t seed[TSC_SEC_SEED_LEN];
+        if (tsc_keyfile_load(o->key_file, TSC_SEC_HOST, &keys, err, sizeof err) != TSC_KEYFILE_OK ||
+            tsc_keyfile_random(seed, sizeof seed, err, sizeof err) != TSC_KEYFILE_OK) {
+            fprintf(stderr, PROG ": --key-file: %s\n", err);
+            return TSC_DISPATCH_EXIT_USAGE;
+        }
+        if (tsc_dsp_sec_init(&sec, &keys, seed) != TSC_SEC_OK) {
+            fprintf(stderr, PROG ": --key-file %s: cannot start authentication\n", o->key_file);
+            return TSC_DSP_EXIT_FAIL;
+        }
+        a->sec = &sec;
     }
     if (tsc_can_linux_open(&a->can, o->can, 0u, TSC_CAN_LINUX_MONITOR, err, sizeof err) != 0) {
         fprintf(stderr, PROG ": %s\n", err);
@@ -522,6 +582,16 @@ int main(int argc, char **argv)
             a.exit_code = TSC_DSP_EXIT_FAIL;
         }
         final_report(&a, now);
+        if (a.sec != NULL && !o.quiet) {
+            const tsc_sec_stats_t *st = &a.sec->sec.stats;
+            fprintf(stderr, PROG ": authentication: %u frames verified; refused %u bad MAC, %u no authenticator, "
+                            "%u unsynchronised, %u no room; %u stale answers dropped; %u challenges sent, "
+                            "%u syncs taken, %u sent\n",
+                    st->verified, st->refused_mac, st->refused_noauth, st->refused_unsynced, st->refused_full,
+                    a.sec->stale_acks, st->challenges_sent, st->syncs_taken, st->syncs_sent);
+        } else if (a.sec == NULL && !o.quiet) {
+            fprintf(stderr, PROG ": ran INSECURE (--insecure): no frame was authenticated\n");
+        }
         rc = a.exit_code;
     }
     tsc_can_linux_close(&a.can);

@@ -442,7 +442,8 @@ static void heartbeat(tsc_dsp_t *d, uint64_t now_us, tsc_dsp_out_t *out)
         return;
     }
     tsc_host_heartbeat_msg_t m = {.plan_epoch = d->have_epoch ? d->epoch : 0u, .counter = d->hb_counter++,
-                                  .host_state = d->host_state, .gone_node = next_gone(d)};
+                                  .host_state = d->host_state, .gone_node = next_gone(d),
+                                  .insecure = !d->cfg.authenticated};
     tsc_can_frame_t f;
     if (tsc_host_heartbeat_pack(&m, &f, NULL) == TSC_CODEC_OK) {
         send(out, &f);

@@ -102,6 +102,8 @@ typedef struct {
     double separation_m;           /* < 0: from the footprints, r_i + r_j + margin_m; 0: off (the
                                       paper's behaviour); > 0: this between robot centres */
     double margin_m;
+    /* the caller authenticates every frame (tsc_dsp_sec.h); else the heartbeat says Insecure */
+    bool authenticated;
 } tsc_dsp_config_t;
 
 typedef enum {

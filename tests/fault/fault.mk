@@ -15,7 +15,7 @@ MEMCHECK_CASES += tests/fault/memcheck.sh
 
 
 $(eval $(call san_program,$(BUILD)/san/firmware/tsc-robot-sil,$(SIL_ROBOT_SRCS)))
-$(eval $(call san_program,$(BUILD)/san/host/tsc-dispatch,$(TSC_DISPATCH_SRCS),-pthread))
+$(eval $(call san_program,$(BUILD)/san/host/tsc-dispatch,$(TSC_DISPATCH_SRCS),-pthread $(SODIUM_LIBS)))
 $(eval $(call san_program,$(BUILD)/san/tests/tsc-can-bridge,$(FAULT_BRIDGE_SRCS)))
 
 .PHONY: san-programs test-fault fault-figures

@@ -25,11 +25,16 @@
 #define MSG_CONFIRM 0x800 /* Linux: set on frames this socket sent itself */
 #endif
 
-static void add_filter(struct can_filter *f, size_t *n, uint32_t id)
+static void add_filter_mask(struct can_filter *f, size_t *n, uint32_t id, uint32_t id_mask)
 {
     f[*n].can_id = id;
-    f[*n].can_mask = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG; /* exact id, data frames only */
+    f[*n].can_mask = id_mask | CAN_EFF_FLAG | CAN_RTR_FLAG; /* data frames only */
     (*n)++;
+}
+
+static void add_filter(struct can_filter *f, size_t *n, uint32_t id)
+{
+    add_filter_mask(f, n, id, CAN_SFF_MASK); /* exact id */
 }
 
 int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
@@ -54,7 +59,7 @@ int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
         close(fd);
         return -1;
     }
-    struct can_filter filters[8];
+    struct can_filter filters[12];
     size_t n = 0;
     if (filter == TSC_CAN_LINUX_ROBOT) {
         add_filter(filters, &n, TSC_ESTOP_ID);
@@ -64,6 +69,11 @@ int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
         add_filter(filters, &n, TSC_CONFIG_ID + node_id);
         add_filter(filters, &n, TSC_CONFIG_ID + TSC_NODE_BROADCAST);
         add_filter(filters, &n, TSC_ROBOT_HEARTBEAT_ID + node_id);
+        /* authentication: every node's authenticators, challenges and sync answers */
+        uint32_t function_mask = CAN_SFF_MASK & ~(uint32_t)TSC_CAN_NODE_MASK;
+        add_filter_mask(filters, &n, TSC_AUTH_ID, function_mask);
+        add_filter_mask(filters, &n, TSC_AUTH_CHALLENGE_ID, function_mask);
+        add_filter_mask(filters, &n, TSC_AUTH_SYNC_ID, function_mask);
         if (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters, (socklen_t)(n * sizeof filters[0])) < 0) {
             snprintf(err, err_len, "CAN interface '%s': filters: %s", ifname, strerror(errno));
             close(fd);

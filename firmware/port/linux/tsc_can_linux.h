@@ -33,7 +33,8 @@ typedef struct {
 
 typedef enum {
     /* A robot's frames: broadcasts, its own commands, node-0 configuration, and other
-     * robots' heartbeats carrying its id (to detect a duplicate node id). */
+     * robots' heartbeats carrying its id (to detect a duplicate node id), and every
+     * node's authenticators, challenges and sync answers (tsc_sec.h). */
     TSC_CAN_LINUX_ROBOT,
     TSC_CAN_LINUX_ALL,     /* every frame but its own transmissions */
     TSC_CAN_LINUX_MONITOR  /* every frame, its own transmissions included and flagged */

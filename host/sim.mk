@@ -8,6 +8,6 @@ SIM_ROBOT_SRCS := host/sim/tsc_sim_rig.c firmware/sil/tsc_plant.c $(FW_ROBOT_SRC
 TSC_SIM_SRCS := host/sim/tsc_sim.c $(SIM_ROBOT_SRCS) $(TSC_DSP_SRCS)
 TSC_SIM := $(BUILD)/host/tsc-sim
 
-$(eval $(call program,$(TSC_SIM),$(TSC_SIM_SRCS) host/sim/tsc_sim_main.c))
+$(eval $(call program,$(TSC_SIM),$(TSC_SIM_SRCS) $(KEYFILE_SRCS) host/sim/tsc_sim_main.c))
 
 include tests/eval/eval.mk

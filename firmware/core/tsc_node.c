@@ -783,7 +783,11 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
     n->last_omega_rad_s = out->omega_rad_s;
     telemetry(n, out);
     if (n->secure) {
+        uint32_t syncs = n->sec.stats.syncs_sent;
         out->n_tx += tsc_sec_poll(&n->sec, now_us, &out->tx[out->n_tx], TSC_NODE_TX_MAX - out->n_tx);
+        if (n->sec.stats.syncs_sent != syncs) {
+            n->heartbeat_due_us = now_us; /* whoever just learnt our freshness hears us next step */
+        }
     }
 }
 

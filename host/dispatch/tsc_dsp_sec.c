@@ -9,7 +9,7 @@ int tsc_dsp_sec_init(tsc_dsp_sec_t *s, const tsc_sec_keys_t *keys, const uint8_t
 {
     memset(s, 0, sizeof *s);
     tsc_sec_config_t c = {.node = TSC_SEC_HOST, .keys = keys, .seed = seed, .peers = s->peers,
-                          .n_peers = TSC_DSP_SEC_NODES};
+                          .n_peers = TSC_DSP_SEC_NODES, .hold_ms = TSC_DSP_SEC_HOLD_MS};
     return tsc_sec_init(&s->sec, &c);
 }
 
@@ -35,8 +35,14 @@ int tsc_dsp_sec_seal(tsc_dsp_sec_t *s, const tsc_can_frame_t *f, tsc_can_frame_t
     int k = tsc_sec_seal(&s->sec, f, out);
     uint8_t node = 0u, index = 0u;
     if (k == 2 && acked_slot(f, &node, &index)) {
-        s->sent[node][index] = true;
-        s->sent_counter[node][index] = (uint16_t)s->sec.counter;
+        tsc_dsp_sec_sent_t *t = &s->sent[node][index];
+        uint16_t c = (uint16_t)s->sec.counter;
+        if (!t->sent || memcmp(t->data, f->data, sizeof t->data) != 0) {
+            t->sent = true;
+            memcpy(t->data, f->data, sizeof t->data);
+            t->first = c; /* a new command: answers to the old one are stale from now on */
+        }
+        t->last = c;
     }
     return k;
 }
@@ -54,12 +60,12 @@ static bool ack_current(const tsc_dsp_sec_t *s, uint8_t node, const tsc_can_fram
         return true; /* a pose fix's refusal, or the answer to an open STOP */
     }
     for (unsigned k = 0; k < 2u; k++) {
-        uint8_t to = k == 0u ? node : TSC_NODE_BROADCAST; /* sent to this robot, or to all */
-        if (s->sent[to][index] && s->sent_counter[to][index] == ack.counter) {
+        const tsc_dsp_sec_sent_t *t = &s->sent[k == 0u ? node : TSC_NODE_BROADCAST][index]; /* to it, or to all */
+        if (t->sent && (uint16_t)(ack.counter - t->first) <= (uint16_t)(t->last - t->first)) {
             return true;
         }
     }
-    return !s->sent[node][index] && !s->sent[TSC_NODE_BROADCAST][index];
+    return !s->sent[node][index].sent && !s->sent[TSC_NODE_BROADCAST][index].sent;
 }
 
 int tsc_dsp_sec_rx(tsc_dsp_sec_t *s, uint64_t now_us, const tsc_can_frame_t *f, tsc_can_frame_t *deliver)

@@ -4,10 +4,13 @@
  * tsc_dsp_sec_seal, and poll it with the core.
  *
  * Besides verifying, it makes TSC_ACK name what it answers: it remembers the freshness
- * counter of the latest TSC_CONFIG page and TSC_ESTOP CLEAR sent to each robot (and to node
- * 0), and drops a verified TSC_ACK whose Counter is not that one: the answer to an earlier
- * transmission of the same page. An ACK of an open STOP carries Counter 0 and passes.
- * Pure: no I/O, no clock; one heap-free struct the caller owns (about 12 KiB).
+ * counters of the transmissions of the current TSC_CONFIG page and TSC_ESTOP CLEAR to each
+ * robot (and to node 0): the first and the latest sending of the same bytes. A verified
+ * TSC_ACK whose Counter lies outside them answers an earlier command with other contents and
+ * is dropped. An ACK of an open STOP carries Counter 0 and passes. A covered frame waits up
+ * to TSC_DSP_SEC_HOLD_MS for its authenticator (simulated time runs faster than the bus in
+ * tsc-dispatch --speedup).
+ * Pure: no I/O, no clock; one heap-free struct the caller owns (about 20 KiB).
  */
 #ifndef TSC_DSP_SEC_H
 #define TSC_DSP_SEC_H
@@ -21,13 +24,20 @@
 
 #define TSC_DSP_SEC_NODES 128u   /* node ids 0..127 */
 #define TSC_DSP_SEC_ACKED 6u     /* what a TSC_ACK answers: CONFIG pages 0..4, ESTOP CLEAR */
+#define TSC_DSP_SEC_HOLD_MS 1000u
+
+/* The transmissions of one command: counters first..last, all of the same bytes. */
+typedef struct {
+    bool sent;
+    uint8_t data[TSC_CAN_MAX_DLC];
+    uint16_t first, last;
+} tsc_dsp_sec_sent_t;
 
 typedef struct {
     tsc_sec_t sec;
     tsc_sec_peer_t peers[TSC_DSP_SEC_NODES];
-    bool sent[TSC_DSP_SEC_NODES][TSC_DSP_SEC_ACKED];
-    uint16_t sent_counter[TSC_DSP_SEC_NODES][TSC_DSP_SEC_ACKED];
-    uint32_t stale_acks;         /* verified answers to an earlier transmission, dropped */
+    tsc_dsp_sec_sent_t sent[TSC_DSP_SEC_NODES][TSC_DSP_SEC_ACKED];
+    uint32_t stale_acks;         /* verified answers to an earlier command, dropped */
 } tsc_dsp_sec_t;
 
 /* keys: the host's (tsc_sec_derive node 0); seed: TSC_SEC_SEED_LEN random bytes. Returns

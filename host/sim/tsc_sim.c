@@ -1,6 +1,8 @@
 /* The in-process fleet simulator (see tsc_sim.h). */
 #include "sim/tsc_sim.h"
 
+#include "dispatch/tsc_dsp_sec.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -14,6 +16,7 @@ struct tsc_sim {
     tsc_sim_config_t cfg;
     tsc_dsp_clients_t clients;
     tsc_dsp_t *dsp;               /* NULL in scripted mode */
+    tsc_dsp_sec_t *sec;           /* the host's authentication, NULL without cfg.authenticate */
     uint8_t script_hb_counter;
     bool script_sent;
     uint64_t loss_rng;
@@ -88,6 +91,14 @@ static const char *check(const tsc_sim_config_t *cfg, const tsc_sim_robot_t *rob
     return NULL;
 }
 
+/* A deterministic authentication seed for station node (0: the host) of a run. */
+static void sim_seed(uint32_t run_seed, uint8_t node, uint8_t seed[TSC_SEC_SEED_LEN])
+{
+    for (size_t k = 0; k < TSC_SEC_SEED_LEN; k++) {
+        seed[k] = (uint8_t)((run_seed >> (8u * (k % 4u))) ^ (uint32_t)(node * 131u) ^ (uint32_t)k);
+    }
+}
+
 static int init_rig(tsc_sim_t *s, size_t i)
 {
     const tsc_sim_robot_t *r = &s->robots[i];
@@ -110,6 +121,14 @@ static int init_rig(tsc_sim_t *s, size_t i)
     pc.wheel_noise_frac = s->cfg.wheel_noise_frac;
     pc.slip_max = s->cfg.slip_max;
     pc.gyro_noise_rad = s->cfg.gyro_noise_rad;
+    tsc_sec_keys_t keys;
+    if (s->cfg.authenticate) {
+        if (tsc_sec_derive(s->cfg.fleet_key, r->node_id, &keys) != TSC_SEC_OK) {
+            return -1;
+        }
+        sim_seed(s->cfg.plant_seed, r->node_id, nc.sec_seed);
+        nc.keys = &keys;
+    }
     return tsc_sim_rig_init(&s->rigs[i], &nc, &pc, 0u);
 }
 
@@ -155,6 +174,19 @@ tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *cli
         tsc_sim_free(s);
         return NULL;
     }
+    if (s->cfg.authenticate) {
+        tsc_sec_keys_t keys;
+        uint8_t seed[TSC_SEC_SEED_LEN];
+        sim_seed(s->cfg.plant_seed, TSC_SEC_HOST, seed);
+        s->sec = calloc(1u, sizeof *s->sec);
+        if (s->sec == NULL || tsc_sec_derive(s->cfg.fleet_key, TSC_SEC_HOST, &keys) != TSC_SEC_OK ||
+            tsc_dsp_sec_init(s->sec, &keys, seed) != TSC_SEC_OK) {
+            snprintf(err, err_size, "cannot start the host's authentication");
+            tsc_sim_free(s);
+            return NULL;
+        }
+        s->cfg.dsp.authenticated = true;
+    }
     if (!s->cfg.scripted) {
         s->dsp = tsc_dsp_new(&s->cfg.dsp, clients, err, err_size);
         if (s->dsp == NULL) {
@@ -176,6 +208,7 @@ void tsc_sim_free(tsc_sim_t *s)
         tsc_dsp_job_free(s->job);
     }
     tsc_dsp_free(s->dsp);
+    free(s->sec);
     tsc_dsp_clients_free(&s->clients);
     free(s->rigs);
     free(s->samples);
@@ -202,18 +235,51 @@ static bool grow(void **p, size_t *cap, size_t need, size_t elem)
     return true;
 }
 
+/* A frame of the host as it goes on the bus (already sealed): to every robot. */
+static void host_wire(tsc_sim_t *s, uint64_t now_us, const tsc_can_frame_t *f)
+{
+    s->stats.host_frames++;
+    if (s->cfg.tap != NULL) {
+        s->cfg.tap(s->cfg.tap_ctx, now_us, f, true);
+    }
+    for (size_t i = 0; i < s->m; i++) {
+        (void)tsc_sim_rig_deliver(&s->rigs[i], f);
+    }
+}
+
+/* A frame the host sends: sealed with its authenticator when authenticating. */
+static void host_send(tsc_sim_t *s, uint64_t now_us, const tsc_can_frame_t *f)
+{
+    tsc_can_frame_t w[TSC_SEC_SEAL_MAX];
+    int k = 1;
+    w[0] = *f;
+    if (s->sec != NULL) {
+        k = tsc_dsp_sec_seal(s->sec, f, w);
+    }
+    for (int i = 0; i < k; i++) {
+        host_wire(s, now_us, &w[i]);
+    }
+}
+
+/* The host's challenges and sync answers due. */
+static void host_sec_poll(tsc_sim_t *s, uint64_t now_us)
+{
+    if (s->sec == NULL) {
+        return;
+    }
+    tsc_can_frame_t f[32];
+    size_t n = tsc_dsp_sec_poll(s->sec, now_us, f, 32);
+    for (size_t i = 0; i < n; i++) {
+        host_wire(s, now_us, &f[i]);
+    }
+}
+
 /* Whatever the core produced in one call: frames onto the bus, rows, end conditions, a job. */
 static void handle(tsc_sim_t *s, uint64_t now_us)
 {
     tsc_dsp_out_t *o = &s->out;
     for (size_t k = 0; k < o->n_tx; k++) {
-        s->stats.host_frames++;
-        if (s->cfg.tap != NULL) {
-            s->cfg.tap(s->cfg.tap_ctx, now_us, &o->tx[k], true);
-        }
-        for (size_t i = 0; i < s->m; i++) {
-            (void)tsc_sim_rig_deliver(&s->rigs[i], &o->tx[k]);
-        }
+        host_send(s, now_us, &o->tx[k]);
     }
     for (size_t k = 0; k < o->n_rows; k++) {
         if (!grow((void **)&s->rows, &s->cap_rows, s->n_rows + 1u, sizeof s->rows[0])) {
@@ -247,13 +313,7 @@ static void script_send(tsc_sim_t *s, uint64_t now_us, int rc, const tsc_can_fra
     if (rc != TSC_CODEC_OK) {
         return;
     }
-    s->stats.host_frames++;
-    if (s->cfg.tap != NULL) {
-        s->cfg.tap(s->cfg.tap_ctx, now_us, f, true);
-    }
-    for (size_t i = 0; i < s->m; i++) {
-        (void)tsc_sim_rig_deliver(&s->rigs[i], f);
-    }
+    host_send(s, now_us, f);
 }
 
 static bool alive(const tsc_sim_t *s, size_t i, uint64_t now_us)
@@ -300,6 +360,7 @@ static void script_tick(tsc_sim_t *s, uint64_t now_us)
 static void host_tick(tsc_sim_t *s, uint64_t now_us)
 {
     s->last_tick_us = now_us;
+    host_sec_poll(s, now_us);
     if (s->cfg.scripted) {
         script_tick(s, now_us);
         return;
@@ -351,8 +412,12 @@ static void robot_tick(tsc_sim_t *s, size_t i, uint64_t now_us)
                 (void)tsc_sim_rig_deliver(&s->rigs[j], &f[k]);
             }
         }
+        tsc_can_frame_t heard = f[k];
+        if (s->sec != NULL && tsc_dsp_sec_rx(s->sec, now_us, &f[k], &heard) != 1) {
+            continue; /* held for its authenticator, a sync answer, or refused */
+        }
         if (s->dsp != NULL) {
-            tsc_dsp_on_frame(s->dsp, now_us, &f[k], &s->out);
+            tsc_dsp_on_frame(s->dsp, now_us, &heard, &s->out);
             handle(s, now_us);
         }
     }

@@ -82,6 +82,11 @@ typedef struct {
     /* the fraction of TSC_POSE frames that reach no other robot (seeded by plant_seed), as a
      * lossy bridge between them would drop them */
     double pose_loss;
+    /* authentication (tsc_sec.h): every frame sealed and verified as on a real bus, with the
+     * keys derived from fleet_key; seeds are fixed by plant_seed and the node id, so a run
+     * stays deterministic */
+    bool authenticate;
+    uint8_t fleet_key[32];
 } tsc_sim_config_t;
 
 /* One ground-truth sample. */

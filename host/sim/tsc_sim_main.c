@@ -10,6 +10,7 @@
 #include "dispatch/tsc_dsp_log.h"
 #include "plan/tsc_csv.h"
 #include "sim/tsc_sim.h"
+#include "tsc_keyfile.h"
 
 #define PROG "tsc-sim"
 #define EXIT_USAGE 2
@@ -43,10 +44,11 @@ static const char USAGE[] =
     "                          (t,id,x,y,theta,state: true poses) and H.csv (t,H_true_s)\n"
     "  --scenario NAME         name in summary.json (default: the clients file's base name)\n"
     "  --quiet                 no summary line\n"
+    "  --key-file FILE         authenticate every frame with this fleet key, as on a real bus\n"
     "Exit: 0 deployed (and stopped), 1 not, 2 bad usage or input.\n";
 
 typedef struct {
-    const char *clients, *robots, *out, *scenario;
+    const char *clients, *robots, *out, *scenario, *key_file;
     bool method_given, quiet;
     tsc_sim_config_t cfg;
 } options_t;
@@ -88,7 +90,7 @@ static int u32(const char *opt, const char *s, double lo, double hi, uint32_t *v
 enum {
     O_CLIENTS = 1, O_ROBOTS, O_MODE, O_METHOD, O_RESTARTS, O_SEED, O_MAX_ITER, O_TOL, O_PROFILE,
     O_OMEGA, O_ARRIVAL, O_NOISE, O_PLANT_SEED, O_LATENCY, O_SAMPLE, O_SETTLE, O_NO_STOP,
-    O_MAX_TIME, O_OUT, O_SCENARIO, O_QUIET, O_SEPARATION, O_MARGIN, O_HELP
+    O_MAX_TIME, O_OUT, O_SCENARIO, O_QUIET, O_SEPARATION, O_MARGIN, O_HELP, O_KEY_FILE
 };
 
 static int option(int c, const char *v, options_t *o)
@@ -99,6 +101,7 @@ static int option(int c, const char *v, options_t *o)
     char extra;
     switch (c) {
     case O_CLIENTS: o->clients = v; return 0;
+    case O_KEY_FILE: o->key_file = v; return 0;
     case O_ROBOTS: o->robots = v; return 0;
     case O_OUT: o->out = v; return 0;
     case O_SCENARIO: o->scenario = v; return 0;
@@ -163,6 +166,7 @@ static int parse(int argc, char **argv, options_t *o)
         {"out", required_argument, NULL, O_OUT}, {"scenario", required_argument, NULL, O_SCENARIO},
         {"quiet", no_argument, NULL, O_QUIET}, {"separation-m", required_argument, NULL, O_SEPARATION},
         {"margin-m", required_argument, NULL, O_MARGIN}, {"help", no_argument, NULL, O_HELP},
+        {"key-file", required_argument, NULL, O_KEY_FILE},
         {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
     tsc_sim_config_default(&o->cfg);
@@ -367,6 +371,17 @@ int main(int argc, char **argv)
         return EXIT_USAGE;
     }
     o.scenario = o.scenario != NULL ? o.scenario : base_name(o.clients);
+    if (o.key_file != NULL) {
+        tsc_sec_keys_t keys;
+        char kerr[512];
+        if (tsc_keyfile_load(o.key_file, TSC_SEC_HOST, &keys, kerr, sizeof kerr) != TSC_KEYFILE_OK) {
+            fprintf(stderr, PROG ": --key-file: %s\n", kerr);
+            tsc_dsp_clients_free(&clients);
+            return EXIT_USAGE;
+        }
+        o.cfg.authenticate = true;
+        memcpy(o.cfg.fleet_key, keys.fleet, sizeof o.cfg.fleet_key);
+    }
     tap_t t = {NULL};
     if (o.out != NULL) {
         if (mkdir(o.out, 0777) != 0 && errno != EEXIST) {

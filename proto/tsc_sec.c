@@ -543,6 +543,15 @@ static void on_challenge(tsc_sec_t *s, uint8_t challenger, const tsc_can_frame_t
         slot->challenger = challenger;
         memcpy(slot->nonce, &f->data[1], TSC_SEC_NONCE_LEN);
     }
+    /* A challenger has just started (or lost track of us): it is likely to speak in a session
+     * we do not know, so ask it back (at most once per resync_ms). */
+    tsc_sec_peer_t *p = find_peer(s, challenger);
+    if (p == NULL) {
+        p = add_peer(s, challenger);
+    }
+    if (p != NULL) {
+        p->challenge_due = true;
+    }
 }
 
 int tsc_sec_rx(tsc_sec_t *s, uint64_t now_us, const tsc_can_frame_t *f, tsc_can_frame_t *deliver)

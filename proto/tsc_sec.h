@@ -20,7 +20,8 @@
  * nonce, at most once per resync_ms per sender; the sender answers with TSC_AUTH_SYNC (its
  * S and c), whose authenticator covers the challenger's nonce and node id instead of a
  * freshness value. Only an answer to one of its own recent nonces is taken, so a recorded
- * answer can never re-open an old session. Every node challenges everyone once at start.
+ * answer can never re-open an old session. Every node challenges everyone once at start,
+ * and challenges back whoever challenges it (a node that just started speaks in a new session).
  * Answers are rate-limited (answer_gap_ms); a node keeps TSC_SEC_SESSIONS sessions per
  * sender (two host programs on one bus: the dispatcher and tsc-send).
  *

@@ -27,7 +27,7 @@ from pathlib import Path
 import can
 from can.io.player import MESSAGE_READERS
 
-from . import cli, names, proto
+from . import cli, names, proto, sec
 
 FIXED = ["t_s", "id", "dlc", "data", "message", "node", "error"]
 
@@ -178,6 +178,7 @@ def main(argv=None):
     exp.add_argument("file", metavar="RUN", help="a run folder (bus.log, summary.json) or a log file")
     exp.add_argument("--mcap", required=True, metavar="OUT", help="the .mcap file to write")
     exp.add_argument("--clients", metavar="CSV", help="clients (x,y[,w]); default: summary.json's")
+    sec.add_key_arg(exp)
     ns = parser.parse_args(argv)
 
     if ns.command == "export":
@@ -220,7 +221,8 @@ def _export(ns) -> int:
         cli.die(f"{log_path}: no such log", 2)
     try:
         clients = coverage.read_clients(ns.clients) if ns.clients else None
-        counts = mcap_export.export(log_path, ns.mcap, summary if summary.exists() else None, clients)
+        counts = mcap_export.export(log_path, ns.mcap, summary if summary.exists() else None, clients,
+                                    sec.keys_from_args(ns))
     except (coverage.ClientsError, LogError) as err:
         cli.die(str(err), 2)
     except (OSError, ValueError) as err:

@@ -25,7 +25,7 @@ from foxglove.channels import PoseInFrameChannel, SceneUpdateChannel
 from foxglove.messages import (ArrowPrimitive, Color, CylinderPrimitive, LinePrimitive, Point3, Pose, PoseInFrame,
                                Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3)
 
-from . import coverage, log, proto
+from . import coverage, log, proto, sec
 from .fleet import Fleet
 
 FRAME_ID = "field"
@@ -145,10 +145,11 @@ def _scene(fleet: Fleet, clients: List[coverage.Client], t_s: float):
 
 
 def export(log_path: "str | Path", out_path: "str | Path", summary_path: Optional["str | Path"] = None,
-           clients: Optional[List[coverage.Client]] = None) -> Dict[str, int]:
+           clients: Optional[List[coverage.Client]] = None, keys=None) -> Dict[str, int]:
     """Write the run of `log_path` (any log tsc_tools.log.read takes) to `out_path` as MCAP.
 
-    Clients: `clients` if given, else summary.json's. Returns {topic: messages written}.
+    Clients: `clients` if given, else summary.json's. With keys (sec.Keys), only frames that
+    are open or verify are exported. Returns {topic: messages written}.
     Raises log.LogError on an unreadable log (the MCAP is then removed)."""
     out_path = Path(out_path)
     summary = json.loads(Path(summary_path).read_text()) if summary_path else None
@@ -161,7 +162,8 @@ def export(log_path: "str | Path", out_path: "str | Path", summary_path: Optiona
     try:
         if summary is not None:
             w.mcap.write_metadata("summary", {"summary.json": json.dumps(summary)})
-        for msg in log.read(log_path):
+        frames = log.read(log_path)
+        for msg in sec.Verifier(keys).verified(frames) if keys is not None else frames:
             t = msg.timestamp
             name, node, values, error = log.decode_frame(msg)
             data = bytes(msg.data or b"")

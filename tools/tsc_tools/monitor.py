@@ -10,7 +10,7 @@ import sys
 import threading
 import time
 
-from . import cli, log, names, proto
+from . import cli, log, names, proto, sec
 from .fleet import Fleet
 
 CLEAR = "\x1b[H\x1b[J"
@@ -150,27 +150,37 @@ def main(argv=None):
     parser.add_argument("--refresh", type=cli.positive, default=0.5, metavar="S", help="redraw period (default 0.5 s)")
     parser.add_argument("--window", type=cli.positive, default=5.0, metavar="S", help="rate window (default 5 s)")
     parser.add_argument("--file", metavar="LOG", help="read a log (.log/.asc/.blf/candump text, - = stdin) instead of a bus")
+    sec.add_key_arg(parser)
     ns = parser.parse_args(argv)
+    keys = sec.keys_from_args(ns)
     fleet = Fleet(window_s=ns.window)
     if ns.file:
+        verifier = sec.Verifier(keys) if keys else None
         try:
-            for msg in log.read(ns.file):
+            frames = log.read(ns.file)
+            for msg in verifier.verified(frames) if verifier else frames:
                 fleet.update(msg)
         except log.LogError as err:
             cli.die(str(err), 2)
         with cli.closed_pipe_ok():
             sys.stdout.write(render(fleet))
+            if verifier:
+                print(verifier.summary())
         return 0
     live = sys.stdout.isatty() and not ns.once
     draw = _redraw if live else None
     stop = threading.Event()
     bus = cli.open_bus(ns)
+    if keys:
+        bus = sec.passive_bus(bus, keys)
     try:
         with cli.stop_on_signals(stop):
             fleet, now = watch(bus, fleet, ns.duration, stop, ns.refresh, draw)
     finally:
         bus.shutdown()
     sys.stdout.write((CLEAR if live else "") + render(fleet, now))
+    if keys:
+        print(f"authentication: {bus.engine.stats['verified']} frames verified, {bus.refused} refused")
     return 0
 
 

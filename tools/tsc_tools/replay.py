@@ -3,6 +3,11 @@
 Frame i goes out at start + (t_i - t_0) / speed on a monotonic clock (no drift from summed
 sleeps); speed None (--fast) sends back to back. Error frames are skipped (a controller
 cannot send them); gaps longer than max_gap_s are shortened to it.
+
+Robots that hold the fleet key refuse a replayed recording (its freshness is old). With
+--key-file the replay is the key holder's own: it sends only the recorded host commands,
+each sealed afresh as this program's, after a freshness exchange with every robot; the
+recorded authenticators, challenges and robot frames are left out.
 """
 import argparse
 import sys
@@ -11,7 +16,7 @@ import time
 
 import can
 
-from . import cli, log
+from . import cli, log, proto, sec
 
 
 def replay(messages, bus, speed=1.0, accept=None, max_gap_s=None, stop=None, clock=time.monotonic):
@@ -47,6 +52,12 @@ def replay(messages, bus, speed=1.0, accept=None, max_gap_s=None, stop=None, clo
     return sent
 
 
+def host_command(msg) -> bool:
+    """A frame only the host sends (what a key holder's replay re-sends)."""
+    found, _ = proto.find(msg.arbitration_id, msg.is_extended_id, msg.is_remote_frame)
+    return found is not None and set(found.senders) == {"HOST"}
+
+
 def _fresh(msg):
     """A copy to transmit: same frame, no recorded channel or direction."""
     return can.Message(arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
@@ -66,13 +77,20 @@ def main(argv=None):
     parser.add_argument("--message", dest="names", type=cli.message_name, action="append", default=[],
                         metavar="NAME", help="only this DBC message, every node (repeatable)")
     parser.add_argument("--max-gap", type=cli.positive, metavar="S", help="shorten longer silences to S seconds")
+    sec.add_key_arg(parser)
     ns = parser.parse_args(argv)
+    keys = sec.keys_from_args(ns)
     stop = threading.Event()
     bus = cli.open_bus(ns)
+    accept = cli.frame_matcher(ns.ids, ns.names)
+    if keys:
+        bus = sec.SecureBus(bus, keys)
+        bus.handshake(sec.EVERYONE)
+        matches = accept
+        accept = lambda m: matches(m) and host_command(m)  # noqa: E731
     try:
         with cli.stop_on_signals(stop):
-            sent = replay(log.read(ns.file), bus, None if ns.fast else ns.speed,
-                          cli.frame_matcher(ns.ids, ns.names), ns.max_gap, stop)
+            sent = replay(log.read(ns.file), bus, None if ns.fast else ns.speed, accept, ns.max_gap, stop)
     except log.LogError as err:
         cli.die(str(err), 2)
     finally:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import can
 
-from . import cli, names, proto
+from . import cli, names, proto, sec
 from .fleet import bad_signal_name
 
 # Bus rules the DBC states in comments only (proto/README.md "Rules", CM_ BO_ texts):
@@ -41,6 +41,7 @@ class Command:
     frame_id: int
     data: bytes
     values: dict
+    counter: int = None  # the freshness counter it went out with (authenticated), which TSC_ACK echoes
 
     def frame(self):
         return can.Message(arbitration_id=self.frame_id, data=self.data, is_extended_id=False)
@@ -117,6 +118,8 @@ def is_answer(cmd, name, node, values):
     if name == "TSC_WAYPOINT_ACK":
         return values["PlanEpoch"] == cmd.values["PlanEpoch"] and values["Seq"] == cmd.values["Seq"]
     page = next((cmd.values[s.name] for s in proto.message(cmd.name).signals if s.is_multiplexer), 0)
+    if cmd.counter is not None and values.get("Counter") != cmd.counter & 0xFFFF:
+        return False  # the answer to another transmission
     return values["Function"] == cmd.frame_id >> proto.NODE_BITS and values["Page"] == page
 
 
@@ -143,6 +146,7 @@ def wait_answers(bus, cmd, timeout_s):
 def send(bus, cmd, wait_ack_s=None):
     """Send `cmd` on `bus`; with wait_ack_s, return the answers (see wait_answers)."""
     bus.send(cmd.frame(), timeout=1.0)
+    cmd.counter = getattr(bus, "last_sent_counter", None)
     return wait_answers(bus, cmd, wait_ack_s) if wait_ack_s else []
 
 
@@ -187,11 +191,14 @@ def parser():
     cli.add_bus_args(common)
     common.add_argument("--wait-ack", type=cli.positive, default=argparse.SUPPRESS, metavar="S",
                         help="wait up to S seconds for the robot's answer")
+    sec.add_key_arg(common)
+    common.add_argument("--handshake", type=cli.positive, default=3.0, metavar="S",
+                        help="with --key-file: wait up to S seconds for the freshness exchange (default 3)")
     top = argparse.ArgumentParser(prog="tsc-send", description=__doc__.split("\n\n")[0])
     sub = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for msg in proto.database().messages:
-        if "HOST" not in msg.senders:
-            continue
+        if "HOST" not in msg.senders or msg.name.startswith("TSC_AUTH"):
+            continue  # robots' messages, and the authentication layer's own
         doc = (msg.comment or msg.name).split(". ")[0]
         sel = next((s for s in msg.signals if s.is_multiplexer), None)
         plain = [s for s in msg.signals if not s.is_multiplexer and not s.multiplexer_ids and s.name != TARGET]
@@ -229,7 +236,18 @@ def main(argv=None):
     except proto.ProtoError as err:
         print(f"tsc-send: refused, nothing sent: {err}", file=sys.stderr)
         return EXIT_USAGE
+    keys = sec.keys_from_args(ns)
     bus = cli.open_bus(ns)
+    if keys:
+        bus = sec.SecureBus(bus, keys)
+        # A STOP is open to anyone and goes at once; anything else waits until the robot
+        # knows this program's freshness (a challenge each way).
+        is_stop = cmd.name == ESTOP and cmd.values.get("Command") == 1
+        if not is_stop and not bus.handshake(cmd.node or sec.EVERYONE, ns.handshake):
+            bus.shutdown()
+            print(f"tsc-send: no freshness handshake with node {cmd.node} within {ns.handshake:g} s; nothing sent",
+                  file=sys.stderr)
+            return EXIT_NO_ANSWER
     try:
         send(bus, cmd)
         print(f"sent {cmd}", flush=True)

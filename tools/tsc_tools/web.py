@@ -30,7 +30,7 @@ import can
 import can.cli
 from aiohttp import web
 
-from . import cli, coverage, log, names, proto
+from . import cli, coverage, log, names, proto, sec
 from .fleet import Fleet
 
 STATIC = Path(__file__).resolve().parent / "web"
@@ -184,8 +184,9 @@ class View:
 
 
 class Server:
-    def __init__(self, view: View, bus_ns=None, replay=None, speed=1.0):
+    def __init__(self, view: View, bus_ns=None, replay=None, speed=1.0, keys=None):
         self.view, self.bus_ns, self.replay, self.speed = view, bus_ns, replay, speed
+        self.keys = keys  # sec.Keys: frames verified, the stop sent authenticated
         self.bus = None
         self.notifier = None
         self.sockets = set()
@@ -201,6 +202,8 @@ class Server:
             with self.view.lock:
                 self.view.bus_error = f"cannot open the bus ({_bus_text(self.bus_ns)}): {cause}"
             return False
+        if self.keys is not None:
+            bus = sec.SecureBus(bus, self.keys)  # shows verified frames; its stop is authenticated
         self.bus = bus
         with self.view.lock:
             self.view.bus_error, self.view.bus_name = "", bus.channel_info
@@ -211,6 +214,8 @@ class Server:
         """Replay thread: every frame at start + (t - t0) / speed."""
         try:
             frames = list(log.read(self.replay))
+            if self.keys is not None:
+                frames = list(sec.Verifier(self.keys).verified(frames))
         except log.LogError as err:
             with self.view.lock:
                 self.view.bus_error = str(err)
@@ -333,7 +338,9 @@ def main(argv=None) -> int:
     parser.add_argument("--port", type=int, default=8080, help="port to serve on (default 8080)")
     parser.add_argument("--replay", metavar="LOG", help="play a recorded run into the page instead of a bus")
     parser.add_argument("--speed", type=cli.positive, default=1.0, metavar="N", help="replay N times faster")
+    sec.add_key_arg(parser)
     ns = parser.parse_args(argv)
+    keys = sec.keys_from_args(ns)
     try:
         clients = coverage.read_clients(ns.clients) if ns.clients else None
     except coverage.ClientsError as err:
@@ -341,7 +348,7 @@ def main(argv=None) -> int:
     if ns.replay and not Path(ns.replay).exists():
         cli.die(f"--replay: {ns.replay}: no such file", 2)
     view = View(clients, "replay" if ns.replay else "live")
-    server = Server(view, bus_ns=ns, replay=ns.replay, speed=ns.speed)
+    server = Server(view, bus_ns=ns, replay=ns.replay, speed=ns.speed, keys=keys)
     print(f"tsc-web: http://{ns.host}:{ns.port}/ ({'replay of ' + ns.replay if ns.replay else _bus_text(ns)})",
           file=sys.stderr, flush=True)
     try:

@@ -36,7 +36,7 @@ def frames():
         fid, data = proto.encode("TSC_POSE", {"X_m": 0.01 * i, "Y_m": -1.5, "Theta_rad": 0.25, "Counter": i}, 1 + i % 3)
         out.append(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
     out += [
-        can.Message(arbitration_id=0x555, data=b"\x01\x02\x03", is_extended_id=False),
+        can.Message(arbitration_id=0x7AA, data=b"\x01\x02\x03", is_extended_id=False),
         can.Message(arbitration_id=0x1ABCDE, data=b"\xFF", is_extended_id=True),
         can.Message(arbitration_id=0x123, is_remote_frame=True, dlc=2, is_extended_id=False),
         can.Message(arbitration_id=0x080, data=b"", is_extended_id=False),
@@ -111,7 +111,7 @@ CANDUMP = "\n".join([
     dump_line(1700000000.0, "TSC_POSE", {"X_m": 1.0, "Y_m": -0.004, "Theta_rad": 0.0076, "Counter": 0}, 1),
     dump_line(1700000000.1, "TSC_STATUS", STATUS, 2),
     "(1700000000.150000) vcan0 382#0102",
-    "(1700000000.200000) vcan0 555#DEAD",
+    "(1700000000.200000) vcan0 7AA#DEAD",
     dump_line(1700000000.3, "TSC_CONFIG", {"Page": 1, "P": 0.7, "Q": 2.0, "K_1_s": 1.0}, 0),
     "(1700000000.400000) vcan0 12345678#00",
 ]) + "\n"

@@ -26,13 +26,13 @@ def status(t, node, seq, alpha, state=2, saturated=0, base_fault=0, final=0):
 
 def script():
     """Two robots, host commands and answers, plus an unknown id and three malformed frames."""
-    frames = [frame(T0, "TSC_HOST_HEARTBEAT", {"PlanEpoch": 3, "Counter": 0, "HostState": 2, "GoneNode": 0})]
+    frames = [frame(T0, "TSC_HOST_HEARTBEAT", {"PlanEpoch": 3, "Counter": 0, "HostState": 2, "GoneNode": 0, "Insecure": 0})]
     for seq, (x, y) in enumerate([(1.5, 2.0), (2.5, -1.0)]):
         frames.append(frame(T0 + 0.01, "TSC_WAYPOINT", {"PlanEpoch": 3, "Seq": seq, "Final": seq, "X_m": x, "Y_m": y}, 1))
         frames.append(frame(T0 + 0.02, "TSC_WAYPOINT_ACK", {"PlanEpoch": 3, "Seq": seq, "Result": 0,
                                                              "QueueDepth": seq + 1, "BadSignal": 0}, 1))
     frames.append(frame(T0 + 0.03, "TSC_ROBOT_HEARTBEAT", {"State": 2, "Profile": 0, "FwMajor": 1, "FwMinor": 0,
-                                                           "Speed_m_s": 0.2, "PlanEpoch": 3, "Counter": 0}, 1))
+                                                           "Speed_m_s": 0.2, "PlanEpoch": 3, "Counter": 0, "Insecure": 0}, 1))
     for i in range(10):  # robot 1 pose at exactly 10 Hz
         frames.append(frame(T0 + 0.1 * (i + 1), "TSC_POSE", {"X_m": 0.1 * i, "Y_m": -0.25, "Theta_rad": 0.5,
                                                              "Counter": i}, 1))
@@ -42,11 +42,11 @@ def script():
     frames.append(frame(T0 + 0.6, "TSC_CONFIG", {"Page": 1, "P": 0.7, "Q": 2.0, "K_1_s": 1.0}, 2))
     frames.append(frame(T0 + 0.61, "TSC_ACK", {"Function": proto.message("TSC_CONFIG").frame_id >> 7, "Page": 1,
                                                "Result": names.choice_value(proto.message("TSC_ACK").get_signal_by_name("Result"), "Q_OUT_OF_RANGE"),
-                                               "BadSignal": Q_INDEX}, 2))
+                                               "BadSignal": Q_INDEX, "Counter": 0}, 2))
     frames.append(status(T0 + 0.7, 2, 0, 0.5, state=4, base_fault=1))
     frames.append(frame(T0 + 0.8, "TSC_ESTOP", {"Command": 1, "TargetNode": 0}))
     bad = [
-        can.Message(timestamp=T0 + 0.9, arbitration_id=0x555, data=b"\x01\x02", is_extended_id=False),
+        can.Message(timestamp=T0 + 0.9, arbitration_id=0x7AA, data=b"\x01\x02", is_extended_id=False),
         can.Message(timestamp=T0 + 0.91, arbitration_id=0x12345, data=b"\xAA", is_extended_id=True),
         can.Message(timestamp=T0 + 0.92, arbitration_id=0x381, data=b"\x01\x02", is_extended_id=False),  # DLC
         # Alpha_rad raw 0x7FFF = 3.2767 rad, outside [-3.1416, 3.1416]
@@ -89,7 +89,7 @@ def test_fleet_state_from_the_script():
     assert r2.answer == "config GAINS Q_OUT_OF_RANGE bad Q"
     assert r1.rates["TSC_POSE"].rate(T0 + 1.0) == pytest.approx(10.0)
     assert fleet.host.heartbeat["PlanEpoch"] == 3 and fleet.host.estop == "STOP -> all"
-    assert set(fleet.unknown) == {(0x555, False), (0x12345, True)}
+    assert set(fleet.unknown) == {(0x7AA, False), (0x12345, True)}
     assert set(fleet.refused) == {0x381, 0x382, 0x282}
     assert fleet.refused[0x381].error == "TSC_STATUS: DLC: 2 bytes, expected 8"
     assert "Alpha_rad: RANGE" in fleet.refused[0x382].error
@@ -105,7 +105,7 @@ def test_table_shows_robots_unknown_and_refused_frames():
     for cell in ("TRACKING", "0.200", "ERROR_WARNING tx3 rx0 refused2", "0.900", "-0.250", "3/1 (2.500, -1.000) ", "-0.1234", "1.250", "sat", "wp 3/1 OK"):
         assert cell in row1, (cell, row1)
     assert "host: DEPLOYING epoch 3" in text and "estop: STOP -> all" in text
-    assert "0x555" in text and "01 02" in text and "0x00012345" in text
+    assert "0x7AA" in text and "01 02" in text and "0x00012345" in text
     assert "TSC_STATUS: DLC: 2 bytes, expected 8" in text
     rates = lines[lines.index("frames/s") + 1:]
     assert "pose" in rates[0] and "10.0" in rates[1]
@@ -156,4 +156,4 @@ def test_cli_reads_a_log_file(tmp_path, capsys):
             writer.on_message_received(msg)
     assert monitor.main(["--file", str(path)]) == 0
     out = capsys.readouterr().out
-    assert "TRACKING" in out and "Q_OUT_OF_RANGE" in out and "0x555" in out
+    assert "TRACKING" in out and "Q_OUT_OF_RANGE" in out and "0x7AA" in out

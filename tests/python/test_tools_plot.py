@@ -76,7 +76,7 @@ def test_bus_log_alone(run_dir, tmp_path, suffix):
 
 def test_bus_log_with_bad_frames_still_plots(run_dir, tmp_path, capsys):
     path = tmp_path / "mixed.log"
-    path.write_text((run_dir / "bus.log").read_text() + "(1700000100.0) vcan0 401#01\n(1700000100.1) vcan0 555#00\n")
+    path.write_text((run_dir / "bus.log").read_text() + "(1700000100.0) vcan0 401#01\n(1700000100.1) vcan0 7AA#00\n")
     assert plot.main([str(path), "-o", str(tmp_path / "m.png")]) == 0
     assert "2 frames not decoded" in capsys.readouterr().err
     assert png_size(tmp_path / "m.png") == (1500, 500)

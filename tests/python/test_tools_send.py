@@ -174,8 +174,8 @@ def test_wait_ack_on_config_uses_tsc_ack_with_function_and_page(clean_env, capsy
     k_index = [s.name for s in proto.message("TSC_CONFIG").signals].index("K_1_s") + 1
 
     def answer(cmd, v):
-        return [("TSC_ACK", {"Function": function, "Page": 2, "Result": 0, "BadSignal": 0}, 3),  # other page
-                ("TSC_ACK", {"Function": function, "Page": 1, "Result": result("K_OUT_OF_RANGE"), "BadSignal": k_index}, 3)]
+        return [("TSC_ACK", {"Function": function, "Page": 2, "Result": 0, "BadSignal": 0, "Counter": 0}, 3),  # other page
+                ("TSC_ACK", {"Function": function, "Page": 1, "Result": result("K_OUT_OF_RANGE"), "BadSignal": k_index, "Counter": 0}, 3)]
     thread = responder(name, answer, threading.Event())
     rc, _ = run(name, ["config", "gains", "--node", "3", "--p", "0.7", "--q", "2", "--k-1-s", "1", "--wait-ack", "2"])
     thread.join()
@@ -202,7 +202,7 @@ def test_api_for_tests_build_send_and_answers():
     function = cmd.frame_id >> proto.NODE_BITS
     with bus(name) as host, bus(name) as robots:
         for node in (1, 2):
-            fid, data = proto.encode("TSC_ACK", {"Function": function, "Page": 0, "Result": 0, "BadSignal": 0}, node)
+            fid, data = proto.encode("TSC_ACK", {"Function": function, "Page": 0, "Result": 0, "BadSignal": 0, "Counter": 0}, node)
             robots.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
         answers = send.send(host, cmd, wait_ack_s=0.3)  # node 0: every answer within the time
         assert decoded(robots.recv(1.0))[0] == "TSC_ESTOP"

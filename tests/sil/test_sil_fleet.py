@@ -55,7 +55,7 @@ class Host:
         self.refused = []
         self.lock = threading.Lock()
         self.stop = threading.Event()
-        fid, data = proto.encode("TSC_HOST_HEARTBEAT", dict(PlanEpoch=EPOCH, Counter=0, HostState=2, GoneNode=0))
+        fid, data = proto.encode("TSC_HOST_HEARTBEAT", dict(PlanEpoch=EPOCH, Counter=0, HostState=2, GoneNode=0, Insecure=0))
         period = proto.message("TSC_HOST_HEARTBEAT").cycle_time / 1000.0 / SPEEDUP
         self.heartbeat = bus.send_periodic(can.Message(arbitration_id=fid, data=data, is_extended_id=False), period)
         self.thread = threading.Thread(target=self._receive, daemon=True)

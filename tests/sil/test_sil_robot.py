@@ -50,7 +50,7 @@ def test_pty_base_link_drives_to_a_waypoint():
     traj = OUT / "robot-pty.csv"
     bus = can.Bus(interface="socketcan", channel=CHANNEL, ignore_config=True)
     try:
-        hb_id, hb_data = proto.encode("TSC_HOST_HEARTBEAT", dict(PlanEpoch=1, Counter=0, HostState=2, GoneNode=0))
+        hb_id, hb_data = proto.encode("TSC_HOST_HEARTBEAT", dict(PlanEpoch=1, Counter=0, HostState=2, GoneNode=0, Insecure=0))
         period = proto.message("TSC_HOST_HEARTBEAT").cycle_time / 1000.0 / SPEEDUP
         beat = bus.send_periodic(can.Message(arbitration_id=hb_id, data=hb_data, is_extended_id=False), period)
         robot = start(21, "--base", "pty", "--pose", "0,0,0", traj=traj)

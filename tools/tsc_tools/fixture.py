@@ -140,7 +140,8 @@ def write_run(folder, seed=7, clients_n=50, duration_s=12.0):
             deployed_t = round(t, 3)
         if ms % 100 == 0:
             _frame(frames, t, "TSC_HOST_HEARTBEAT", {"PlanEpoch": epoch, "Counter": (ms // 100) % 256,
-                                                     "HostState": 3 if deployed_t is not None else 2, "GoneNode": 0})
+                                                     "HostState": 3 if deployed_t is not None else 2, "GoneNode": 0,
+                                                     "Insecure": 0})
             for robot in robots:
                 traj.append([f"{t:.2f}", robot.id, f"{robot.x:.4f}", f"{robot.y:.4f}", f"{robot.theta:.4f}", robot.state])
                 _frame(frames, t, "TSC_POSE", {"X_m": robot.x, "Y_m": robot.y, "Theta_rad": robot.theta,

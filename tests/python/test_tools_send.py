@@ -181,7 +181,7 @@ def test_wait_ack_on_config_uses_tsc_ack_with_function_and_page(clean_env, capsy
     thread.join()
     out = capsys.readouterr().out
     assert rc == send.EXIT_REFUSED and "TSC_ACK K_OUT_OF_RANGE" in out and "Page=1" in out
-    assert out.rstrip().endswith(f"BadSignal={k_index} (K_1_s)")
+    assert out.rstrip().endswith(f"BadSignal={k_index} Counter=0 (K_1_s)")
 
 
 def test_wait_ack_times_out(clean_env, capsys):

@@ -38,3 +38,10 @@ lint-py: | $(PY)
 	@echo "lint-py: Python and shell sources parse"
 LINT_TARGETS += lint-c lint-proto lint-py
 .PHONY: lint-c lint-proto lint-py
+
+# The throwaway fleet key of the tests on vcan (never committed: build/ is git-ignored).
+TEST_KEY := $(BUILD)/test-fleet.key
+$(TEST_KEY): | $(PY)
+	@mkdir -p $(@D)
+	@$(VENV)/bin/tsc-key generate $@
+test-sil test-dispatch test-fault test-interop: $(TEST_KEY)

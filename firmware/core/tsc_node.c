@@ -211,9 +211,22 @@ static float clampf(float v, float lo, float hi)
     return v < lo ? lo : (v > hi ? hi : v);
 }
 
+/* Room for one more sealed answer, the step's telemetry still fitting after it. */
+static bool answer_room(tsc_node_t *n, const tsc_node_out_t *out)
+{
+    if (out->n_tx + TSC_SEC_SEAL_MAX + TSC_NODE_TX_RESERVE <= TSC_NODE_TX_MAX) {
+        return true;
+    }
+    n->answers_dropped++;
+    return false;
+}
+
 static void send_ack(tsc_node_t *n, tsc_node_out_t *out, uint8_t function, uint8_t page,
                      uint8_t result, uint8_t bad_signal)
 {
+    if (!answer_room(n, out)) {
+        return;
+    }
     tsc_ack_msg_t ack = {.function = function, .page = page, .result = result, .bad_signal = bad_signal,
                          .counter = n->answer_counter};
     tsc_can_frame_t f;
@@ -223,6 +236,9 @@ static void send_ack(tsc_node_t *n, tsc_node_out_t *out, uint8_t function, uint8
 static void send_waypoint_ack(tsc_node_t *n, tsc_node_out_t *out, uint16_t epoch, uint8_t seq,
                               uint8_t result, uint8_t bad_signal)
 {
+    if (!answer_room(n, out)) {
+        return;
+    }
     tsc_waypoint_ack_msg_t ack = {.plan_epoch = epoch, .seq = (uint8_t)(seq & 0x7Fu), .result = result,
                               .queue_depth = n->queue.count, .bad_signal = bad_signal};
     tsc_can_frame_t f;
@@ -811,6 +827,7 @@ tsc_node_view_t tsc_node_view(const tsc_node_t *n)
     uint32_t refused = n->secure ? tsc_sec_refused(&n->sec) : 0u;
     v.frames_refused = n->frames_refused + refused < n->frames_refused ? UINT32_MAX : n->frames_refused + refused;
     v.encode_errors = n->encode_errors;
+    v.answers_dropped = n->answers_dropped;
     v.secure = n->secure;
     if (n->secure) {
         v.sec = n->sec.stats;

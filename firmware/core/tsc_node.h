@@ -62,9 +62,12 @@
 #define TSC_NODE_FW_MINOR 0u
 
 #define TSC_NODE_RX_MAX 32u                     /* frames consumed per step (half authenticators) */
-/* answers + boot-up, heartbeat, pose, status, diag, each with its authenticator, then the
- * challenges and sync answers of the step */
-#define TSC_NODE_TX_MAX (TSC_SEC_SEAL_MAX * (TSC_NODE_RX_MAX + 5u) + TSC_SEC_POLL_MAX)
+/* Frames sent per step: answers, then boot-up, heartbeat, pose, status and diag, each with
+ * its authenticator, then the challenges and sync answers of the step. The last
+ * TSC_NODE_TX_RESERVE are kept for the telemetry and authentication: answers beyond the rest
+ * (a flood of open STOPs) are dropped and counted, never the robot's own pose. */
+#define TSC_NODE_TX_MAX 64u
+#define TSC_NODE_TX_RESERVE (TSC_SEC_SEAL_MAX * 5u + TSC_SEC_POLL_MAX)
 #define TSC_NODE_SEC_PEERS 32u                  /* senders verified: the host and 31 peers */
 #define TSC_NODE_LOOP_HZ_MIN 10u
 #define TSC_NODE_LOOP_HZ_MAX 1000u
@@ -147,6 +150,7 @@ typedef struct {
     uint8_t queue_depth;
     uint32_t frames_refused;    /* including those refused by authentication */
     uint32_t encode_errors;     /* telemetry that failed to encode: a bug if ever non-zero */
+    uint32_t answers_dropped;   /* answers that found no room in a step (TSC_NODE_TX_RESERVE) */
     bool secure;                /* frames are authenticated (a key was given) */
     tsc_sec_stats_t sec;        /* authentication counters (zero when insecure) */
     size_t peers;               /* in the neighbour table */
@@ -191,6 +195,7 @@ typedef struct {
     uint8_t heartbeat_counter;
     uint32_t frames_refused;
     uint32_t encode_errors;
+    uint32_t answers_dropped;
     tsc_node_health_t health;
     /* peers and the safety filter */
     tsc_peers_t peers;

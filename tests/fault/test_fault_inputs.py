@@ -50,7 +50,7 @@ def refused(cmd, *words, status=2):
 
 # ---- tsc-robot-sil -----------------------------------------------------------------------
 
-ROBOT_BASE = [ROBOT, "--can", "vcan0", "--node", "2"]
+ROBOT_BASE = [ROBOT, "--can", "vcan0", "--node", "2", "--insecure"]
 
 
 @pytest.mark.parametrize("option, value", [
@@ -67,8 +67,8 @@ def test_robot_sil_refuses_every_bad_option_value(option, value):
 
 
 def test_robot_sil_usage_errors():
-    refused([ROBOT, "--node", "2"], "--can IFACE is required")
-    refused([ROBOT, "--can", "vcan0"], "--node N is required")
+    refused([ROBOT, "--node", "2", "--insecure"], "--can IFACE is required")
+    refused([ROBOT, "--can", "vcan0", "--insecure"], "--node N is required")
     refused(ROBOT_BASE + ["--bogus"], "unknown option '--bogus'")
     refused(ROBOT_BASE + ["--speed"], "'--speed' needs a value")
     refused(ROBOT_BASE + ["extra"], "unexpected argument 'extra'")
@@ -78,7 +78,7 @@ def test_robot_sil_usage_errors():
 
 # ---- tsc-dispatch ------------------------------------------------------------------------
 
-DISPATCH_BASE = [DISPATCH, "--can", "vcan0", "--clients", CLIENTS]
+DISPATCH_BASE = [DISPATCH, "--can", "vcan0", "--clients", CLIENTS, "--insecure"]
 
 
 @pytest.mark.parametrize("option, value", [
@@ -102,17 +102,35 @@ def test_dispatch_usage_and_file_errors(tmp_path):
     refused(DISPATCH_BASE + ["--bogus"], "unknown option '--bogus'")
     refused(DISPATCH_BASE + ["--scenario"], "'--scenario' needs a value")
     refused(DISPATCH_BASE + ["extra"], "unexpected argument 'extra'")
-    refused([DISPATCH, "--can", "vcan0", "--clients", tmp_path / "none.csv"], "cannot open", "none.csv")
+    refused(DISPATCH_BASE[:3] + ["--clients", tmp_path / "none.csv", "--insecure"], "cannot open", "none.csv")
     refused(DISPATCH_BASE + ["--robots-file", tmp_path / "none.csv"], "cannot open", "none.csv")
     bad = tmp_path / "bad.csv"
     bad.write_text("x,y\n1,2\n3,nan\n")
-    refused([DISPATCH, "--can", "vcan0", "--clients", bad], "bad.csv:3", "'y'", "NaN")
+    refused([DISPATCH, "--can", "vcan0", "--clients", bad, "--insecure"], "bad.csv:3", "'y'", "NaN")
     far = tmp_path / "far.csv"
     far.write_text("x,y\n1,2\n600,4\n")  # the bus carries +-500 m
-    refused([DISPATCH, "--can", "vcan0", "--clients", far], "far.csv:3", "bus range")
+    refused([DISPATCH, "--can", "vcan0", "--clients", far, "--insecure"], "far.csv:3", "bus range")
     dup = tmp_path / "dup.csv"
     dup.write_text("id,x,y,theta,speed\n1,0,0,0,0.2\n1,1,1,0,0.3\n")
     refused(DISPATCH_BASE + ["--robots-file", dup], "dup.csv:3", "duplicate robot id 1")
+
+
+# ---- fleet keys ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("base", [[ROBOT, "--can", "vcan0", "--node", "2"], [DISPATCH, "--can", "vcan0", "--clients", CLIENTS]])
+def test_no_key_no_start(base, tmp_path):
+    """Without a key a robot (and the dispatcher) refuses to start unless told --insecure."""
+    refused(base, "no fleet key", "--key-file", "--insecure")
+    key = tmp_path / "fleet.key"
+    key.write_text("ab" * 32 + "\n")
+    refused(base + ["--key-file", key, "--insecure"], "exclude each other")
+    refused(base + ["--key-file", tmp_path / "none.key"], "none.key", "cannot open the key file")
+    bad = tmp_path / "bad.key"
+    bad.write_text("ab" * 20 + "xy" + "ab" * 11 + "\n")
+    refused(base + ["--key-file", bad], "bad.key:1:41", "not a fleet key")
+    short = tmp_path / "short.key"
+    short.write_text("abcd\n")
+    refused(base + ["--key-file", short], "short.key:1:5", "not a fleet key")
 
 
 # ---- tsc-plan and the CSV files ------------------------------------------------------------

@@ -20,12 +20,17 @@ PIL_AN386_LD := tests/pil/an386.ld
 PIL_AN386_LDFLAGS := $(MCU_LDFLAGS) --specs=nano.specs --specs=rdimon.specs -T $(PIL_AN386_LD)
 PIL_M4_REPLAY := $(BUILD)/mcu/pil-replay-an386.elf
 PIL_M4_REGCOST := $(BUILD)/mcu/pil-regcost-an386.elf
+PIL_M4_SECCOST := $(BUILD)/mcu/pil-seccost-an386.elf
 
 $(PIL_M4_REPLAY): $(call mcu_objs,tests/pil/pil_replay.c tests/pil/an386_startup.c $(PIL_COMMON_SRCS) $(MCU_FW_SRCS)) $(PIL_AN386_LD)
 	@mkdir -p $(@D)
 	$(MCU_CC) $(PIL_AN386_LDFLAGS) -o $@ $(filter %.o,$^) -lm
 
 $(PIL_M4_REGCOST): $(call mcu_objs,tests/pil/pil_regcost.c tests/pil/an386_startup.c $(MCU_FW_SRCS)) $(PIL_AN386_LD)
+	@mkdir -p $(@D)
+	$(MCU_CC) $(PIL_AN386_LDFLAGS) -o $@ $(filter %.o,$^) -lm
+
+$(PIL_M4_SECCOST): $(call mcu_objs,tests/pil/pil_seccost.c tests/pil/an386_startup.c $(PROTO_SRCS)) $(PIL_AN386_LD)
 	@mkdir -p $(@D)
 	$(MCU_CC) $(PIL_AN386_LDFLAGS) -o $@ $(filter %.o,$^) -lm
 
@@ -40,7 +45,7 @@ pil_qemu = timeout $(PIL_QEMU_TIMEOUT) qemu-system-arm -machine mps2-an386 -nogr
     -serial none -semihosting-config enable=on,target=native,$(call pil_args,$(2)) -kernel $(1)
 
 PIL_OUT := $(OUT)/pil
-.PHONY: test-pil bench-mcu-reg
+.PHONY: test-pil bench-mcu-reg bench-mcu-sec
 ## test-pil: PIL: trace from a closed-loop scenario; host and Cortex-M4F (QEMU) replays must agree
 test-pil: $(PIL_GEN) $(PIL_REPLAY) $(PIL_COMPARE) $(PIL_M4_REPLAY)
 	@mkdir -p $(PIL_OUT)
@@ -60,3 +65,14 @@ bench-mcu-reg: $(PIL_M4_REGCOST)
 	@$(PY) tests/pil/regcost.py $(PIL_M4_REGCOST) $(PIL_OUT)/regcost-exec.log control_step_jam report
 	@rm -f $(PIL_OUT)/regcost-exec.log
 BENCH_TARGETS += bench-mcu-reg
+
+## bench-mcu-sec: instructions and estimated cycles on the Cortex-M4F build of verifying one frame
+## (tsc_sec_rx of the authenticator of a held command), refusing a forged one, and sealing one
+bench-mcu-sec: $(PIL_M4_SECCOST)
+	@mkdir -p $(PIL_OUT)
+	@$(call pil_qemu,$(PIL_M4_SECCOST),) -singlestep -d exec,nochain -D $(PIL_OUT)/seccost-exec.log
+	@$(PY) tests/pil/regcost.py $(PIL_M4_SECCOST) $(PIL_OUT)/seccost-exec.log verify_frame report
+	@$(PY) tests/pil/regcost.py $(PIL_M4_SECCOST) $(PIL_OUT)/seccost-exec.log refuse_frame report
+	@$(PY) tests/pil/regcost.py $(PIL_M4_SECCOST) $(PIL_OUT)/seccost-exec.log seal_frame report
+	@rm -f $(PIL_OUT)/seccost-exec.log
+BENCH_TARGETS += bench-mcu-sec

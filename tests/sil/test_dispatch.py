@@ -27,6 +27,8 @@ PLAN = BUILD / "host" / "tsc-plan"
 SCEN = ROOT / "tests" / "demo" / "scenarios"
 OUT = Path(os.environ.get("TSC_DISPATCH_OUT", ROOT / "out" / "test-dispatch"))
 CHANNEL = os.environ.get("TSC_CAN", "vcan0")
+# The throwaway fleet key of the vcan tests (make: build/test-fleet.key, git-ignored).
+KEY = Path(os.environ.get("TSC_KEY_FILE", ROOT / "build" / "test-fleet.key"))
 SPEEDUP = 4.0  # with 25 Hz loops: about 100 wake-ups/s per robot, what the QEMU guest keeps up with
 LOOP_HZ = 25
 # Simulated seconds. The guest pauses now and then when the machine is busy (other builds share
@@ -35,7 +37,7 @@ LOOP_HZ = 25
 WATCHDOG_S = 2.0
 LOST_S = 3.0
 STATUS_PERIOD_S = 0.2
-COMMON = ["--speedup", str(SPEEDUP), "--loop-hz", str(LOOP_HZ), "--profile", "unicycle",
+COMMON = ["--key-file", str(KEY), "--speedup", str(SPEEDUP), "--loop-hz", str(LOOP_HZ), "--profile", "unicycle",
           "--watchdog-ms", str(int(WATCHDOG_S * 1000)), "--lost-timeout", str(LOST_S), "--progress", "0"]
 SUMMARY_KEYS = {"scenario", "mode", "method", "speedup", "clients", "assignment", "robots", "H",
                 "deployment_time_s", "events"}
@@ -69,7 +71,7 @@ class Fleet:
         self.procs = {}
         for r in self.robots:
             self.procs[r["id"]] = subprocess.Popen(
-                [str(ROBOT), "--can", CHANNEL, "--node", str(r["id"]),
+                [str(ROBOT), "--can", CHANNEL, "--node", str(r["id"]), "--key-file", str(KEY),
                  "--pose", "%g,%g,%g" % (r["x"], r["y"], r["theta"]), "--speed", str(r["speed"]),
                  "--profile", "unicycle", "--omega-max", "3.14159", "--speedup", str(SPEEDUP),
                  "--loop-hz", str(LOOP_HZ), "--traj", str(self.dir / f"robot{r['id']}.csv"), "--traj-period", "0.1"],

@@ -129,7 +129,7 @@ def run():
             record["traj"][node] = traj
             robots[node] = subprocess.Popen(
                 [str(ROBOT), "--can", CHANNEL, "--node", str(node), "--pose", "%g,%g,%g" % pose,
-                 "--speedup", str(SPEEDUP), "--traj", str(traj), "--traj-period", "0.05", "--quiet"],
+                 "--speedup", str(SPEEDUP), "--traj", str(traj), "--traj-period", "0.05", "--quiet", "--insecure"],
                 stderr=subprocess.PIPE, text=True)
         # 1. Every robot announces itself (State BOOT first), then goes IDLE.
         assert host.wait_for(lambda: all(host.seen("TSC_ROBOT_HEARTBEAT", n) for n in FLEET), 10.0), \
@@ -188,6 +188,7 @@ def test_every_robot_announces_itself_in_boot(run):
     for node, hb in run["first_heartbeat"].items():
         assert hb["State"] == 0, f"robot {node} first heartbeat in state {hb['State']}"
         assert hb["FwMajor"] >= 1
+        assert hb["Insecure"] == 1  # started --insecure: it says so on the bus
 
 
 def test_configuration_is_acknowledged_and_bad_values_refused(run):

@@ -14,7 +14,7 @@ SPEEDUP = 4.0
 
 
 def start(node, *extra, traj=None):
-    args = [str(ROBOT), "--can", CHANNEL, "--node", str(node), "--speedup", str(SPEEDUP), "--quiet", *extra]
+    args = [str(ROBOT), "--can", CHANNEL, "--node", str(node), "--speedup", str(SPEEDUP), "--quiet", "--insecure", *extra]
     if traj:
         args += ["--traj", str(traj)]
     return subprocess.Popen(args, stderr=subprocess.PIPE, text=True)
@@ -71,7 +71,7 @@ def test_pty_base_link_drives_to_a_waypoint():
 
 
 def test_missing_interface_is_a_clear_error():
-    p = subprocess.run([str(ROBOT), "--can", "vcan9", "--node", "2"], capture_output=True, text=True, timeout=10)
+    p = subprocess.run([str(ROBOT), "--can", "vcan9", "--node", "2", "--insecure"], capture_output=True, text=True, timeout=10)
     assert p.returncode == 1
     assert "vcan9" in p.stderr and "No such device" in p.stderr
 
@@ -87,7 +87,7 @@ def test_bad_options_are_clear_errors():
         (["--can", CHANNEL, "--node", "2", "--base", "/dev/nonexistent-tty"], "/dev/nonexistent-tty"),
     ]
     for args, needle in cases:
-        p = subprocess.run([str(ROBOT), *args], capture_output=True, text=True, timeout=10)
+        p = subprocess.run([str(ROBOT), *args, "--insecure"], capture_output=True, text=True, timeout=10)
         assert p.returncode != 0, args
         assert needle in p.stderr, (args, p.stderr)
 
@@ -96,7 +96,7 @@ def test_busy_node_id_is_refused():
     first = start(22)
     try:
         time.sleep(2.0 / SPEEDUP)  # let it announce itself
-        second = subprocess.run([str(ROBOT), "--can", CHANNEL, "--node", "22", "--speedup", str(SPEEDUP)],
+        second = subprocess.run([str(ROBOT), "--can", CHANNEL, "--node", "22", "--speedup", str(SPEEDUP), "--insecure"],
                                 capture_output=True, text=True, timeout=20)
     finally:
         rc, err = stop(first)

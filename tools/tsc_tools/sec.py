@@ -143,14 +143,18 @@ class Verdict:
 class Engine:
     """One station's authentication, as tsc_sec.h (node 0 = a host program).
 
-    passive: never challenges nor answers (a monitor, or a log reader); it learns sessions
-    from the sync answers it sees, trusting them without a nonce of its own, which is fine for
-    display and wrong for acting on frames."""
+    observer: a watcher (monitor, tsc-web, log export) rather than a host program: it never
+    answers challenges, verifies the host's frames too, and learns every session from the
+    sync answers it sees, trusting them without a nonce of its own. That is right for
+    display and wrong for acting on frames (robots only take answers to their own nonces).
+    challenges: whether it sends challenges (a live observer does, to learn the fleet; a log
+    reader cannot)."""
 
-    def __init__(self, keys: Keys, hold_s: float = 0.25, resync_s: float = 1.0, passive: bool = False,
-                 seed: bytes = None):
+    def __init__(self, keys: Keys, hold_s: float = 0.25, resync_s: float = 1.0, observer: bool = False,
+                 challenges: bool = True, seed: bytes = None):
         self.keys, self.node = keys, keys.node
-        self.hold_s, self.resync_s, self.passive = hold_s, resync_s, passive
+        self.hold_s, self.resync_s, self.passive = hold_s, resync_s, observer
+        self.challenges = challenges
         self.rng = (lambda n: hashlib.blake2b(b"TSC-PY" + seed + next(self._c).to_bytes(4, "little"),
                                               digest_size=n).digest()) if seed else secrets.token_bytes
         self._c = iter(range(1 << 32))
@@ -159,7 +163,7 @@ class Engine:
         self.peers = {}
         self.nonces = []            # [(nonce, target, t)]
         self.answers = {}           # challenger -> nonce
-        self.challenge_all = not passive
+        self.challenge_all = challenges
         self.stats = dict(verified=0, refused_mac=0, refused_noauth=0, refused_unsynced=0, syncs_taken=0,
                           syncs_sent=0, challenges_sent=0)
         self.answered = set()       # challengers answered at least once
@@ -209,7 +213,7 @@ class Engine:
             if p.pending and now - p.pending[2] > self.hold_s:
                 p.pending = None
                 self.stats["refused_noauth"] += 1
-        if self.passive:
+        if not self.challenges:
             return out
         if self.challenge_all:
             self.challenge_all = False
@@ -220,7 +224,7 @@ class Engine:
             if p.challenge_due and now - p.challenged_t >= self.resync_s:
                 p.challenge_due, p.challenged_t = False, now
                 out.append(self._challenge_frame(node, now))
-        for challenger, nonce in list(self.answers.items()):
+        for challenger, nonce in list(self.answers.items()) if not self.passive else []:
             self.counter += 1
             data = self.session.to_bytes(4, "little") + self.counter.to_bytes(4, "little")
             f = can.Message(arbitration_id=SYNC_ID + self.node, data=data, is_extended_id=False)
@@ -370,7 +374,7 @@ class SecureBus(can.BusABC):
             self.inner.send(m)
 
     def send(self, msg, timeout=None):
-        if self.engine is None:
+        if self.engine is None or self.engine.passive:
             return self.inner.send(msg, timeout)
         with self.lock:
             frames = self.engine.seal(msg)
@@ -439,7 +443,7 @@ class Verifier:
     are open or verified (with the log's own timestamps as the clock); stats counts the rest."""
 
     def __init__(self, keys: Keys, hold_s: float = 1.0):
-        self.engine = Engine(keys, hold_s=hold_s, passive=True)
+        self.engine = Engine(keys, hold_s=hold_s, observer=True, challenges=False)
 
     @property
     def stats(self) -> dict:
@@ -462,4 +466,4 @@ class Verifier:
 
 def passive_bus(bus: can.BusABC, keys: Keys) -> "SecureBus":
     """bus, showing only open and verified frames (for watching: it never sends)."""
-    return SecureBus(bus, engine=Engine(keys, hold_s=1.0, passive=True))
+    return SecureBus(bus, engine=Engine(keys, hold_s=1.0, observer=True))

@@ -186,7 +186,7 @@ class View:
 class Server:
     def __init__(self, view: View, bus_ns=None, replay=None, speed=1.0, keys=None):
         self.view, self.bus_ns, self.replay, self.speed = view, bus_ns, replay, speed
-        self.keys = keys  # sec.Keys: frames verified, the stop sent authenticated
+        self.keys = keys  # sec.Keys: only open and verified frames are shown
         self.bus = None
         self.notifier = None
         self.sockets = set()
@@ -203,7 +203,7 @@ class Server:
                 self.view.bus_error = f"cannot open the bus ({_bus_text(self.bus_ns)}): {cause}"
             return False
         if self.keys is not None:
-            bus = sec.SecureBus(bus, self.keys)  # shows verified frames; its stop is authenticated
+            bus = sec.passive_bus(bus, self.keys)  # shows open and verified frames only
         self.bus = bus
         with self.view.lock:
             self.view.bus_error, self.view.bus_name = "", bus.channel_info

@@ -26,8 +26,8 @@
 #include "tsc_codec.h"
 
 #define TSC_BXCAN_BITRATE 500000u
-#define TSC_BXCAN_RX_QUEUE 32u  /* power of two: two steps of frames at the node's 16 per step */
-#define TSC_BXCAN_TX_QUEUE 32u  /* power of two: a whole step's output (TSC_NODE_TX_MAX) */
+#define TSC_BXCAN_RX_QUEUE 64u  /* power of two: two steps of frames at the node's 32 per step */
+#define TSC_BXCAN_TX_QUEUE 64u  /* power of two: a whole step's output (TSC_NODE_TX_MAX) */
 
 typedef struct {
     tsc_can_frame_t rx[TSC_BXCAN_RX_QUEUE];

@@ -3,20 +3,21 @@
 microcontroller's flash (firmware/port/mcu/README.md): its derived keys only, never the
 fleet key, so a robot's flash holds nothing that commands another robot.
 
-Page layout (little-endian, 108 bytes): "TSCK", version 1, node id, two zero bytes, K_host,
-K_robot, K_cmd(node) (32 bytes each), then the CRC-32 (zlib) of the 104 bytes before it.
+Page layout (120 bytes): "TSCK", version 1, node id, two zero bytes, K_host, K_robot,
+K_cmd(node) (32 bytes each), then the unkeyed BLAKE2b-128 of the 104 bytes before it (the
+robot checks it with the BLAKE2b it already has).
 """
 import argparse
+import hashlib
 import struct
 import sys
-import zlib
 from pathlib import Path
 
 from . import cli, sec
 
 PAGE_MAGIC = b"TSCK"
 PAGE_VERSION = 1
-PAGE_LEN = 108
+PAGE_LEN = 120
 
 
 def key_page(fleet: bytes, node: int) -> bytes:
@@ -25,7 +26,7 @@ def key_page(fleet: bytes, node: int) -> bytes:
         raise ValueError(f"node id {node} outside 1..127")
     k = sec.derive(fleet, node)
     body = PAGE_MAGIC + struct.pack("<BBH", PAGE_VERSION, node, 0) + k.host + k.robot + k.cmd
-    return body + struct.pack("<I", zlib.crc32(body))
+    return body + hashlib.blake2b(body, digest_size=16).digest()
 
 
 def main(argv=None) -> int:

@@ -12,8 +12,8 @@ MCU_CFLAGS  := $(CSTD) $(WARN) $(MCU_OPT) -g $(MCU_ARCH) -ffunction-sections -fd
 MCU_CPPFLAGS := -Iproto -I$(BUILD)/gen -Ifirmware -I$(MONOCYPHER_DIR)
 MCU_LDFLAGS := $(MCU_ARCH) -nostartfiles -Wl,--gc-sections
 MCU_NODE_ID ?= 1
-MCU_FLASH_BUDGET := 32768
-MCU_RAM_BUDGET   := 8192
+MCU_FLASH_BUDGET := 65536
+MCU_RAM_BUDGET   := 12288
 
 MCU_OBJ := $(BUILD)/mcu/obj
 mcu_objs = $(patsubst %.c,$(MCU_OBJ)/%.o,$(1))
@@ -32,13 +32,18 @@ MCU_FW_SRCS := $(FW_CORE_SRCS) $(KOBUKI_SRCS) $(PROTO_SRCS) firmware/robot/tsc_r
 MCU_PORT_SRCS := $(sort $(wildcard firmware/port/mcu/*.c))
 
 # The node id is compiled into the main; a stamp rebuilds it when MCU_NODE_ID changes.
-MCU_NODE_STAMP := $(BUILD)/mcu/node-id-$(MCU_NODE_ID).stamp
+MCU_NODE_STAMP := $(BUILD)/mcu/node-id-$(MCU_NODE_ID)$(if $(MCU_INSECURE),-insecure).stamp
 $(MCU_NODE_STAMP):
 	@mkdir -p $(@D)
 	@rm -f $(BUILD)/mcu/node-id-*.stamp
 	@touch $@
 $(MCU_OBJ)/firmware/port/mcu/tsc_mcu_main.o: MCU_XCFLAGS += -DTSC_MCU_NODE_ID=$(MCU_NODE_ID)
 $(MCU_OBJ)/firmware/port/mcu/tsc_mcu_main.o: $(MCU_NODE_STAMP)
+# MCU_INSECURE=1: an image that runs without a key page (and announces it); not for the field.
+MCU_INSECURE ?=
+ifneq ($(MCU_INSECURE),)
+$(MCU_OBJ)/firmware/port/mcu/tsc_mcu_main.o: MCU_XCFLAGS += -DTSC_MCU_INSECURE
+endif
 
 MCU_ELF := $(BUILD)/mcu/tsc-robot-stm32f4.elf
 MCU_BIN := $(BUILD)/mcu/tsc-robot-stm32f4.bin
@@ -58,12 +63,21 @@ $(MCU_BIN): $(MCU_ELF)
 MCU_DRIVER_TEST_SRCS := firmware/port/mcu/test/test_mcu_drivers.c firmware/port/mcu/tsc_bxcan.c \
                         firmware/port/mcu/tsc_usart.c firmware/port/mcu/tsc_mcu_loop_timer.c
 $(eval $(call unit_test,test_mcu_drivers,$(MCU_DRIVER_TEST_SRCS)))
+$(eval $(call unit_test,test_mcu_keys,firmware/port/mcu/test/test_mcu_keys.c firmware/port/mcu/tsc_mcu_keys.c \
+                                      $(PROTO_SRCS)))
 $(BUILD)/obj/firmware/port/mcu/%.o $(BUILD)/san/obj/firmware/port/mcu/%.o: XCFLAGS += -DTSC_F4_FAKE_PERIPHERALS
 $(BUILD)/obj/firmware/port/mcu/test/%.o $(BUILD)/san/obj/firmware/port/mcu/test/%.o: XCFLAGS += $(CHECK_CFLAGS)
 
 include tests/pil/pil.mk
 
-.PHONY: mcu-image mcu-check test-mcu
+.PHONY: mcu-image mcu-check test-mcu provision
+## provision: robot MCU_NODE_ID's key page from KEY_FILE (the fleet key) into build/mcu/keys-node<N>.bin,
+## for flash sector 4 (0x08010000); the image never holds a key
+provision: | $(PY)
+	@test -n "$(KEY_FILE)" || { echo "make provision: give KEY_FILE=FILE (the fleet key file)" >&2; exit 2; }
+	@mkdir -p $(BUILD)/mcu
+	@$(VENV)/bin/tsc-key provision --node $(MCU_NODE_ID) --key-file $(KEY_FILE) --out $(BUILD)/mcu/keys-node$(MCU_NODE_ID).bin
+	@echo "make provision: flash it with: st-flash write $(BUILD)/mcu/keys-node$(MCU_NODE_ID).bin 0x08010000"
 ## mcu-image: the STM32F407 image (build/mcu/tsc-robot-stm32f4.elf/.bin), its size against the budget
 mcu-image: $(MCU_BIN)
 	@$(MCU_SIZE) $(MCU_ELF)

@@ -26,7 +26,8 @@ typedef struct {
     volatile uint32_t CIR;       /* 0x0C */
     uint32_t reserved0[8];       /* 0x10-0x2C: reset registers */
     volatile uint32_t AHB1ENR;   /* 0x30 */
-    uint32_t reserved1[3];       /* 0x34-0x3C */
+    volatile uint32_t AHB2ENR;   /* 0x34 */
+    uint32_t reserved1[2];       /* 0x38-0x3C */
     volatile uint32_t APB1ENR;   /* 0x40 */
     volatile uint32_t APB2ENR;   /* 0x44 */
 } tsc_f4_rcc_t;
@@ -51,9 +52,19 @@ typedef struct {
 #define TSC_F4_RCC_CFGR_PRESCALER_MASK ((0xFu << 4) | (7u << 10) | (7u << 13))
 #define TSC_F4_RCC_AHB1ENR_GPIOAEN TSC_F4_BIT(0)
 #define TSC_F4_RCC_AHB1ENR_GPIODEN TSC_F4_BIT(3)
+#define TSC_F4_RCC_AHB2ENR_RNGEN TSC_F4_BIT(6)
 #define TSC_F4_RCC_APB1ENR_USART2EN TSC_F4_BIT(17)
 #define TSC_F4_RCC_APB1ENR_CAN1EN TSC_F4_BIT(25)
 #define TSC_F4_RCC_APB1ENR_PWREN TSC_F4_BIT(28)
+
+/* ---- RNG (0x5006 0800): the true random number generator, on the 48 MHz PLL output ------ */
+#define TSC_F4_RNG_CR (*(volatile uint32_t *)0x50060800u)
+#define TSC_F4_RNG_SR (*(volatile uint32_t *)0x50060804u)
+#define TSC_F4_RNG_DR (*(volatile uint32_t *)0x50060808u)
+#define TSC_F4_RNG_CR_RNGEN TSC_F4_BIT(2)
+#define TSC_F4_RNG_SR_DRDY TSC_F4_BIT(0)
+#define TSC_F4_RNG_SR_CECS TSC_F4_BIT(1)  /* clock error */
+#define TSC_F4_RNG_SR_SECS TSC_F4_BIT(2)  /* seed error */
 
 /* ---- PWR (0x4000 7000) ---------------------------------------------------------------- */
 #define TSC_F4_PWR_CR (*(volatile uint32_t *)0x40007000u)

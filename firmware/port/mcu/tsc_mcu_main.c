@@ -7,7 +7,12 @@
  * heartbeat periods, and if another robot announces this node id it stays off the bus (red
  * LED), as tsc-robot-sil refuses to start. Otherwise the watchdog starts and the loop runs:
  * green LED toggling every half second. A loop step that overruns its period is counted in
- * TSC_DIAG.LoopOverruns. */
+ * TSC_DIAG.LoopOverruns.
+ *
+ * Keys: the provisioned key page (tsc_mcu_keys.h, `make provision`) must hold this node's
+ * keys, else the robot does not start (red LED), as tsc-robot-sil refuses to start without
+ * --key-file; an image built with MCU_INSECURE=1 (-DTSC_MCU_INSECURE) runs without them and
+ * says so in its heartbeat. The authentication seed comes from the RNG. */
 #include <stdbool.h>
 #include <stdint.h>
 
@@ -15,6 +20,7 @@
 #include "port/mcu/tsc_f4_regs.h"
 #include "port/mcu/tsc_mcu_clock.h"
 #include "port/mcu/tsc_mcu_cpu.h"
+#include "port/mcu/tsc_mcu_keys.h"
 #include "port/mcu/tsc_mcu_loop_timer.h"
 #include "port/mcu/tsc_mcu_watchdog.h"
 #include "port/mcu/tsc_usart.h"
@@ -33,6 +39,7 @@ typedef char tsc_mcu_node_id_valid[(TSC_MCU_NODE_ID >= 1 && TSC_MCU_NODE_ID <= 1
 #define BLINK_US 500000u
 
 static tsc_robot_t robot;
+static tsc_sec_keys_t keys;
 static tsc_bxcan_t can;
 static tsc_usart_t base_uart;
 
@@ -84,6 +91,13 @@ int main(void)
     leds_init();
     tsc_node_config_t cfg;
     tsc_node_config_default(&cfg, TSC_MCU_NODE_ID);
+#ifndef TSC_MCU_INSECURE
+    if (tsc_mcu_keys_parse((const uint8_t *)TSC_MCU_KEY_PAGE_ADDR, TSC_MCU_NODE_ID, &keys) != TSC_MCU_KEYS_OK ||
+        tsc_mcu_rng_read(cfg.sec_seed, sizeof cfg.sec_seed) != TSC_MCU_KEYS_OK) {
+        halt(); /* not provisioned for this node (or no random source): refuse to start */
+    }
+    cfg.keys = &keys;
+#endif
     if (tsc_robot_init(&robot, &cfg) != TSC_WIRE_RESULT_OK) {
         halt();
     }

@@ -74,26 +74,34 @@ def render(db):
     out.append("")
     out.append("| message | sender | frames/s | bits/frame | bit/s |")
     out.append("|---|---|---|---|---|")
-    robot_fps = robot_bps = host_fps = host_bps = 0.0
+    auth = db.get_message_by_name("TSC_AUTH")
+    auth_bits = frame_bits(auth.length)
+    totals = {"ROBOT": [0.0, 0.0, 0.0], "HOST": [0.0, 0.0, 0.0]}  # frames/s, bit/s, authenticators/s
     for msg in sorted(db.messages, key=lambda m: m.frame_id):
         if not msg.cycle_time:
             continue
         fps = 1000.0 / msg.cycle_time
         bps = fps * frame_bits(msg.length)
         out.append(f"| `{msg.name}` | {', '.join(msg.senders)} | {fps:g} | {frame_bits(msg.length)} | {bps:g} |")
-        if "ROBOT" in msg.senders:
-            robot_fps, robot_bps = robot_fps + fps, robot_bps + bps
-        else:
-            host_fps, host_bps = host_fps + fps, host_bps + bps
+        t = totals["ROBOT" if "ROBOT" in msg.senders else "HOST"]
+        t[0], t[1] = t[0] + fps, t[1] + bps
+        attr = msg.dbc.attributes.get("TSC_Auth") if msg.dbc else None
+        t[2] += fps if attr is not None and int(attr.value) == 1 else 0.0
+    for who, t in totals.items():
+        out.append(f"| `TSC_AUTH` (after each covered frame) | {who} | {t[2]:g} | {auth_bits} | {t[2] * auth_bits:g} |")
+    (rf, rb, ra), (hf, hb, ha) = totals["ROBOT"], totals["HOST"]
     out.append("")
-    out.append(f"Per robot: {robot_fps:g} frames/s, {robot_bps:g} bit/s. Host: {host_fps:g} frames/s, "
-               f"{host_bps:g} bit/s. Event frames (waypoints, acks, config) come on top, in bursts at re-plans.")
+    out.append(f"Per robot: {rf:g} frames/s, {rb:g} bit/s, with authenticators {rf + ra:g} frames/s, "
+               f"{rb + ra * auth_bits:g} bit/s. Host: {hf:g} frames/s, {hb:g} bit/s, with authenticators "
+               f"{hf + ha:g} frames/s, {hb + ha * auth_bits:g} bit/s. Event frames (waypoints, acks, config, "
+               f"and the challenges and sync answers of a start or restart) come on top, in bursts.")
     out.append("")
-    out.append("| robots | frames/s | bus load |")
-    out.append("|---|---|---|")
+    out.append("| robots | frames/s | bus load | authenticated: frames/s | bus load |")
+    out.append("|---|---|---|---|---|")
     for n in FLEETS:
-        load = (n * robot_bps + host_bps) / BITRATE
-        out.append(f"| {n} | {n * robot_fps + host_fps:g} | {100 * load:.1f} % |")
+        load = (n * rb + hb) / BITRATE
+        sload = (n * (rb + ra * auth_bits) + hb + ha * auth_bits) / BITRATE
+        out.append(f"| {n} | {n * rf + hf:g} | {100 * load:.1f} % | {n * (rf + ra) + hf + ha:g} | {100 * sload:.1f} % |")
     return "\n".join(out) + "\n"
 
 

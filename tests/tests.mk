@@ -45,3 +45,17 @@ $(TEST_KEY): | $(PY)
 	@mkdir -p $(@D)
 	@$(VENV)/bin/tsc-key generate $@
 test-sil test-dispatch test-fault test-interop: $(TEST_KEY)
+
+## test-sec: the attack battery on vcan against a SIL robot and the dispatcher (a slice of it;
+## make eval-sec runs the full count)
+test-sec: $(BUILD)/firmware/tsc-robot-sil $(BUILD)/host/tsc-dispatch $(TEST_KEY)
+	@mkdir -p $(OUT)/test-sec
+	tools/vcan-run --rw $(OUT)/test-sec -- $(PY) -m pytest -q -s -p no:cacheprovider tests/sil/test_sec_attack.py
+TEST_TARGETS += test-sec
+
+## eval-sec: the full attack battery on vcan (TSC_ATTACK_SCALE 3: over 10,000 attempts on the bus)
+eval-sec: $(BUILD)/firmware/tsc-robot-sil $(BUILD)/host/tsc-dispatch $(TEST_KEY)
+	@mkdir -p $(OUT)/eval-sec
+	TSC_ATTACK_SCALE=3 TSC_SEC_OUT=$(OUT)/eval-sec tools/vcan-run --rw $(OUT)/eval-sec -- \
+	    $(PY) -m pytest -q -s -p no:cacheprovider tests/sil/test_sec_attack.py
+.PHONY: test-sec eval-sec

@@ -12,18 +12,19 @@ CAN=vcan0
 SPEEDUP=4
 LOOP_HZ=25
 TIMING=(--speedup $SPEEDUP --loop-hz $LOOP_HZ --watchdog-ms 2000 --lost-timeout 3)
+KEY=$OUT/fleet.key # a throwaway fleet key of this demo (demo.sh generates it)
 
 run() { # NAME SCENARIO PROFILE MODE TITLE
     local name=$1 scen=$2 profile=$3 mode=$4 title=$5 dir=$OUT/$1 pids=() id x y th v rc
     mkdir -p "$dir"
     while IFS=, read -r id x y th v; do
         build/firmware/tsc-robot-sil --can $CAN --node "$id" --pose "$x,$y,$th" --speed "$v" --profile "$profile" \
-            --omega-max 3.14159 --speedup $SPEEDUP --loop-hz $LOOP_HZ 2>>"$dir/robots.log" &
+            --omega-max 3.14159 --speedup $SPEEDUP --loop-hz $LOOP_HZ --key-file "$KEY" 2>>"$dir/robots.log" &
         pids+=($!)
     done < <(tail -n +2 "$SCEN/$scen-robots.csv")
     build/host/tsc-dispatch --can $CAN --clients "$SCEN/$scen-clients.csv" --robots-file "$SCEN/$scen-robots.csv" \
         --robots ${#pids[@]} --mode "$mode" --profile "$profile" "${TIMING[@]}" --until-deployed --timeout 300 \
-        --scenario "$title" --log "$dir" --quiet 2>"$dir/dispatch.log"
+        --scenario "$title" --log "$dir" --key-file "$KEY" --quiet 2>"$dir/dispatch.log"
     rc=$?
     kill -INT "${pids[@]}" 2>/dev/null
     wait "${pids[@]}"

@@ -466,33 +466,33 @@ static void take_sync(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *sy
     p->used_ms = s->now_ms;
 }
 
-/* The authenticator a of p's held frame. */
-static int verify_held(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *a, tsc_can_frame_t *deliver)
+/* Authenticator a against p's held frame h: 1 delivered, 0 nothing (a sync answer, a frame
+ * not for us), negative refused. */
+static int verify_one(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *held, uint32_t held_ms,
+                      const tsc_can_frame_t *a, tsc_can_frame_t *deliver)
 {
-    tsc_can_frame_t held = p->pending;
-    p->has_pending = false;
-    const tsc_codec_msg_t *msg = tsc_proto_find(held.id, held.flags);
-    if (msg == NULL || !relevant(s, p->node, msg, &held)) {
+    const tsc_codec_msg_t *msg = tsc_proto_find(held->id, held->flags);
+    if (msg == NULL || !relevant(s, p->node, msg, held)) {
         return 0;
     }
-    if (s->now_ms - p->pending_ms > s->hold_ms) {
-        return refuse(s, TSC_SEC_ENOAUTH);
+    if (s->now_ms - held_ms > s->hold_ms) {
+        return TSC_SEC_ENOAUTH;
     }
     uint16_t wire = (uint16_t)(a->data[0] | (a->data[1] << 8));
     const uint8_t *mac = &a->data[2];
     if (a->dlc != TSC_AUTH_DLC) {
-        return refuse(s, TSC_SEC_EMAC);
+        return TSC_SEC_EMAC;
     }
     if (msg == &tsc_auth_sync_desc) {
-        take_sync(s, p, &held, mac, wire);
+        take_sync(s, p, held, mac, wire);
         return 0;
     }
     if (!peer_synced(p)) {
         p->challenge_due = true;
-        return refuse(s, TSC_SEC_EUNSYNCED);
+        return TSC_SEC_EUNSYNCED;
     }
     uint8_t scratch[TSC_SEC_KEY_LEN];
-    const uint8_t *key = key_for(s, p->node, msg, &held, scratch);
+    const uint8_t *key = key_for(s, p->node, msg, held, scratch);
     for (size_t k = 0u; key != NULL && k < TSC_SEC_SESSIONS; k++) {
         size_t i = (p->mru + k) % TSC_SEC_SESSIONS;
         tsc_sec_fresh_t *fr = &p->fresh[i];
@@ -506,18 +506,63 @@ static int verify_held(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *a
         uint8_t fresh[8];
         uint8_t want[TSC_SEC_MAC_LEN];
         fresh_of(fr->session, c, fresh);
-        if (tsc_sec_mac(key, &held, fresh, want) == TSC_SEC_OK && same_bytes(want, mac, TSC_SEC_MAC_LEN)) {
+        if (tsc_sec_mac(key, held, fresh, want) == TSC_SEC_OK && same_bytes(want, mac, TSC_SEC_MAC_LEN)) {
             fr->counter = c;
             p->mru = (uint8_t)i;
             p->used_ms = s->now_ms;
             s->stats.verified = sat_inc(s->stats.verified);
             s->delivered_counter = c;
-            *deliver = held;
+            *deliver = *held;
             return 1;
         }
     }
     p->challenge_due = true; /* forged, replayed, or a session we do not know yet */
-    return refuse(s, TSC_SEC_EMAC);
+    return TSC_SEC_EMAC;
+}
+
+/* The authenticator a of one of p's held frames, newest first. The one it verifies is
+ * delivered and released with every frame held after it (frames a sender cannot have sent
+ * between a frame and its authenticator: injected); when it verifies none, the newest is
+ * refused and the older stays held for its own authenticator. */
+static int verify_held(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *a, tsc_can_frame_t *deliver)
+{
+    int first = 0;
+    for (size_t k = 0u; k < TSC_SEC_HELD; k++) {
+        tsc_sec_held_t *h = &p->held[k];
+        if (!h->used) {
+            continue;
+        }
+        int rc = verify_one(s, p, &h->frame, h->ms, a, deliver);
+        if (rc >= 0) {
+            for (size_t j = 0u; j <= k; j++) {
+                p->held[j].used = false;
+            }
+            if (first < 0) {
+                (void)refuse(s, first); /* the newer frame, injected between */
+            }
+            return rc;
+        }
+        if (first == 0) {
+            first = rc;
+            if (rc == TSC_SEC_ENOAUTH || rc == TSC_SEC_EUNSYNCED) {
+                break; /* too late, or nobody's freshness: no older frame fares better */
+            }
+        }
+    }
+    for (size_t k = 0u; k < TSC_SEC_HELD; k++) {
+        if (p->held[k].used) {
+            p->held[k].used = false; /* the newest: refused below */
+            break;
+        }
+    }
+    return refuse(s, first != 0 ? first : TSC_SEC_EMAC);
+}
+
+/* Whether p holds a frame of its own that this node acts on (and so must count if dropped). */
+static bool held_counts(const tsc_sec_t *s, const tsc_sec_peer_t *p, const tsc_sec_held_t *h)
+{
+    const tsc_codec_msg_t *msg = tsc_proto_find(h->frame.id, h->frame.flags);
+    return h->used && msg != NULL && msg != &tsc_auth_sync_desc && relevant(s, p->node, msg, &h->frame);
 }
 
 static void on_challenge(tsc_sec_t *s, uint8_t challenger, const tsc_can_frame_t *f)
@@ -571,7 +616,11 @@ int tsc_sec_rx(tsc_sec_t *s, uint64_t now_us, const tsc_can_frame_t *f, tsc_can_
     }
     if (msg == &tsc_auth_desc) {
         tsc_sec_peer_t *p = find_peer(s, sender);
-        if (p == NULL || !p->has_pending) {
+        bool held = false;
+        for (size_t k = 0u; p != NULL && k < TSC_SEC_HELD; k++) {
+            held = held || p->held[k].used;
+        }
+        if (!held) {
             s->stats.orphans = sat_inc(s->stats.orphans);
             return 0;
         }
@@ -592,16 +641,13 @@ int tsc_sec_rx(tsc_sec_t *s, uint64_t now_us, const tsc_can_frame_t *f, tsc_can_
         }
         p->challenge_due = msg != &tsc_auth_sync_desc;
     }
-    int rc = 0;
-    if (p->has_pending) {
-        const tsc_codec_msg_t *old = tsc_proto_find(p->pending.id, p->pending.flags);
-        if (old != NULL && relevant(s, sender, old, &p->pending) && old != &tsc_auth_sync_desc) {
-            rc = refuse(s, TSC_SEC_ENOAUTH);
-        }
+    int rc = held_counts(s, p, &p->held[TSC_SEC_HELD - 1u]) ? refuse(s, TSC_SEC_ENOAUTH) : 0;
+    for (size_t k = TSC_SEC_HELD - 1u; k > 0u; k--) {
+        p->held[k] = p->held[k - 1u];
     }
-    p->pending = *f;
-    p->pending_ms = s->now_ms;
-    p->has_pending = true;
+    p->held[0].used = true;
+    p->held[0].frame = *f;
+    p->held[0].ms = s->now_ms;
     return rc;
 }
 
@@ -613,11 +659,13 @@ size_t tsc_sec_poll(tsc_sec_t *s, uint64_t now_us, tsc_can_frame_t *out, size_t 
     size_t n = 0u;
     for (size_t i = 0u; i < s->n_peers; i++) {
         tsc_sec_peer_t *p = &s->peers[i];
-        if (p->in_use && p->has_pending && s->now_ms - p->pending_ms > s->hold_ms) {
-            p->has_pending = false;
-            const tsc_codec_msg_t *msg = tsc_proto_find(p->pending.id, p->pending.flags);
-            if (msg != NULL && msg != &tsc_auth_sync_desc && relevant(s, p->node, msg, &p->pending)) {
-                (void)refuse(s, TSC_SEC_ENOAUTH);
+        for (size_t k = 0u; p->in_use && k < TSC_SEC_HELD; k++) {
+            tsc_sec_held_t *h = &p->held[k];
+            if (h->used && s->now_ms - h->ms > s->hold_ms) {
+                if (held_counts(s, p, h)) {
+                    (void)refuse(s, TSC_SEC_ENOAUTH);
+                }
+                h->used = false;
             }
         }
     }

@@ -12,8 +12,10 @@
  * where (S, c) is X's freshness value: S a random session id drawn at start, c counting every
  * frame X covers from 1. A receiver acts on F only once its authenticator verified, with a
  * counter above the last one it accepted from X in that session. F waits at most hold_ms for
- * it; the next frame from X, or the wait running out, refuses F (a missing or late
- * authenticator).
+ * it (a late authenticator is refused); the receiver holds the last TSC_SEC_HELD covered
+ * frames of X and tries the authenticator on the newest first, so one frame injected between
+ * F and its authenticator costs a MAC but displaces nothing; an older held frame is refused
+ * when its authenticator did not come (missing).
  *
  * Freshness re-synchronisation. A receiver that cannot verify a sender (it has just started,
  * or the sender restarted with a new session) sends TSC_AUTH_CHALLENGE with a fresh 56-bit
@@ -51,6 +53,8 @@
 #define TSC_SEC_HOST 0u                /* the host's node id as a sender */
 #define TSC_SEC_EVERYONE 255u          /* TSC_AUTH_CHALLENGE.Target: every node */
 #define TSC_SEC_SESSIONS 2u            /* sessions kept per sender */
+#define TSC_SEC_HELD 2u                /* covered frames held per sender (one injected between a
+                                          frame and its authenticator does not displace it) */
 #define TSC_SEC_NONCES 4u              /* own challenges whose answers are taken */
 #define TSC_SEC_ANSWERS 8u             /* challenges queued for an answer */
 #define TSC_SEC_SEAL_MAX 2u            /* frames tsc_sec_seal writes */
@@ -86,17 +90,22 @@ typedef struct {
     uint32_t counter;                  /* the last accepted */
 } tsc_sec_fresh_t;
 
+/* A covered frame waiting for its authenticator. */
+typedef struct {
+    bool used;
+    tsc_can_frame_t frame;
+    uint32_t ms;
+} tsc_sec_held_t;
+
 /* One sender this node hears (caller-owned array, tsc_sec_config_t.peers). */
 typedef struct {
     bool in_use;
     uint8_t node;                      /* 0: the host */
     uint8_t mru;                       /* fresh[mru] verified last */
-    bool has_pending;
     bool challenge_due;
     bool challenged;                   /* challenged_ms is set */
     tsc_sec_fresh_t fresh[TSC_SEC_SESSIONS];
-    tsc_can_frame_t pending;           /* the covered frame awaiting its authenticator */
-    uint32_t pending_ms;
+    tsc_sec_held_t held[TSC_SEC_HELD]; /* [0] the newest covered frame awaiting its authenticator */
     uint32_t challenged_ms;
     uint32_t used_ms;                  /* last verified (which sender to drop for a newcomer) */
 } tsc_sec_peer_t;
@@ -187,8 +196,8 @@ int tsc_sec_seal(tsc_sec_t *s, const tsc_can_frame_t *f, tsc_can_frame_t out[TSC
 /* One received frame at now_us (monotonic). Returns 1 with *deliver set when a frame is to
  * be acted on: an open frame (f itself), or a covered frame whose authenticator f just
  * verified. 0: nothing to act on (f held for its authenticator, a challenge or sync handled,
- * a frame for another node). Negative: a frame was refused (this one, or the one held
- * before it) with the reason; counted in stats. Cost: at most TSC_SEC_SESSIONS MACs
+ * a frame for another node). Negative: a frame was refused (this one, or one held before
+ * it) with the reason; counted in stats. Cost: at most TSC_SEC_HELD x TSC_SEC_SESSIONS MACs
  * (TSC_SEC_NONCES for a sync answer). */
 int tsc_sec_rx(tsc_sec_t *s, uint64_t now_us, const tsc_can_frame_t *f, tsc_can_frame_t *deliver);
 

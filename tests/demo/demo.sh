@@ -9,7 +9,6 @@ PY=.venv/bin/python
 t0=$(date +%s.%N)
 rm -rf "$OUT"
 mkdir -p "$OUT"
-.venv/bin/tsc-key generate "$OUT/fleet.key" # throwaway: every run authenticates with it
 tools/vcan-run -q --rw "$OUT" -- tests/demo/demo_runs.sh "$OUT"
 t1=$(date +%s.%N)
 if [ -x .venv/bin/tsc-plot ]; then

@@ -12,7 +12,8 @@ CAN=vcan0
 SPEEDUP=4
 LOOP_HZ=25
 TIMING=(--speedup $SPEEDUP --loop-hz $LOOP_HZ --watchdog-ms 2000 --lost-timeout 3)
-KEY=$OUT/fleet.key # a throwaway fleet key of this demo (demo.sh generates it)
+KEY=$OUT/fleet.key # a throwaway fleet key: every run authenticates with it
+[ -f "$KEY" ] || .venv/bin/tsc-key generate "$KEY" || exit 1
 
 run() { # NAME SCENARIO PROFILE MODE TITLE
     local name=$1 scen=$2 profile=$3 mode=$4 title=$5 dir=$OUT/$1 pids=() id x y th v rc

@@ -299,7 +299,7 @@ static uint32_t ours_id(tsc_fault_junk_t *j, const tsc_codec_msg_t **msg)
 }
 
 /* An 11-bit id of no message: a few redraws (about 44 % of the id space is free), then an id
- * of an unused function code (10, 0x500..0x57F). */
+ * of an unused function code (13, 0x680..0x6FF). */
 static uint32_t other_id(tsc_fault_junk_t *j)
 {
     for (int i = 0; i < 8; i++) {
@@ -308,7 +308,7 @@ static uint32_t other_id(tsc_fault_junk_t *j)
             return id;
         }
     }
-    return 0x500u | next_below(&j->rng, 0x80u);
+    return 0x680u | next_below(&j->rng, 0x80u);
 }
 
 void tsc_fault_junk_next(tsc_fault_junk_t *j, tsc_can_frame_t *f)

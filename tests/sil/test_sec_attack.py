@@ -192,8 +192,11 @@ def test_attacks_on_an_idle_robot(keys):
     try:
         assert obs.wait("TSC_ROBOT_HEARTBEAT", lambda v: v["State"] == 1, 20), "robot not idle"
         host = legit_host(keys)
-        # A legitimate run, recorded: a waypoint, then stop and release; a telemetry page.
-        cap = socket_bus()
+        # A legitimate run, recorded as it goes on the bus: a waypoint, a telemetry page, then a
+        # stop and its release.
+        log_lines = []
+        send_raw = host.inner.send
+        host.inner.send = lambda m, timeout=None: (log_lines.append(m), send_raw(m, timeout))[1]
         for m, name in ((frame("TSC_WAYPOINT", dict(PlanEpoch=5, Seq=0, Final=1, X_m=0.4, Y_m=0.0), NODE),
                          "TSC_WAYPOINT_ACK"),
                         (frame("TSC_CONFIG", dict(Page=3, PosePeriod_ms=100, StatusPeriod_ms=200,
@@ -206,20 +209,16 @@ def test_attacks_on_an_idle_robot(keys):
         ans = send_and_wait(host, obs, frame("TSC_ESTOP", dict(Command=2, TargetNode=NODE)), "TSC_ACK")
         assert ans is not None and ans["Result"] == 0
         assert obs.wait("TSC_ROBOT_HEARTBEAT", lambda v: v["State"] == 1, 10)
-        log_lines = []
-        while (m := cap.recv(0)) is not None:
-            log_lines.append(m)
-        cap.shutdown()
-        host_frames = [m for m in log_lines if m.arbitration_id == sec.AUTH_ID or
-                       set(getattr(proto.find(m.arbitration_id)[0], "senders", ())) == {"HOST"}]
-        for a, b in zip(host_frames, host_frames[1:]):
-            if b.arbitration_id == sec.AUTH_ID and a.arbitration_id != sec.AUTH_ID and not (
-                    a.arbitration_id == 0 and a.data[0] == 1):
+        host.inner.send = send_raw
+        for a, b in zip(log_lines, log_lines[1:]):
+            if b.arbitration_id == sec.AUTH_ID and a.arbitration_id not in (sec.AUTH_ID, sec.SYNC_ID):
                 recorded.append((a, b))
-        assert len(recorded) >= 3, [hex(m.arbitration_id) for m in host_frames]
+        assert len(recorded) >= 3, [hex(m.arbitration_id) for m in log_lines]
         logfile = OUT / "earlier-run.log"
         with can.Logger(str(logfile)) as w:
             for m in log_lines:
+                if m.arbitration_id == 0 and m.data[0] == 1:
+                    continue  # the open STOP: anyone may stop a robot (the accepted denial of service)
                 m.channel = CHANNEL
                 w(m)
         time.sleep(0.5)

@@ -452,6 +452,46 @@ START_TEST(wrong_key)
 }
 END_TEST
 
+/* A STOP stays open and takes effect in the step it arrives, with keys as without them, and
+ * behind a batch of forged frames in the same step: authentication adds no stop latency. */
+START_TEST(stop_latency_unchanged)
+{
+    for (int secure = 0; secure < 2; secure++) {
+        memset(&rig, 0, sizeof rig);
+        host_init(0x11);
+        node_init(0x22);
+        if (!secure) {
+            tsc_node_config_t cfg = rig.node.cfg;
+            cfg.keys = NULL;
+            ck_assert_uint_eq(tsc_node_init(&rig.node, &cfg), TSC_WIRE_RESULT_OK);
+        }
+        run_ms(300);
+        tsc_can_frame_t w = waypoint(7, 0, true, 5.0f, 0.0f);
+        if (secure) {
+            host_send(&w);
+        } else {
+            put(&w);
+        }
+        run_ms(200);
+        ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_TRACKING);
+        ck_assert(rig.out.v_m_s > 0.0f);
+        for (unsigned i = 0; secure && i < (TSC_NODE_RX_MAX - 2u) / 2u; i++) {
+            tsc_can_frame_t f = random_waypoint(), a = random_auth(0);
+            put(&f);
+            put(&a);
+        }
+        tsc_estop_msg_t e = {.command = TSC_WIRE_COMMAND_STOP, .target_node = 0};
+        tsc_can_frame_t f;
+        ck_assert_int_eq(tsc_estop_pack(&e, &f, NULL), TSC_CODEC_OK);
+        put(&f); /* nobody's authenticator: STOP is open */
+        ck_assert_uint_le(rig.n_bus, TSC_NODE_RX_MAX);
+        step();
+        ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_ESTOP);
+        ck_assert(rig.out.v_m_s == 0.0f && rig.out.omega_rad_s == 0.0f);
+    }
+}
+END_TEST
+
 static Suite *suite(void)
 {
     Suite *s = suite_create("node_sec");
@@ -462,6 +502,7 @@ static Suite *suite(void)
     tcase_add_test(t, replays_in_run_and_after_restart);
     tcase_add_test(t, flipped_bits_missing_and_late_authenticators);
     tcase_add_test(t, wrong_key);
+    tcase_add_test(t, stop_latency_unchanged);
     suite_add_tcase(s, t);
     return s;
 }

@@ -314,13 +314,26 @@ START_TEST(engine_refuses_tampering)
         t += 10000;
     }
     ck_assert_uint_eq(delivered, 0);
-    /* a missing authenticator: the next frame from the host takes its place */
+    /* a missing authenticator: the newer frame still verifies; the older is refused once
+     * its wait is over */
     tsc_can_frame_t a = waypoint(3, 2, 0), b = waypoint(3, 2, 1), wa[2], wb[2];
     seal(&host, &a, wa);
     seal(&host, &b, wb);
+    uint32_t noauth = robot.sec.stats.refused_noauth;
     ck_assert_int_eq(feed(&robot, t, wa, 1, NULL), 0);
-    ck_assert_int_eq(tsc_sec_rx(&robot.sec, t, &wb[0], &a), TSC_SEC_ENOAUTH);
-    ck_assert_int_eq(feed(&robot, t, &wb[1], 1, NULL), 1); /* the newer one still verifies */
+    ck_assert_int_eq(feed(&robot, t, wb, 1, NULL), 0);
+    ck_assert_int_eq(feed(&robot, t, &wb[1], 1, NULL), 1);
+    tsc_can_frame_t none[8];
+    (void)tsc_sec_poll(&robot.sec, t + (TSC_SEC_DEFAULT_HOLD_MS + 1u) * 1000u, none, 8);
+    ck_assert_uint_eq(robot.sec.stats.refused_noauth, noauth + 1u);
+    t += 300000u;
+    /* a frame injected between a frame and its authenticator displaces nothing */
+    seal(&host, &a, wa);
+    tsc_can_frame_t forged = waypoint(3, 9, 9), d;
+    ck_assert_int_eq(feed(&robot, t, wa, 1, NULL), 0);
+    ck_assert_int_eq(feed(&robot, t, &forged, 1, NULL), 0);
+    ck_assert_int_eq(feed(&robot, t, &wa[1], 1, &d), 1);
+    ck_assert_mem_eq(&d, &a, sizeof a);
     /* a late authenticator */
     seal(&host, &a, wa);
     ck_assert_int_eq(feed(&robot, t + 1000, wa, 1, NULL), 0);

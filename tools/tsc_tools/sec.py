@@ -25,6 +25,7 @@ NONCE_LEN = 7
 HOST = 0
 EVERYONE = 255
 SESSIONS = 2
+HELD = 2  # covered frames held per sender, as TSC_SEC_HELD
 NONCE_LIFE_S = 2.0
 COVERED, OPEN, BUT_STOP = 1, 0, 2
 AUTH_ID, CHALLENGE_ID, SYNC_ID = 0x500, 0x580, 0x600
@@ -127,7 +128,7 @@ def host_target(msg, frame_id: int, data: bytes) -> int:
 @dataclass
 class _Peer:
     fresh: list = field(default_factory=list)   # [(session, counter)], most recently verified first
-    pending: tuple = None                       # (frame_id, data, t)
+    held: list = field(default_factory=list)    # [(frame_id, data, t, message)], newest first
     challenge_due: bool = False
     challenged_t: float = -1e9
 
@@ -210,9 +211,9 @@ class Engine:
         """Challenges and sync answers due; refuses held frames whose authenticator is late."""
         out = []
         for p in self.peers.values():
-            if p.pending and now - p.pending[2] > self.hold_s:
-                p.pending = None
-                self.stats["refused_noauth"] += 1
+            late = [h for h in p.held if now - h[2] > self.hold_s]
+            p.held = [h for h in p.held if now - h[2] <= self.hold_s]
+            self.stats["refused_noauth"] += len(late)
         if not self.challenges:
             return out
         if self.challenge_all:
@@ -263,46 +264,68 @@ class Engine:
             return Verdict() if not self.passive else self._passive_host(found, m, data, now)
         if found.name == "TSC_AUTH":
             p = self.peers.get(sender)
-            if p is None or p.pending is None:
+            if p is None or not p.held:
                 return Verdict()
             return self._verify(sender, p, data, now)
         if not covered(found, data) or (self.node == HOST and sender == HOST and found.name != "TSC_AUTH_SYNC"
                                         and not self.passive):
             return Verdict(deliver=m)
         p = self.peers.setdefault(sender, _Peer())
+        return self._hold(sender, p, m, data, now, found)
+
+    def _hold(self, sender, p, m, data, now, found):
         v = Verdict()
-        if p.pending is not None:
-            old, _ = _msg_info(p.pending[0])
-            if old is not None and old.name != "TSC_AUTH_SYNC" and self._relevant(sender, old, p.pending[0],
-                                                                                  p.pending[1]):
+        if len(p.held) == HELD:
+            old, _ = _msg_info(p.held[-1][0])
+            if old is not None and old.name != "TSC_AUTH_SYNC" and self._relevant(sender, old, p.held[-1][0],
+                                                                                  p.held[-1][1]):
                 self.stats["refused_noauth"] += 1
                 v = Verdict(refused="no authenticator")
+            p.held.pop()
         if not p.fresh and found.name != "TSC_AUTH_SYNC":
             p.challenge_due = True
-        p.pending = (m.arbitration_id, data, now, m)
+        p.held.insert(0, (m.arbitration_id, data, now, m))
         return v
 
     def _passive_host(self, found, m, data, now):
         """A passive verifier (node 0) also checks the host's own frames (a log has both)."""
         if found.name == "TSC_AUTH":
             p = self.peers.get(HOST)
-            return self._verify(HOST, p, data, now) if p and p.pending else Verdict()
+            return self._verify(HOST, p, data, now) if p and p.held else Verdict()
         if not covered(found, data):
             return Verdict(deliver=m)
-        self.peers.setdefault(HOST, _Peer()).pending = (m.arbitration_id, data, now, m)
-        return Verdict()
+        return self._hold(HOST, self.peers.setdefault(HOST, _Peer()), m, data, now, found)
 
     def _verify(self, sender, p, auth, now):
-        fid, data, t, original = p.pending
-        p.pending = None
+        """The authenticator against the held frames, newest first (as tsc_sec.c verify_held)."""
+        first = None
+        for k, h in enumerate(p.held):
+            v = self._verify_one(sender, p, h, auth, now)
+            if v.refused == "":
+                del p.held[:k + 1]
+                if first is not None:
+                    self._count(first)
+                return v
+            if first is None:
+                first = v
+                if v.refused.startswith(("late", "sender not")):
+                    break
+        p.held.pop(0)
+        self._count(first)
+        return first
+
+    def _count(self, v):
+        key = {"late": "refused_noauth", "sender": "refused_unsynced"}.get(v.refused.split()[0], "refused_mac")
+        self.stats[key] += 1
+
+    def _verify_one(self, sender, p, h, auth, now):
+        fid, data, t, original = h
         found, _ = _msg_info(fid)
         if not self._relevant(sender, found, fid, data):
             return Verdict()
         if now - t > self.hold_s:
-            self.stats["refused_noauth"] += 1
             return Verdict(refused="late authenticator")
         if len(auth) != 8:
-            self.stats["refused_mac"] += 1
             return Verdict(refused="bad MAC")
         wire, tag = int.from_bytes(auth[:2], "little"), auth[2:]
         if found.name == "TSC_AUTH_SYNC":
@@ -310,7 +333,6 @@ class Engine:
             return Verdict()
         if not p.fresh:
             p.challenge_due = True
-            self.stats["refused_unsynced"] += 1
             return Verdict(refused="sender not synchronised")
         key = self._key(sender, found, fid, data)
         for i, (session, last) in enumerate(p.fresh):
@@ -323,7 +345,6 @@ class Engine:
                 self.stats["verified"] += 1
                 return Verdict(deliver=original, counter=c)
         p.challenge_due = True
-        self.stats["refused_mac"] += 1
         return Verdict(refused="bad MAC (forged, replayed, corrupted or another key)")
 
     def _take_sync(self, sender, p, fid, data, wire, tag, now):

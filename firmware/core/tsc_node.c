@@ -778,7 +778,8 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
             n->state = TSC_NODE_IDLE;
         }
     }
-    size_t n_rx = in->n_rx < TSC_NODE_RX_MAX ? in->n_rx : TSC_NODE_RX_MAX;
+    const size_t rx_max = tsc_node_rx_max(n);
+    size_t n_rx = in->n_rx < rx_max ? in->n_rx : rx_max;
     for (size_t i = 0u; in->rx != NULL && i < n_rx; i++) {
         if (!n->secure) {
             on_frame(n, &in->rx[i], out);
@@ -805,6 +806,11 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
             n->heartbeat_due_us = now_us; /* whoever just learnt our freshness hears us next step */
         }
     }
+}
+
+size_t tsc_node_rx_max(const tsc_node_t *n)
+{
+    return n->secure ? TSC_NODE_RX_MAX : TSC_NODE_RX_MSGS;
 }
 
 tsc_node_view_t tsc_node_view(const tsc_node_t *n)

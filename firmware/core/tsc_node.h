@@ -61,7 +61,10 @@
 #define TSC_NODE_FW_MAJOR 1u
 #define TSC_NODE_FW_MINOR 0u
 
-#define TSC_NODE_RX_MAX 32u                     /* frames consumed per step (half authenticators) */
+/* Messages consumed per step; with keys each comes with its authenticator, so a step reads
+ * twice the frames (tsc_node_rx_max): the same message rate with or without keys. */
+#define TSC_NODE_RX_MSGS 16u
+#define TSC_NODE_RX_MAX (2u * TSC_NODE_RX_MSGS)  /* frames a step reads at most */
 /* Frames sent per step: answers, then boot-up, heartbeat, pose, status and diag, each with
  * its authenticator, then the challenges and sync answers of the step. The last
  * TSC_NODE_TX_RESERVE are kept for the telemetry and authentication: answers beyond the rest
@@ -115,7 +118,7 @@ typedef struct {
     uint32_t loop_overruns;     /* steps that started late by more than a period */
 } tsc_node_health_t;
 
-/* Inputs of one step. rx may be NULL when n_rx is 0; at most TSC_NODE_RX_MAX are read. */
+/* Inputs of one step. rx may be NULL when n_rx is 0; at most tsc_node_rx_max are read. */
 typedef struct {
     const tsc_can_frame_t *rx;
     size_t n_rx;
@@ -231,6 +234,9 @@ uint8_t tsc_node_init(tsc_node_t *n, const tsc_node_config_t *cfg);
 /* One loop step at time now_us (monotonic, microseconds; must not go backwards).
  * Fills *out completely. Cost: O(n_rx + 4) frames, one regulator step. */
 void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_node_out_t *out);
+
+/* Frames one step reads at most: TSC_NODE_RX_MSGS, TSC_NODE_RX_MAX with keys. */
+size_t tsc_node_rx_max(const tsc_node_t *n);
 
 /* Loop period the port must keep, from the current configuration. */
 uint32_t tsc_node_loop_period_us(const tsc_node_t *n);

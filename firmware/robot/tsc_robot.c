@@ -12,8 +12,9 @@ uint8_t tsc_robot_init(tsc_robot_t *r, const tsc_node_config_t *cfg)
 
 static size_t take_frames(tsc_robot_t *r, const tsc_port_t *port)
 {
+    const size_t max = tsc_node_rx_max(&r->node);
     size_t n = 0u;
-    while (n < TSC_NODE_RX_MAX) {
+    while (n < max) {
         int rc = port->can_recv(port->can_ctx, &r->rx[n]);
         if (rc <= 0) {
             r->port_errors += rc < 0 ? 1u : 0u;

@@ -14,6 +14,7 @@
 
 #include "port/linux/tsc_can_linux.h"
 #include "port/linux/tsc_serial.h"
+#include "core/tsc_safety.h"
 #include "robot/tsc_robot.h"
 #include "sil/tsc_plant.h"
 #include "tsc_keyfile.h"
@@ -41,6 +42,7 @@ typedef struct {
     double noise;
     double slip;
     double gyro_noise;
+    double radius_m;
     int quiet;
     const char *key_file;
     int insecure;
@@ -62,12 +64,16 @@ static void usage(FILE *out)
             "  --node N             node id, 1..127 (must be unique on the bus)\n"
             "  --pose X,Y,THETA     start pose in m, m, rad (default 0,0,0)\n"
             "  --speed V            cruise speed in m/s (default 0.2)\n"
+            "  --radius-m R         footprint radius in m, 0.05..2.5, that the peers and the\n"
+            "                       dispatcher keep clear of (TSC_STATUS.Radius_m; default 0.177,\n"
+            "                       a Kobuki)\n"
             "  --profile P          kobuki | unicycle (default kobuki)\n"
             "  --omega-max W        unicycle turn-rate limit in rad/s (default pi)\n"
             "  --loop-hz N          control loop rate, 10..1000 (default 100)\n"
             "  --speedup S          simulated time runs S times faster than wall time (default 1;\n"
             "                       every timeout is in simulated time)\n"
-            "  --traj FILE          write t,x,y,theta,state,alpha,rho,omega (true pose) to FILE\n"
+            "  --traj FILE          write t,x,y,theta,state,alpha,rho,omega,wall_s (true pose;\n"
+            "                       wall_s: the monotonic clock, shared by every robot) to FILE\n"
             "  --traj-period S      trajectory sample period in s (default 0.05)\n"
             "  --base MODE          pipe (default: plant in process) | pty (plant behind a pty,\n"
             "                       through the serial driver) | a device path such as\n"
@@ -139,9 +145,11 @@ static int parse_options(int argc, char **argv, options_t *o)
         {"slip", required_argument, NULL, 'L'},      {"gyro-noise", required_argument, NULL, 'G'},
         {"quiet", no_argument, NULL, 'q'},           {"help", no_argument, NULL, 'h'},
         {"key-file", required_argument, NULL, 'K'},  {"insecure", no_argument, NULL, 'I'},
+        {"radius-m", required_argument, NULL, 'r'},
         {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
     o->speed = 0.2;
+    o->radius_m = TSC_SAFETY_DEFAULT_RADIUS_M;
     o->profile = TSC_PROFILE_KOBUKI;
     o->omega_max = 3.14159265358979;
     o->loop_hz = 100u;
@@ -159,6 +167,11 @@ static int parse_options(int argc, char **argv, options_t *o)
             break;
         case 'p': if (parse_pose(optarg, o)) return 2; break;
         case 'v': if (parse_double("--speed", optarg, 0.001, 2.0, &o->speed)) return 2; break;
+        case 'r':
+            if (parse_double("--radius-m", optarg, TSC_SAFETY_RADIUS_MIN_M, TSC_SAFETY_RADIUS_MAX_M, &o->radius_m)) {
+                return 2;
+            }
+            break;
         case 'P':
             if (strcmp(optarg, "kobuki") == 0) {
                 o->profile = TSC_PROFILE_KOBUKI;
@@ -313,12 +326,14 @@ static void sleep_until(double t_s)
     }
 }
 
+/* wall_s: simulated time pauses when the process runs late, and each robot's t starts at its
+ * own start, so t cannot align several robots' files; the monotonic clock can. */
 static void write_traj(FILE *f, double t, const tsc_plant_t *plant, const tsc_node_view_t *v)
 {
     tsc_plant_pose_t p = tsc_plant_pose(plant);
-    fprintf(f, "%.3f,%.4f,%.4f,%.4f,%s,%.4f,%.4f,%.4f\n", t, p.x_m, p.y_m, p.theta_rad,
+    fprintf(f, "%.3f,%.4f,%.4f,%.4f,%s,%.4f,%.4f,%.4f,%.6f\n", t, p.x_m, p.y_m, p.theta_rad,
             tsc_wire_state_name((unsigned)v->state), (double)v->alpha_rad, (double)v->rho_m,
-            (double)v->omega_rad_s);
+            (double)v->omega_rad_s, mono_s());
 }
 
 static void node_config(const options_t *o, tsc_node_config_t *cfg)
@@ -331,6 +346,7 @@ static void node_config(const options_t *o, tsc_node_config_t *cfg)
     cfg->reg.profile = o->profile;
     cfg->reg.omega_max_rad_s = (float)o->omega_max;
     cfg->loop_rate_hz = (uint16_t)o->loop_hz;
+    cfg->radius_m = (float)o->radius_m;
 }
 
 static int plant_setup(const options_t *o, tsc_plant_t *plant)
@@ -441,7 +457,7 @@ int main(int argc, char **argv)
             fprintf(stderr, PROG ": --traj %s: %s\n", o.traj_path, strerror(errno));
             return 1;
         }
-        fprintf(traj, "t,x,y,theta,state,alpha,rho,omega\n");
+        fprintf(traj, "t,x,y,theta,state,alpha,rho,omega,wall_s\n");
     }
     if (!o.quiet) {
         fprintf(stderr, PROG ": node %u on %s, %s at %.3f m/s, %u Hz, speed-up %g, base %s, %s\n", o.node_id, o.can,

@@ -22,6 +22,10 @@ static const char USAGE[] =
     "                          optimizer iteration (default direct)\n"
     "  --method M              global | exact | paper (default: global in direct, paper in paper mode)\n"
     "  --restarts N --seed N --max-iter N   optimizer settings, as tsc-plan\n"
+    "  --certify-seconds S     prove a lower bound on H for each plan within S s of wall time\n"
+    "                          (default 1; 0: no certificates)\n"
+    "  --threads N             planner threads, 1..64 (default 1: the planner runs in the\n"
+    "                          background and leaves the other cores to robots beside it)\n"
     "  --tolerance M           deployed once the plan moves less than M metres (default 0.05)\n"
     "  --speedup S             simulated time runs S times faster than wall time (default 1; use the\n"
     "                          SIL robots' value). Every time below is simulated.\n"
@@ -31,6 +35,10 @@ static const char USAGE[] =
     "  --gains P,Q,K           fixed-time exponents and linear gain (default 0.75,2,2)\n"
     "  --eta E                 settling fraction of eq. 22 (default 0.5)\n"
     "  --arrival M             arrival radius, metres (default 0.05)\n"
+    "  --separation-m M        keep M metres between robot centres (robots and plans); 0: no\n"
+    "                          avoidance at all (the paper's behaviour); default: each pair's\n"
+    "                          footprint radii (TSC_STATUS.Radius_m) plus the margin\n"
+    "  --margin-m M            added to the footprints for the default separation (default 0.05)\n"
     "  --watchdog-ms MS        robots' host-heartbeat timeout (default 1000)\n"
     "  --lost-timeout S        a robot silent this long is lost (default 1.5)\n"
     "  --rto-ms MIN[,MAX]      retransmission timeout and its cap (default 200,3200; MAX 16 x MIN)\n"
@@ -45,7 +53,8 @@ static const char USAGE[] =
     "  --key-file FILE         the fleet key (64 hex digits): frames are authenticated\n"
     "  --insecure              no key: send and accept unauthenticated frames (announced in the\n"
     "                          heartbeat); one of --key-file and --insecure is required\n"
-    "stdin: 'add X Y [W]', 'remove INDEX', 'remove X Y' edit the clients and re-plan.\n"
+    "stdin: 'add X Y [W]', 'remove INDEX', 'remove X Y' edit the clients and re-plan; 'gone N':\n"
+    "robot N was taken off the floor (it leaves the plan; the robots stop avoiding it).\n"
     "SIGINT/SIGTERM: broadcast TSC_ESTOP STOP, exit 0 once every robot confirmed it (1 if not).\n"
     "Exit: 0 deployed (--until-deployed) or stopped; 1 failure; 2 bad usage or input; 3 no robot.\n";
 
@@ -123,8 +132,8 @@ static int parse_rto(const char *s, tsc_dsp_config_t *c)
 enum {
     O_CAN = 1, O_CLIENTS, O_ROBOTS, O_ROBOTS_FILE, O_DISCOVER, O_MODE, O_METHOD, O_RESTARTS, O_SEED,
     O_MAX_ITER, O_TOL, O_SPEEDUP, O_PROFILE, O_OMEGA, O_LOOP, O_GAINS, O_ETA, O_ARRIVAL, O_WATCHDOG,
-    O_LOST, O_RTO, O_CLEAR, O_UNTIL, O_TIMEOUT, O_LOG, O_SCENARIO, O_PROGRESS, O_QUIET, O_HELP,
-    O_KEY_FILE, O_INSECURE
+    O_LOST, O_RTO, O_CLEAR, O_UNTIL, O_TIMEOUT, O_LOG, O_SCENARIO, O_PROGRESS, O_QUIET, O_SEPARATION, O_MARGIN,
+    O_CERTIFY, O_THREADS, O_HELP, O_KEY_FILE, O_INSECURE
 };
 
 static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
@@ -161,6 +170,8 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
         cfg->opt.seed = u;
         return 0;
     case O_MAX_ITER: return parse_u32("--max-iter", v, 1.0, 100000.0, &cfg->opt.max_iter);
+    case O_CERTIFY: return parse_num("--certify-seconds", v, 0.0, 3600.0, &cfg->certify_s);
+    case O_THREADS: return parse_u32("--threads", v, 1.0, 64.0, &cfg->opt.threads);
     case O_TOL: return parse_num("--tolerance", v, 1e-6, 100.0, &cfg->tolerance_m);
     case O_SPEEDUP: return parse_num("--speedup", v, 0.01, 1000.0, &o->speedup);
     case O_PROFILE:
@@ -180,6 +191,8 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
     case O_GAINS: return parse_gains(v, cfg);
     case O_ETA: return parse_num("--eta", v, 1e-6, 0.999999, &cfg->eta);
     case O_ARRIVAL: return parse_num("--arrival", v, 0.001, 1.0, &cfg->arrival_radius_m);
+    case O_SEPARATION: return parse_num("--separation-m", v, 0.0, 10.0, &cfg->separation_m);
+    case O_MARGIN: return parse_num("--margin-m", v, 0.0, 1.0, &cfg->margin_m);
     case O_WATCHDOG:
         if (parse_u32("--watchdog-ms", v, 50.0, 60000.0, &u) != 0) return -1;
         cfg->watchdog_ms = (uint16_t)u;
@@ -210,14 +223,16 @@ int tsc_dispatch_parse(int argc, char **argv, tsc_dispatch_opts_t *o)
         {"profile", required_argument, NULL, O_PROFILE},   {"omega-max", required_argument, NULL, O_OMEGA},
         {"loop-hz", required_argument, NULL, O_LOOP},      {"gains", required_argument, NULL, O_GAINS},
         {"eta", required_argument, NULL, O_ETA},           {"arrival", required_argument, NULL, O_ARRIVAL},
+        {"separation-m", required_argument, NULL, O_SEPARATION}, {"margin-m", required_argument, NULL, O_MARGIN},
         {"watchdog-ms", required_argument, NULL, O_WATCHDOG}, {"lost-timeout", required_argument, NULL, O_LOST},
         {"rto-ms", required_argument, NULL, O_RTO},        {"clear-estop", no_argument, NULL, O_CLEAR},
         {"until-deployed", no_argument, NULL, O_UNTIL},    {"timeout", required_argument, NULL, O_TIMEOUT},
         {"log", required_argument, NULL, O_LOG},           {"scenario", required_argument, NULL, O_SCENARIO},
         {"progress", required_argument, NULL, O_PROGRESS}, {"quiet", no_argument, NULL, O_QUIET},
-        {"help", no_argument, NULL, O_HELP},
+        {"certify-seconds", required_argument, NULL, O_CERTIFY},
+        {"threads", required_argument, NULL, O_THREADS},
         {"key-file", required_argument, NULL, O_KEY_FILE}, {"insecure", no_argument, NULL, O_INSECURE},
-        {NULL, 0, NULL, 0}};
+        {"help", no_argument, NULL, O_HELP},               {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
     o->speedup = 1.0;
     o->progress_s = 5.0;

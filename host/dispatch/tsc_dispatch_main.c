@@ -63,9 +63,16 @@ typedef struct {
 
 static planner_t planner_g;
 
+static double job_clock_s(void *ctx)
+{
+    (void)ctx;
+    return mono_s();
+}
+
 static void *plan_thread(void *arg)
 {
     tsc_dsp_job_t *job = arg;
+    job->clock = job_clock_s; /* the certificate's budget is wall time */
     double t0 = mono_s();
     (void)tsc_dsp_job_run(job);
     job->run_s = mono_s() - t0;
@@ -310,6 +317,13 @@ static void stdin_line(app_t *a, const char *line)
         return;
     }
     if (cmd.kind == TSC_DSP_CMD_NONE) {
+        return;
+    }
+    if (cmd.kind == TSC_DSP_CMD_GONE) {
+        if (tsc_dsp_forget(a->d, sim_now_us(a), (uint8_t)cmd.index, &a->out) != 0) {
+            say(a, "stdin: gone %zu: no such robot", cmd.index);
+        }
+        handle(a);
         return;
     }
     if (tsc_dsp_cmd_apply(&cmd, &a->clients, msg, sizeof msg) != 0) {

@@ -8,7 +8,7 @@
  * planning jobs. What is simulated:
  *  - The bus: a frame sent by anyone reaches every other station at once (no arbitration
  *    delay, no loss, no error frames). The host takes a frame when it is sent; a robot at its
- *    next loop tick (TSC_NODE_RX_MAX per tick; the rest waits in its inbox).
+ *    next loop tick (tsc_node_rx_max per tick; the rest waits in its inbox).
  *  - The clock: one simulated microsecond counter. The robots tick every loop period from
  *    t = 0, in node order; the host runs at every frame, whenever the core is due
  *    (out.next_due_us, at least every TSC_HOST_HEARTBEAT_PERIOD_MS) and when a planning job

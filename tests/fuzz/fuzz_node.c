@@ -9,7 +9,7 @@
  * After every step the target checks, beside ASan/UBSan:
  *   - n_tx <= TSC_NODE_TX_MAX; every sent frame is a robot-to-host message of this node that
  *     decodes with the codec; the first step announces with a heartbeat in State BOOT;
- *   - every command frame addressed to the node among the first TSC_NODE_RX_MAX of the step
+ *   - every command frame addressed to the node among the first tsc_node_rx_max of the step
  *     gets exactly one answer (TSC_ACK or TSC_WAYPOINT_ACK), as tsc_node.h promises;
  *   - the base command: v is 0 or the configured speed (or, on the Kobuki's final-leg braking
  *     ramp, between them), |omega| <= the profile's omega_max at that v (the wheel limit),
@@ -386,7 +386,8 @@ static void one_step(const tsc_node_in_t *in, uint64_t dt_us)
     }
     rig.model.stepped = true;
     unsigned expected = 0u;
-    const size_t n_read = in->n_rx < TSC_NODE_RX_MAX ? in->n_rx : TSC_NODE_RX_MAX;
+    const size_t rx_max = tsc_node_rx_max(&rig.node);
+    const size_t n_read = in->n_rx < rx_max ? in->n_rx : rx_max;
     for (size_t i = 0; i < n_read; i++) {
         expected += expect_frame(&in->rx[i]);
     }

@@ -773,7 +773,7 @@ START_TEST(rx_burst_is_bounded)
     }
     rig_step();
     ck_assert_uint_le(rig.out.n_tx, TSC_NODE_TX_MAX);
-    ck_assert_uint_eq(count_sent(&tsc_waypoint_ack_desc), TSC_NODE_RX_MAX);
+    ck_assert_uint_eq(count_sent(&tsc_waypoint_ack_desc), TSC_NODE_RX_MSGS); /* no keys: 16 a step */
 }
 END_TEST
 

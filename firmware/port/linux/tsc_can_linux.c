@@ -37,6 +37,12 @@ static void add_filter(struct can_filter *f, size_t *n, uint32_t id)
     add_filter_mask(f, n, id, CAN_SFF_MASK); /* exact id */
 }
 
+/* One message from every node: ids base..base+127 (bits 10..7 name the message). */
+static void add_range(struct can_filter *f, size_t *n, uint32_t base)
+{
+    add_filter_mask(f, n, base, CAN_SFF_MASK & ~(uint32_t)TSC_CAN_NODE_MASK);
+}
+
 int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
                        tsc_can_linux_filter_t filter, char *err, size_t err_len)
 {
@@ -68,12 +74,15 @@ int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
         add_filter(filters, &n, TSC_WAYPOINT_ID + node_id);
         add_filter(filters, &n, TSC_CONFIG_ID + node_id);
         add_filter(filters, &n, TSC_CONFIG_ID + TSC_NODE_BROADCAST);
-        add_filter(filters, &n, TSC_ROBOT_HEARTBEAT_ID + node_id);
-        /* authentication: every node's authenticators, challenges and sync answers */
-        uint32_t function_mask = CAN_SFF_MASK & ~(uint32_t)TSC_CAN_NODE_MASK;
-        add_filter_mask(filters, &n, TSC_AUTH_ID, function_mask);
-        add_filter_mask(filters, &n, TSC_AUTH_CHALLENGE_ID, function_mask);
-        add_filter_mask(filters, &n, TSC_AUTH_SYNC_ID, function_mask);
+        /* the peers' telemetry, for the safety filter's neighbour table (and a robot with
+         * our id among the heartbeats), and every node's authenticators, challenges and sync
+         * answers (tsc_sec.h) */
+        add_range(filters, &n, TSC_ROBOT_HEARTBEAT_ID);
+        add_range(filters, &n, TSC_POSE_ID);
+        add_range(filters, &n, TSC_STATUS_ID);
+        add_range(filters, &n, TSC_AUTH_ID);
+        add_range(filters, &n, TSC_AUTH_CHALLENGE_ID);
+        add_range(filters, &n, TSC_AUTH_SYNC_ID);
         if (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters, (socklen_t)(n * sizeof filters[0])) < 0) {
             snprintf(err, err_len, "CAN interface '%s': filters: %s", ifname, strerror(errno));
             close(fd);

@@ -4,8 +4,10 @@
  *
  * Opens a CAN_RAW socket on an interface, non-blocking. TSC_CAN_LINUX_ROBOT sets kernel id
  * filters that pass only the frames a robot with this node id must see (standard data
- * frames only); the other modes pass every frame. Error frames are consumed here: they keep
- * the controller's error state, counters and bus-off count. TSC_CAN_LINUX_MONITOR also
+ * frames only): its commands, every robot's TSC_POSE, TSC_STATUS and heartbeat (the
+ * safety filter's neighbour table) and every node's TSC_AUTH, TSC_AUTH_CHALLENGE and
+ * TSC_AUTH_SYNC (tsc_sec.h); the other modes pass every frame. Error frames are consumed
+ * here: they keep the controller's error state, counters and bus-off count. TSC_CAN_LINUX_MONITOR also
  * delivers the socket's own transmissions (flagged) with the kernel's receive timestamps,
  * so a bus log holds exactly what went over the wire, in bus order.
  */
@@ -32,9 +34,8 @@ typedef struct {
 } tsc_can_linux_t;
 
 typedef enum {
-    /* A robot's frames: broadcasts, its own commands, node-0 configuration, and other
-     * robots' heartbeats carrying its id (to detect a duplicate node id), and every
-     * node's authenticators, challenges and sync answers (tsc_sec.h). */
+    /* A robot's frames: broadcasts, its own commands, node-0 configuration, every robot's
+     * telemetry, authenticators, challenges and sync answers. */
     TSC_CAN_LINUX_ROBOT,
     TSC_CAN_LINUX_ALL,     /* every frame but its own transmissions */
     TSC_CAN_LINUX_MONITOR  /* every frame, its own transmissions included and flagged */

@@ -492,6 +492,156 @@ START_TEST(stop_latency_unchanged)
 }
 END_TEST
 
+/* ---- the peers' telemetry the safety filter relies on ------------------------------- */
+
+#define PEER 9u
+
+/* Another robot (node PEER) on the bus: its engine hears what the robot sends. */
+typedef struct {
+    tsc_sec_keys_t keys;
+    tsc_sec_peer_t peers[8];
+    tsc_sec_t sec;
+    uint8_t pose_counter;
+} peer_t;
+
+static void peer_init(peer_t *p, const uint8_t fleet[32], uint8_t seed_byte)
+{
+    memset(p, 0, sizeof *p);
+    uint8_t seed[TSC_SEC_SEED_LEN];
+    memset(seed, seed_byte, sizeof seed);
+    ck_assert_int_eq(tsc_sec_derive(fleet, PEER, &p->keys), TSC_SEC_OK);
+    tsc_sec_config_t c = {.node = PEER, .keys = &p->keys, .seed = seed, .peers = p->peers, .n_peers = 8};
+    ck_assert_int_eq(tsc_sec_init(&p->sec, &c), TSC_SEC_OK);
+}
+
+/* One robot step; the peer hears the robot's frames and answers its challenges. */
+static void peer_step(peer_t *p)
+{
+    step();
+    for (size_t i = 0; i < rig.out.n_tx; i++) {
+        tsc_can_frame_t d;
+        (void)tsc_sec_rx(&p->sec, rig.now_us - PERIOD_US, &rig.out.tx[i], &d);
+    }
+    tsc_can_frame_t h[16];
+    size_t n = tsc_sec_poll(&p->sec, rig.now_us - PERIOD_US, h, 16);
+    for (size_t i = 0; i < n; i++) {
+        put(&h[i]);
+    }
+}
+
+static tsc_can_frame_t pose_of(uint8_t node, float x, float y, uint8_t counter)
+{
+    tsc_pose_msg_t m = {.x_m = x, .y_m = y, .theta_rad = 0.0f, .counter = counter};
+    tsc_can_frame_t f;
+    ck_assert_int_eq(tsc_pose_pack(&m, node, &f, NULL), TSC_CODEC_OK);
+    return f;
+}
+
+/* p's pose at (x, y), sealed, into w (and onto the bus when put_it). */
+static void peer_pose(peer_t *p, float x, float y, tsc_can_frame_t w[2], bool put_it)
+{
+    tsc_can_frame_t f = pose_of(PEER, x, y, p->pose_counter++);
+    ck_assert_int_eq(tsc_sec_seal(&p->sec, &f, w), 2);
+    if (put_it) {
+        put(&w[0]);
+        put(&w[1]);
+    }
+}
+
+/* Whether the neighbour table holds exactly PEER at (x, y). */
+static bool table_holds(float x, float y)
+{
+    const tsc_peers_t *t = &rig.node.peers;
+    return t->count == 1u && t->view[0].node == PEER && t->peer[0].x_m == x && t->peer[0].y_m == y;
+}
+
+/* Spoofed peer telemetry never enters the neighbour table, and never moves a real peer out
+ * of the robot's way: forged poses, statuses and heartbeats of every node id, replays of
+ * the peer's own earlier poses, flipped bits, and a peer under another fleet key. */
+START_TEST(spoofed_peer_telemetry)
+{
+    setup();
+    unsigned obeyed = 0, n = 0;
+    for (; n < 1500; n++) {
+        uint8_t node = (uint8_t)(1u + rnd() % 127u);
+        node = node == NODE ? PEER : node;
+        tsc_can_frame_t f;
+        if (n % 3u == 0u) {
+            f = pose_of(node, (float)((int)(rnd() % 1001u) - 500) * 0.01f, (float)((int)(rnd() % 1001u) - 500) * 0.01f,
+                        (uint8_t)rnd());
+        } else if (n % 3u == 1u) {
+            tsc_status_msg_t m = {.state = TSC_WIRE_STATE_TRACKING, .rho_m = 1.0f, .radius_m = 0.2f};
+            ck_assert_int_eq(tsc_status_pack(&m, node, &f, NULL), TSC_CODEC_OK);
+        } else {
+            tsc_robot_heartbeat_msg_t m = {.state = TSC_WIRE_STATE_TRACKING, .speed_m_s = 0.5f, .fw_major = 1};
+            ck_assert_int_eq(tsc_robot_heartbeat_pack(&m, node, &f, NULL), TSC_CODEC_OK);
+        }
+        tsc_can_frame_t a = random_auth(node);
+        put(&f);
+        put(&a);
+        if (n % 8u == 7u) {
+            while (rig.n_bus > 0) {
+                step();
+                obeyed |= rig.node.peers.count != 0u;
+            }
+        }
+    }
+    run_ms(50);
+    obeyed |= rig.node.peers.count != 0u;
+    report("forged peer telemetry", n, obeyed);
+
+    /* the real peer, in the robot's way at (0.6, 0); an earlier pose of it at (5, 5) recorded */
+    static peer_t peer;
+    peer_init(&peer, FLEET, 0x44);
+    tsc_can_frame_t far[2], near[2];
+    for (unsigned k = 0; k < 100 && rig.node.peers.count == 0u; k++) {
+        peer_pose(&peer, 5.0f, 5.0f, far, true);
+        for (unsigned j = 0; j < 10; j++) {
+            peer_step(&peer);
+        }
+    }
+    ck_assert(table_holds(5.0f, 5.0f));
+    peer_pose(&peer, 0.6f, 0.0f, near, true);
+    run_ms(30);
+    ck_assert(table_holds(0.6f, 0.0f));
+    obeyed = 0;
+    n = 0;
+    for (unsigned k = 0; k < 500; k++, n++) { /* the earlier pose replayed */
+        put(&far[0]);
+        put(&far[1]);
+        step();
+        obeyed |= !table_holds(0.6f, 0.0f);
+    }
+    for (unsigned k = 0; k < 500; k++, n++) { /* a fresh pose of it, a bit flipped on the way */
+        tsc_can_frame_t w[2];
+        peer_pose(&peer, 5.0f, 5.0f, w, false);
+        unsigned bit = rnd() % 128u;
+        tsc_can_frame_t *t = bit < 64u ? &w[0] : &w[1];
+        t->data[(bit % 64u) / 8u] ^= (uint8_t)(1u << (bit % 8u));
+        put(&w[0]);
+        put(&w[1]);
+        step();
+        obeyed |= !table_holds(0.6f, 0.0f);
+    }
+    report("replayed and corrupted peer poses", n, obeyed);
+
+    /* a peer of another fleet under the same node id */
+    uint8_t other[32];
+    memcpy(other, FLEET, 32);
+    other[5] ^= 0x10u;
+    static peer_t evil;
+    peer_init(&evil, other, 0x55);
+    obeyed = 0;
+    for (n = 0; n < 500; n++) {
+        tsc_can_frame_t w[2];
+        peer_pose(&evil, 5.0f, 5.0f, w, true);
+        peer_step(&evil);
+        obeyed |= !table_holds(0.6f, 0.0f);
+    }
+    report("peer poses under another fleet key", n, obeyed);
+}
+END_TEST
+
 static Suite *suite(void)
 {
     Suite *s = suite_create("node_sec");
@@ -503,6 +653,7 @@ static Suite *suite(void)
     tcase_add_test(t, flipped_bits_missing_and_late_authenticators);
     tcase_add_test(t, wrong_key);
     tcase_add_test(t, stop_latency_unchanged);
+    tcase_add_test(t, spoofed_peer_telemetry);
     suite_add_tcase(s, t);
     return s;
 }

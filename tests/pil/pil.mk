@@ -67,12 +67,17 @@ bench-mcu-reg: $(PIL_M4_REGCOST)
 BENCH_TARGETS += bench-mcu-reg
 
 ## bench-mcu-sec: instructions and estimated cycles on the Cortex-M4F build of verifying one frame
-## (tsc_sec_rx of the authenticator of a held command), refusing a forged one, and sealing one
+## (tsc_sec_rx of the authenticator of a held command), refusing a forged one (one MAC, and the worst
+## case: four), and sealing one
+# A step at the default 100 Hz reads up to 16 authenticators (tsc_node_rx_max): each may take a
+# 16th of the 10 ms period.
+SEC_FRAME_BUDGET_US := 625
 bench-mcu-sec: $(PIL_M4_SECCOST)
 	@mkdir -p $(PIL_OUT)
 	@$(call pil_qemu,$(PIL_M4_SECCOST),) -singlestep -d exec,nochain -D $(PIL_OUT)/seccost-exec.log
-	@$(PY) tests/pil/regcost.py $(PIL_M4_SECCOST) $(PIL_OUT)/seccost-exec.log verify_frame report
-	@$(PY) tests/pil/regcost.py $(PIL_M4_SECCOST) $(PIL_OUT)/seccost-exec.log refuse_frame report
-	@$(PY) tests/pil/regcost.py $(PIL_M4_SECCOST) $(PIL_OUT)/seccost-exec.log seal_frame report
+	@$(PY) tests/pil/regcost.py $(PIL_M4_SECCOST) $(PIL_OUT)/seccost-exec.log verify_frame warm $(SEC_FRAME_BUDGET_US)
+	@$(PY) tests/pil/regcost.py $(PIL_M4_SECCOST) $(PIL_OUT)/seccost-exec.log refuse_frame warm $(SEC_FRAME_BUDGET_US)
+	@$(PY) tests/pil/regcost.py $(PIL_M4_SECCOST) $(PIL_OUT)/seccost-exec.log refuse_worst warm $(SEC_FRAME_BUDGET_US)
+	@$(PY) tests/pil/regcost.py $(PIL_M4_SECCOST) $(PIL_OUT)/seccost-exec.log seal_frame warm $(SEC_FRAME_BUDGET_US)
 	@rm -f $(PIL_OUT)/seccost-exec.log
 BENCH_TARGETS += bench-mcu-sec

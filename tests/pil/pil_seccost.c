@@ -3,10 +3,12 @@
  *  - verify_frame: tsc_sec_rx of the TSC_AUTH that completes a held host command (a
  *    TSC_WAYPOINT under the robot's K_cmd: one keyed BLAKE2b-512 over the 23-byte MAC input,
  *    i.e. two compressions, the key block and the message block) and delivers it;
- *  - refuse_frame: the same with a forged authenticator (both host sessions tried, so two
- *    MACs: the attacker's worst case);
+ *  - refuse_frame: the same with a forged authenticator (one MAC: one host session known);
+ *  - refuse_worst: a forged authenticator after two held host commands, with two host
+ *    sessions known (the dispatcher and a second host program): TSC_SEC_HELD x
+ *    TSC_SEC_SESSIONS = 4 MACs, the most one received frame costs;
  *  - seal_frame: tsc_sec_seal of the robot's TSC_POSE (one MAC).
- * A host engine on the same image produces the frames and answers the robot's challenge. */
+ * Host engines on the same image produce the frames and answer the robot's challenge. */
 #include <stdio.h>
 #include <string.h>
 
@@ -16,8 +18,8 @@
 #define FRAMES 64u
 
 static tsc_sec_keys_t host_keys, robot_keys;
-static tsc_sec_peer_t host_peers[4], robot_peers[4];
-static tsc_sec_t host, robot;
+static tsc_sec_peer_t host_peers[4], host2_peers[4], robot_peers[4];
+static tsc_sec_t host, host2, robot;
 
 static void feed(tsc_sec_t *to, uint64_t t_us, const tsc_can_frame_t *f, size_t n)
 {
@@ -29,7 +31,7 @@ static void feed(tsc_sec_t *to, uint64_t t_us, const tsc_can_frame_t *f, size_t 
 
 /* Not inlined: each is the measured function; the counters keep the compiler from folding
  * the two alike ones into one. */
-static volatile unsigned verify_calls_g, refuse_calls_g;
+static volatile unsigned verify_calls_g, refuse_calls_g, worst_calls_g;
 
 __attribute__((noinline)) static int verify_frame(uint64_t t_us, const tsc_can_frame_t *auth)
 {
@@ -41,6 +43,13 @@ __attribute__((noinline)) static int verify_frame(uint64_t t_us, const tsc_can_f
 __attribute__((noinline)) static int refuse_frame(uint64_t t_us, const tsc_can_frame_t *auth)
 {
     refuse_calls_g++;
+    tsc_can_frame_t d;
+    return tsc_sec_rx(&robot, t_us, auth, &d);
+}
+
+__attribute__((noinline)) static int refuse_worst(uint64_t t_us, const tsc_can_frame_t *auth)
+{
+    worst_calls_g++;
     tsc_can_frame_t d;
     return tsc_sec_rx(&robot, t_us, auth, &d);
 }
@@ -61,9 +70,17 @@ int main(void)
         return 1;
     }
     tsc_sec_config_t hc = {.node = 0u, .keys = &host_keys, .seed = seed, .peers = host_peers, .n_peers = 4u};
+    if (tsc_sec_init(&host, &hc) != TSC_SEC_OK) {
+        return 1;
+    }
+    hc.peers = host2_peers;
     seed[0] = 0xA5u;
     tsc_sec_config_t rc = {.node = 3u, .keys = &robot_keys, .seed = seed, .peers = robot_peers, .n_peers = 4u};
-    if (tsc_sec_init(&host, &hc) != TSC_SEC_OK || tsc_sec_init(&robot, &rc) != TSC_SEC_OK) {
+    if (tsc_sec_init(&robot, &rc) != TSC_SEC_OK) {
+        return 1;
+    }
+    seed[0] = 0x77u;
+    if (tsc_sec_init(&host2, &hc) != TSC_SEC_OK) {
         return 1;
     }
     uint64_t t = 1000u;
@@ -71,14 +88,17 @@ int main(void)
         tsc_can_frame_t a[8], b[8];
         size_t na = tsc_sec_poll(&robot, t, a, 8u);
         feed(&host, t, a, na);
+        feed(&host2, t, a, na);
         size_t nb = tsc_sec_poll(&host, t, b, 8u);
+        feed(&robot, t, b, nb);
+        nb = tsc_sec_poll(&host2, t, b, 8u);
         feed(&robot, t, b, nb);
     }
     if (!tsc_sec_synced(&robot, 0u)) {
         printf("pil-seccost: the robot did not synchronise with the host\n");
         return 1;
     }
-    unsigned verified = 0u, refused = 0u, sealed = 0u;
+    unsigned verified = 0u, refused = 0u, worst = 0u, sealed = 0u;
     for (unsigned i = 0u; i < FRAMES; i++, t += 10000u) {
         tsc_waypoint_msg_t m = {.plan_epoch = 1u, .seq = (uint8_t)(i % 128u), .final = false,
                                 .x_m = 0.01f * (float)i, .y_m = -0.02f * (float)i};
@@ -95,6 +115,14 @@ int main(void)
         g[1].data[2 + i % 6u] ^= 0x10u; /* a forged MAC */
         feed(&robot, t, &g[0], 1u);
         refused += refuse_frame(t, &g[1]) == TSC_SEC_EMAC;
+        tsc_can_frame_t h1[2], h2[2];
+        if (tsc_sec_seal(&host, &f, h1) != 2 || tsc_sec_seal(&host2, &f, h2) != 2) {
+            return 1;
+        }
+        feed(&robot, t, &h1[0], 1u);
+        feed(&robot, t, &h2[0], 1u);
+        h2[1].data[2 + i % 6u] ^= 0x08u;
+        worst += refuse_worst(t, &h2[1]) == TSC_SEC_EMAC;
         tsc_pose_msg_t p = {.x_m = 0.1f * (float)i, .y_m = 0.2f, .theta_rad = 0.3f, .counter = (uint8_t)i};
         tsc_can_frame_t pf, out[2];
         if (tsc_pose_pack(&p, 3u, &pf, NULL) != TSC_CODEC_OK) {
@@ -102,6 +130,7 @@ int main(void)
         }
         sealed += seal_frame(&pf, out) == 2;
     }
-    printf("pil-seccost: %u of %u frames verified, %u forged refused, %u sealed\n", verified, FRAMES, refused, sealed);
-    return verified == FRAMES && refused == FRAMES && sealed == FRAMES ? 0 : 1;
+    printf("pil-seccost: %u of %u frames verified, %u forged refused, %u refused after two held (two sessions), "
+           "%u sealed\n", verified, FRAMES, refused, worst, sealed);
+    return verified == FRAMES && refused == FRAMES && worst == FRAMES && sealed == FRAMES ? 0 : 1;
 }

@@ -2,7 +2,7 @@
 """Cost of one function (tsc_reg_step by default) on the Cortex-M4F build, from QEMU's
 execution trace.
 
-usage: regcost.py ELF EXEC_LOG [FUNCTION [warm|cold|report]]
+usage: regcost.py ELF EXEC_LOG [FUNCTION [warm|cold|report [BUDGET_US]]]
 
 Exit status 1 when the worst call's estimate exceeds the budget: the zero-wait-state one
 (warm, the default: the loop's code stays in the ART cache at 100 Hz), the cold-cache one
@@ -24,7 +24,7 @@ it) and measured:
                 loop running every 10 ms)
   cold flash    the same plus 5 wait states (168 MHz) for every distinct 16-byte flash line the
                 call executes from: the worst case of an empty ART instruction cache
-The budget is 20 us at 168 MHz: 3360 cycles.
+The budget is 20 us at 168 MHz (3360 cycles) unless BUDGET_US gives another.
 """
 import collections
 import re
@@ -172,12 +172,18 @@ def measure(call, insns):
 
 
 def main(argv):
-    if len(argv) not in (3, 4, 5) or (len(argv) == 5 and argv[4] not in ("warm", "cold", "report")):
+    if len(argv) not in (3, 4, 5, 6) or (len(argv) >= 5 and argv[4] not in ("warm", "cold", "report")):
         print(__doc__, file=sys.stderr)
         return 2
     elf, log = argv[1], argv[2]
     func = argv[3] if len(argv) >= 4 else "tsc_reg_step"
-    check = argv[4] if len(argv) == 5 else "warm"
+    check = argv[4] if len(argv) >= 5 else "warm"
+    try:
+        budget_us = float(argv[5]) if len(argv) == 6 else BUDGET_CYCLES / 168.0
+    except ValueError:
+        print(f"regcost: BUDGET_US '{argv[5]}' is not a number", file=sys.stderr)
+        return 2
+    budget = budget_us * 168.0
     insns, funcs = disassemble(elf)
     entry = next((a for a, n in funcs if n == func), None)
     if entry is None:
@@ -202,13 +208,13 @@ def main(argv):
           f"mean {statistics.mean(n_cyc):.0f}, max {max(n_cyc)}")
     print(f"  with a cold ART cache (5 wait states per 16-byte line, up to {max(r[3] for r in rows)} lines): "
           f"max {max(n_cold)}")
-    print(f"  budget 20 us at 168 MHz = {BUDGET_CYCLES} cycles: worst estimate {max(n_cyc) / BUDGET_CYCLES:.2f}x "
-          f"of it ({max(n_cyc) / 168.0:.1f} us), cold worst {max(n_cold) / BUDGET_CYCLES:.2f}x "
-          f"({max(n_cold) / 168.0:.1f} us)")
+    print(f"  budget {budget_us:g} us at 168 MHz = {budget:.0f} cycles: median {statistics.median(n_cyc) / budget:.2f}x, "
+          f"worst estimate {max(n_cyc) / budget:.2f}x of it ({max(n_cyc) / 168.0:.1f} us), "
+          f"cold worst {max(n_cold) / budget:.2f}x ({max(n_cold) / 168.0:.1f} us)")
     print("  worst call, instructions by function: " +
           ", ".join(f"{name} {count}" for name, count in by_func.most_common()))
     worst = {"warm": max(n_cyc), "cold": max(n_cold), "report": 0}[check]
-    return 0 if worst <= BUDGET_CYCLES else 1
+    return 0 if worst <= budget else 1
 
 
 if __name__ == "__main__":

@@ -522,8 +522,10 @@ static int verify_one(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *he
 
 /* The authenticator a of one of p's held frames, newest first. The one it verifies is
  * delivered and released with every frame held after it (frames a sender cannot have sent
- * between a frame and its authenticator: injected); when it verifies none, the newest is
- * refused and the older stays held for its own authenticator. */
+ * between a frame and its authenticator: injected). An authenticator that verifies none is
+ * refused and releases nothing: the real frame among those held may still get its own (a
+ * forged frame held instead is refused when its wait runs out or a newer frame pushes it
+ * out). Late, or from a sender whose freshness is unknown: the newest is refused. */
 static int verify_held(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *a, tsc_can_frame_t *deliver)
 {
     int first = 0;
@@ -549,7 +551,7 @@ static int verify_held(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *a
             }
         }
     }
-    for (size_t k = 0u; k < TSC_SEC_HELD; k++) {
+    for (size_t k = 0u; first != TSC_SEC_EMAC && k < TSC_SEC_HELD; k++) {
         if (p->held[k].used) {
             p->held[k].used = false; /* the newest: refused below */
             break;

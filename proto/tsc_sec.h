@@ -14,8 +14,9 @@
  * counter above the last one it accepted from X in that session. F waits at most hold_ms for
  * it (a late authenticator is refused); the receiver holds the last TSC_SEC_HELD covered
  * frames of X and tries the authenticator on the newest first, so one frame injected between
- * F and its authenticator costs a MAC but displaces nothing; an older held frame is refused
- * when its authenticator did not come (missing).
+ * F and its authenticator costs a MAC but displaces nothing, and an authenticator that
+ * verifies none releases nothing; a held frame is refused when its authenticator did not
+ * come in time or a newer frame pushes it out (missing).
  *
  * Freshness re-synchronisation. A receiver that cannot verify a sender (it has just started,
  * or the sender restarted with a new session) sends TSC_AUTH_CHALLENGE with a fresh 56-bit

@@ -114,6 +114,12 @@ def test_engine_handshake_replay_and_tamper():
                           is_extended_id=False)
     assert _deliver(robot, [flipped, w[1]], 1.2) == []
     assert robot.stats["refused_mac"] == 2
+    # neither an injected frame nor a forged authenticator between a frame and its own
+    # displaces it (two held per sender; a bad MAC releases nothing)
+    w = host.seal(_waypoint(2))
+    forged = can.Message(arbitration_id=w[1].arbitration_id, data=bytes(w[1].data[:7]) + bytes([w[1].data[7] ^ 4]),
+                         is_extended_id=False)
+    assert _deliver(robot, [w[0], _waypoint(9), forged, w[1]], 1.3) == [w[0]]
 
 
 def test_python_host_verifies_with_the_c_vectors_keys():

@@ -552,7 +552,8 @@ static void peer_pose(peer_t *p, float x, float y, tsc_can_frame_t w[2], bool pu
 static bool table_holds(float x, float y)
 {
     const tsc_peers_t *t = &rig.node.peers;
-    return t->count == 1u && t->view[0].node == PEER && t->peer[0].x_m == x && t->peer[0].y_m == y;
+    return t->count == 1u && t->view[0].node == PEER && t->peer[0].x_m == x && t->peer[0].y_m == y &&
+           t->peer[0].theta_rad == 0.0f;
 }
 
 /* Spoofed peer telemetry never enters the neighbour table, and never moves a real peer out
@@ -614,7 +615,7 @@ START_TEST(spoofed_peer_telemetry)
     }
     for (unsigned k = 0; k < 500; k++, n++) { /* a fresh pose of it, a bit flipped on the way */
         tsc_can_frame_t w[2];
-        peer_pose(&peer, 5.0f, 5.0f, w, false);
+        peer_pose(&peer, 0.6f, 0.0f, w, false); /* where it is: only a corrupted one could move it */
         unsigned bit = rnd() % 128u;
         tsc_can_frame_t *t = bit < 64u ? &w[0] : &w[1];
         t->data[(bit % 64u) / 8u] ^= (uint8_t)(1u << (bit % 8u));

@@ -314,16 +314,21 @@ START_TEST(engine_refuses_tampering)
         t += 10000;
     }
     ck_assert_uint_eq(delivered, 0);
+    /* a bad MAC released nothing: the frames it failed on are refused when their wait ends */
+    tsc_can_frame_t none[8];
+    uint32_t noauth = robot.sec.stats.refused_noauth;
+    t += 300000u;
+    (void)tsc_sec_poll(&robot.sec, t, none, 8);
+    ck_assert_uint_eq(robot.sec.stats.refused_noauth, noauth + TSC_SEC_HELD);
     /* a missing authenticator: the newer frame still verifies; the older is refused once
      * its wait is over */
     tsc_can_frame_t a = waypoint(3, 2, 0), b = waypoint(3, 2, 1), wa[2], wb[2];
     seal(&host, &a, wa);
     seal(&host, &b, wb);
-    uint32_t noauth = robot.sec.stats.refused_noauth;
+    noauth = robot.sec.stats.refused_noauth;
     ck_assert_int_eq(feed(&robot, t, wa, 1, NULL), 0);
     ck_assert_int_eq(feed(&robot, t, wb, 1, NULL), 0);
     ck_assert_int_eq(feed(&robot, t, &wb[1], 1, NULL), 1);
-    tsc_can_frame_t none[8];
     (void)tsc_sec_poll(&robot.sec, t + (TSC_SEC_DEFAULT_HOLD_MS + 1u) * 1000u, none, 8);
     ck_assert_uint_eq(robot.sec.stats.refused_noauth, noauth + 1u);
     t += 300000u;
@@ -332,6 +337,14 @@ START_TEST(engine_refuses_tampering)
     tsc_can_frame_t forged = waypoint(3, 9, 9), d;
     ck_assert_int_eq(feed(&robot, t, wa, 1, NULL), 0);
     ck_assert_int_eq(feed(&robot, t, &forged, 1, NULL), 0);
+    ck_assert_int_eq(feed(&robot, t, &wa[1], 1, &d), 1);
+    ck_assert_mem_eq(&d, &a, sizeof a);
+    /* nor does a forged authenticator between a frame and its own */
+    seal(&host, &a, wa);
+    tsc_can_frame_t bogus = wa[1], none2;
+    bogus.data[5] ^= 0x40u;
+    ck_assert_int_eq(feed(&robot, t, wa, 1, NULL), 0);
+    ck_assert_int_eq(tsc_sec_rx(&robot.sec, t, &bogus, &none2), TSC_SEC_EMAC);
     ck_assert_int_eq(feed(&robot, t, &wa[1], 1, &d), 1);
     ck_assert_mem_eq(&d, &a, sizeof a);
     /* a late authenticator */

@@ -310,7 +310,8 @@ class Engine:
                 first = v
                 if v.refused.startswith(("late", "sender not")):
                     break
-        p.held.pop(0)
+        if not first.refused.startswith("bad MAC"):
+            p.held.pop(0)  # late, or nobody's freshness: the newest goes; a bad MAC releases nothing
         self._count(first)
         return first
 

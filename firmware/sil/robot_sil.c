@@ -149,7 +149,7 @@ static int parse_options(int argc, char **argv, options_t *o)
         {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
     o->speed = 0.2;
-    o->radius_m = TSC_SAFETY_DEFAULT_RADIUS_M;
+    o->radius_m = (double)TSC_SAFETY_DEFAULT_RADIUS_M;
     o->profile = TSC_PROFILE_KOBUKI;
     o->omega_max = 3.14159265358979;
     o->loop_hz = 100u;
@@ -168,7 +168,7 @@ static int parse_options(int argc, char **argv, options_t *o)
         case 'p': if (parse_pose(optarg, o)) return 2; break;
         case 'v': if (parse_double("--speed", optarg, 0.001, 2.0, &o->speed)) return 2; break;
         case 'r':
-            if (parse_double("--radius-m", optarg, TSC_SAFETY_RADIUS_MIN_M, TSC_SAFETY_RADIUS_MAX_M, &o->radius_m)) {
+            if (parse_double("--radius-m", optarg, (double)TSC_SAFETY_RADIUS_MIN_M, (double)TSC_SAFETY_RADIUS_MAX_M, &o->radius_m)) {
                 return 2;
             }
             break;

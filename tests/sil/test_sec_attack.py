@@ -179,6 +179,14 @@ def send_and_wait(host, obs, msg, name, timeout=20.0):
     return None
 
 
+def host_still_obeyed(host, obs, epoch, x_m):
+    """The real host's waypoint is still taken after an attack; then the host leaves."""
+    ans = send_and_wait(host, obs, frame("TSC_WAYPOINT", dict(PlanEpoch=epoch, Seq=0, Final=1, X_m=x_m, Y_m=0.0), NODE),
+                        "TSC_WAYPOINT_ACK")
+    assert ans is not None and ans["Result"] == 0, ans
+    host.shutdown()
+
+
 @pytest.fixture(scope="module")
 def keys():
     return sec.derive(sec.load_key(KEY), 0)
@@ -291,10 +299,7 @@ def test_attacks_on_an_idle_robot(keys):
         assert diag and diag["FramesRefused"] >= min(65535, sum(r["attempts"] for r in RESULTS.values()) // 2), diag
         host.recv(0.1)
         # still the real host's: a legitimate waypoint is taken
-        ans = send_and_wait(host, obs, frame("TSC_WAYPOINT", dict(PlanEpoch=6, Seq=0, Final=1, X_m=0.0, Y_m=0.0), NODE),
-                            "TSC_WAYPOINT_ACK")
-        assert ans is not None and ans["Result"] == 0, ans
-        host.shutdown()
+        host_still_obeyed(host, obs, 6, 0.0)
     finally:
         stop_robot(robot)
 
@@ -319,10 +324,7 @@ def test_attacks_on_an_idle_robot(keys):
             time.sleep(0.005)
         obeyed += judge(obs, before, t0)
         record("replays after a restart (before and after re-sync)", 2 * n, obeyed)
-        ans = send_and_wait(host, obs, frame("TSC_WAYPOINT", dict(PlanEpoch=1, Seq=0, Final=1, X_m=0.2, Y_m=0), NODE),
-                            "TSC_WAYPOINT_ACK")
-        assert ans is not None and ans["Result"] == 0, ans
-        host.shutdown()
+        host_still_obeyed(host, obs, 1, 0.2)
     finally:
         stop_robot(robot)
         attacker.shutdown()

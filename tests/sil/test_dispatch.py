@@ -456,7 +456,8 @@ def test_clients_change_while_running_then_sigint_stops_the_fleet():
 # ---- refusals -------------------------------------------------------------------------------------
 
 def run_dispatch(args, timeout=30):
-    return subprocess.run([str(DISPATCH)] + args, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([str(DISPATCH)] + args + ["--key-file", str(KEY)], capture_output=True, text=True,
+                          timeout=timeout)
 
 
 def test_bad_clients_file_is_refused():

@@ -25,7 +25,7 @@ ON_S = OFF_S = 1.5
 MARGIN_S = 0.1  # samples this close to a switch are left out
 JUNK = ["--seed", "5", "--junk-rate", str(fl.HALF_BUS_FRAMES_S), "--junk-side", "robot", "--junk-nodes", "1-8",
         "--junk-on-ms", str(int(ON_S * 1000)), "--junk-off-ms", str(int(OFF_S * 1000))]
-RUN_S = 40  # simulated seconds of dispatching (10 s wall): junk moves the robots (see RELIABILITY.md)
+RUN_S = 40  # simulated seconds of dispatching (10 s wall)
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@
  *     decodes with the codec; the first step announces with a heartbeat in State BOOT;
  *   - every command frame addressed to the node among the first tsc_node_rx_max of the step
  *     gets exactly one answer (TSC_ACK or TSC_WAYPOINT_ACK), as tsc_node.h promises;
- *   - the base command: v is 0 or the configured speed (or, on the Kobuki's final-leg braking
+ *   - the base command: v is 0 or the configured speed (or, slowed by the safety filter or on the Kobuki's final-leg braking
  *     ramp, between them), |omega| <= the profile's omega_max at that v (the wheel limit),
  *     both 0 outside TRACKING, on a base event, after base_timeout_ms without a base sample
  *     and after heartbeat_timeout_ms without a host heartbeat once the watchdog is armed;
@@ -307,9 +307,10 @@ static void check_command(const tsc_node_view_t *v, bool base_event)
     const float w_max = tsc_reg_omega_max_rad_s(cfg->reg.profile, vel > 0.0f ? vel : speed,
                                                 cfg->reg.omega_max_rad_s);
     FUZZ_CHECK(isfinite(vel) && isfinite(w), "command v %g omega %g", (double)vel, (double)w);
-    FUZZ_CHECK(vel == 0.0f || vel == speed || (braking && vel > 0.0f && vel < speed),
-               "v %.9g, configured %.9g%s", (double)vel, (double)speed,
-               braking ? " (braking)" : "");
+    /* ... and the safety filter slows it for a peer (v->avoiding) */
+    const bool slowed = (braking || v->avoiding) && vel > 0.0f && vel < speed;
+    FUZZ_CHECK(vel == 0.0f || vel == speed || slowed, "v %.9g, configured %.9g%s", (double)vel, (double)speed,
+               braking ? " (braking)" : (v->avoiding ? " (avoiding)" : ""));
     FUZZ_CHECK(fabsf(w) <= w_max, "|omega| %.9g > omega_max %.9g at v %.9g", (double)w,
                (double)w_max, (double)vel);
     const bool moving = vel != 0.0f || w != 0.0f;

@@ -172,7 +172,8 @@ static void check_typed(const tsc_codec_msg_t *m, const tsc_can_frame_t *f, int 
     } else if (m == &tsc_host_heartbeat_desc) {
         BROADCAST(tsc_host_heartbeat_msg_t, tsc_host_heartbeat,
                   same_u(msg_.plan_epoch, v[0]) && same_u(msg_.counter, v[1]) &&
-                      same_u(msg_.host_state, v[2]) && same_u(msg_.gone_node, v[3]));
+                      same_u(msg_.host_state, v[2]) && same_u(msg_.insecure, v[3]) &&
+                      same_u(msg_.gone_node, v[4]));
     } else if (m == &tsc_pose_fix_desc) {
         PER_NODE(tsc_pose_fix_msg_t, tsc_pose_fix,
                  msg_.x_m == v[0] && msg_.y_m == v[1] && msg_.theta_rad == v[2] &&
@@ -198,7 +199,8 @@ static void check_typed(const tsc_codec_msg_t *m, const tsc_can_frame_t *f, int 
     } else if (m == &tsc_ack_desc) {
         PER_NODE(tsc_ack_msg_t, tsc_ack,
                  same_u(msg_.function, v[0]) && same_u(msg_.page, v[1]) &&
-                     same_u(msg_.result, v[2]) && same_u(msg_.bad_signal, v[3]));
+                     same_u(msg_.result, v[2]) && same_u(msg_.bad_signal, v[3]) &&
+                     same_u(msg_.counter, v[4]));
     } else if (m == &tsc_status_desc) {
         PER_NODE(tsc_status_msg_t, tsc_status,
                  same_u(msg_.state, v[0]) && same_u(msg_.saturated, v[1]) &&
@@ -217,13 +219,25 @@ static void check_typed(const tsc_codec_msg_t *m, const tsc_can_frame_t *f, int 
                      same_u(msg_.can_state, v[2]) && same_u(msg_.bus_off_count, v[3]) &&
                      same_u(msg_.frames_refused, v[4]) && same_u(msg_.base_bytes_dropped, v[5]) &&
                      same_u(msg_.loop_overruns, v[6]));
+    } else if (m == &tsc_auth_desc) {
+        PER_NODE(tsc_auth_msg_t, tsc_auth,
+                 same_u(msg_.counter, v[0]) && same_u(msg_.mac0, v[1]) && same_u(msg_.mac1, v[2]) &&
+                     same_u(msg_.mac2, v[3]));
+    } else if (m == &tsc_auth_challenge_desc) {
+        PER_NODE(tsc_auth_challenge_msg_t, tsc_auth_challenge,
+                 same_u(msg_.target, v[0]) && same_u(msg_.nonce0, v[1]) && same_u(msg_.nonce1, v[2]) &&
+                     same_u(msg_.nonce2, v[3]) && same_u(msg_.nonce3, v[4]));
+    } else if (m == &tsc_auth_sync_desc) {
+        PER_NODE(tsc_auth_sync_msg_t, tsc_auth_sync,
+                 same_u(msg_.session_lo, v[0]) && same_u(msg_.session_hi, v[1]) &&
+                     same_u(msg_.counter_lo, v[2]) && same_u(msg_.counter_hi, v[3]));
     } else {
         FUZZ_CHECK(m == &tsc_robot_heartbeat_desc, "%s: no typed check", m->name);
         PER_NODE(tsc_robot_heartbeat_msg_t, tsc_robot_heartbeat,
                  same_u(msg_.state, v[0]) && same_u(msg_.profile, v[1]) &&
-                     same_u(msg_.fw_major, v[2]) && same_u(msg_.fw_minor, v[3]) &&
-                     msg_.speed_m_s == v[4] && same_u(msg_.plan_epoch, v[5]) &&
-                     same_u(msg_.counter, v[6]));
+                     same_u(msg_.insecure, v[2]) && same_u(msg_.fw_major, v[3]) &&
+                     same_u(msg_.fw_minor, v[4]) && msg_.speed_m_s == v[5] &&
+                     same_u(msg_.plan_epoch, v[6]) && same_u(msg_.counter, v[7]));
     }
 }
 

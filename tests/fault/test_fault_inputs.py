@@ -242,11 +242,12 @@ def test_bridge_junk_is_the_same_for_a_seed():
 
 def host_commands():
     """(argv with every signal at its minimum, signal, message) for each option tsc-send derives
-    from the DBC: one subcommand per HOST message (TSC_CONFIG: per page)."""
+    from the DBC: one subcommand per HOST message (TSC_CONFIG: per page), the authentication
+    frames excepted (--key-file makes those)."""
     from tsc_tools import names, proto
     out = []
     for msg in proto.database().messages:
-        if "HOST" not in msg.senders:
+        if "HOST" not in msg.senders or msg.name.startswith("TSC_AUTH"):
             continue
         sel = next((s for s in msg.signals if s.is_multiplexer), None)
         plain = [s for s in msg.signals if not s.is_multiplexer and not s.multiplexer_ids]

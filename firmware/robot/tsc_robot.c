@@ -48,8 +48,9 @@ int tsc_robot_set_base(tsc_robot_t *r, const tsc_robot_base_config_t *c)
 
 static size_t take_frames(tsc_robot_t *r, const tsc_port_t *port)
 {
+    const size_t max = tsc_node_rx_max(&r->node);
     size_t n = 0u;
-    while (n < TSC_NODE_RX_MAX) {
+    while (n < max) {
         int rc = port->can_recv(port->can_ctx, &r->rx[n]);
         if (rc <= 0) {
             r->port_errors += rc < 0 ? 1u : 0u;

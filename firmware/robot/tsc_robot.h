@@ -1,6 +1,6 @@
 /* The robot loop body: one tick of node + Kobuki base driver over a port.
  *
- * Per tick: drain up to TSC_NODE_RX_MAX received frames, read and parse what the base sent
+ * Per tick: drain up to tsc_node_rx_max received frames, read and parse what the base sent
  * (at most TSC_ROBOT_BASE_READ_MAX bytes), step the node, send its frames, and, when a base
  * command is due, write the node's command as one Kobuki base-control packet. Shared by every
  * target's main (Linux SIL and Kobuki-on-serial, STM32); no OS calls, no heap, bounded work.

@@ -18,6 +18,7 @@
 #include "core/tsc_safety.h"
 #include "robot/tsc_robot.h"
 #include "sil/tsc_plant.h"
+#include "tsc_keyfile.h"
 #include "tsc_proto.h"
 
 #define PROG "tsc-robot-sil"
@@ -44,6 +45,8 @@ typedef struct {
     double gyro_noise;
     double radius_m;
     int quiet;
+    const char *key_file;
+    int insecure;
 } options_t;
 
 static volatile sig_atomic_t stop_requested;
@@ -80,6 +83,9 @@ static void usage(FILE *out)
             "  --duration S         stop after S seconds of simulated time (default: run until\n"
             "                       SIGINT or SIGTERM)\n"
             "  --seed N --noise F --slip F --gyro-noise RAD   plant disturbances (default none)\n"
+            "  --key-file FILE      the fleet key (64 hex digits): commands are authenticated\n"
+            "  --insecure           run without a key: obey unauthenticated commands (announced\n"
+            "                       on the bus); one of --key-file and --insecure is required\n"
             "  --quiet              no start-up line on stderr\n");
 }
 
@@ -127,6 +133,7 @@ static int parse_options(int argc, char **argv, options_t *o)
         {"seed", required_argument, NULL, 'S'},      {"noise", required_argument, NULL, 'N'},
         {"slip", required_argument, NULL, 'L'},      {"gyro-noise", required_argument, NULL, 'G'},
         {"quiet", no_argument, NULL, 'q'},           {"help", no_argument, NULL, 'h'},
+        {"key-file", required_argument, NULL, 'K'},  {"insecure", no_argument, NULL, 'I'},
         {"radius-m", required_argument, NULL, 'r'},
         {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
@@ -189,6 +196,8 @@ static int parse_options(int argc, char **argv, options_t *o)
         case 'L': if (tsc_cli_option_number(PROG, "--slip", optarg, 0.0, 0.5, NULL, &o->slip)) return 2; break;
         case 'G': if (tsc_cli_option_number(PROG, "--gyro-noise", optarg, 0.0, 1.0, NULL, &o->gyro_noise)) return 2; break;
         case 'q': o->quiet = 1; break;
+        case 'K': o->key_file = optarg; break;
+        case 'I': o->insecure = 1; break;
         case 'h': usage(stdout); exit(0);
         default:
             if (optopt != 0) {
@@ -205,6 +214,12 @@ static int parse_options(int argc, char **argv, options_t *o)
     }
     if (o->node_id == 0u) {
         return fail("%s", "--node N is required (see --help)");
+    }
+    if (o->key_file == NULL && !o->insecure) {
+        return fail("%s", "no fleet key: give --key-file FILE, or --insecure to obey unauthenticated commands");
+    }
+    if (o->key_file != NULL && o->insecure) {
+        return fail("%s", "--key-file and --insecure exclude each other");
     }
     if (o->base == BASE_SERIAL && o->speedup != 1.0) {
         return fail("--speedup must be 1 with a real base on %s", o->serial_path);
@@ -411,6 +426,16 @@ int main(int argc, char **argv)
     static tsc_robot_t robot;
     tsc_node_config_t cfg;
     node_config(&o, &cfg);
+    static tsc_sec_keys_t keys;
+    char kerr[512];
+    if (o.key_file != NULL) {
+        if (tsc_keyfile_load(o.key_file, (uint8_t)o.node_id, &keys, kerr, sizeof kerr) != TSC_KEYFILE_OK ||
+            tsc_keyfile_random(cfg.sec_seed, sizeof cfg.sec_seed, kerr, sizeof kerr) != TSC_KEYFILE_OK) {
+            fprintf(stderr, PROG ": --key-file: %s\n", kerr);
+            return 2;
+        }
+        cfg.keys = &keys;
+    }
     uint8_t reason = tsc_robot_init(&robot, &cfg);
     if (reason != TSC_WIRE_RESULT_OK) {
         fprintf(stderr, PROG ": configuration refused: %s (check --speed, --profile, --omega-max, --loop-hz)\n",
@@ -488,9 +513,10 @@ int main(int argc, char **argv)
         fprintf(traj, "t,x,y,theta,state,alpha,rho,omega,wall_s\n");
     }
     if (!o.quiet) {
-        fprintf(stderr, PROG ": node %u on %s, %s at %.3f m/s, %u Hz, speed-up %g, base %s\n", o.node_id, o.can,
+        fprintf(stderr, PROG ": node %u on %s, %s at %.3f m/s, %u Hz, speed-up %g, base %s, %s\n", o.node_id, o.can,
                 o.profile == TSC_PROFILE_KOBUKI ? "kobuki" : "unicycle", o.speed, o.loop_hz, o.speedup,
-                o.base == BASE_PIPE ? "pipe" : (o.base == BASE_PTY ? "pty" : o.serial_path));
+                o.base == BASE_PIPE ? "pipe" : (o.base == BASE_PTY ? "pty" : o.serial_path),
+                o.insecure ? "INSECURE (no key: unauthenticated commands are obeyed)" : "authenticated");
     }
 
     double wall0 = mono_s();
@@ -547,6 +573,12 @@ int main(int argc, char **argv)
                 o.node_id, t_end_s, tsc_wire_state_name((unsigned)v.state), can.rx_frames, can.tx_frames,
                 v.frames_refused, robot.can_tx_dropped, robot.loop_overruns, robot.base_cmds,
                 t_end_s > 0.0 ? robot.base_cmds / t_end_s : 0.0, can.rx_dropped);
+        if (v.secure) {
+            fprintf(stderr, PROG ": node %u authentication: %u verified; refused %u bad MAC, %u no authenticator, "
+                            "%u unsynchronised, %u no room; %u challenges sent, %u syncs taken, %u sent\n",
+                    o.node_id, v.sec.verified, v.sec.refused_mac, v.sec.refused_noauth, v.sec.refused_unsynced,
+                    v.sec.refused_full, v.sec.challenges_sent, v.sec.syncs_taken, v.sec.syncs_sent);
+        }
     }
     tsc_can_linux_close(&can);
     return 0;

@@ -8,7 +8,7 @@
  * planning jobs. What is simulated:
  *  - The bus: a frame sent by anyone reaches every other station at once (no arbitration
  *    delay, no loss, no error frames). The host takes a frame when it is sent; a robot at its
- *    next loop tick (TSC_NODE_RX_MAX per tick; the rest waits in its inbox).
+ *    next loop tick (tsc_node_rx_max per tick; the rest waits in its inbox).
  *  - The clock: one simulated microsecond counter. The robots tick every loop period from
  *    t = 0, in node order (later by the pauses a stall setting draws); the host runs at every frame, whenever the core is due
  *    (out.next_due_us, at least every TSC_HOST_HEARTBEAT_PERIOD_MS) and when a planning job
@@ -105,6 +105,11 @@ typedef struct {
     /* the fraction of TSC_POSE frames that reach no other robot (seeded by plant_seed), as a
      * lossy bridge between them would drop them */
     double pose_loss;
+    /* authentication (tsc_sec.h): every frame sealed and verified as on a real bus, with the
+     * keys derived from fleet_key; seeds are fixed by plant_seed and the node id, so a run
+     * stays deterministic */
+    bool authenticate;
+    uint8_t fleet_key[32];
 } tsc_sim_config_t;
 
 /* One ground-truth sample. */

@@ -13,6 +13,15 @@ CAN=vcan0
 SPEEDUP=4
 LOOP_HZ=25
 TIMING=(--speedup $SPEEDUP --loop-hz $LOOP_HZ --watchdog-ms 2000 --lost-timeout 3)
+# Every run authenticates with a throwaway fleet key; `--insecure` (TSC_DEMO_INSECURE=1 make
+# demo) runs without one, to compare.
+if [ "${2:-}" = --insecure ]; then
+    AUTH=(--insecure)
+else
+    KEY=$OUT/fleet.key
+    [ -f "$KEY" ] || .venv/bin/tsc-key generate "$KEY" || exit 1
+    AUTH=(--key-file "$KEY")
+fi
 
 run() { # NAME SCENARIO PROFILE MODE TITLE
     local name=$1 scen=$2 profile=$3 mode=$4 title=$5 dir=$OUT/$1 pids=() id x y th v rc
@@ -20,12 +29,12 @@ run() { # NAME SCENARIO PROFILE MODE TITLE
     while IFS=, read -r id x y th v; do
         build/firmware/tsc-robot-sil --can $CAN --node "$id" --pose "$x,$y,$th" --speed "$v" --profile "$profile" \
             --omega-max 3.14159 --speedup $SPEEDUP --loop-hz $LOOP_HZ --traj "$dir/robot$id.csv" \
-            2>>"$dir/robots.log" &
+            "${AUTH[@]}" 2>>"$dir/robots.log" &
         pids+=($!)
     done < <(tail -n +2 "$SCEN/$scen-robots.csv")
     build/host/tsc-dispatch --can $CAN --clients "$SCEN/$scen-clients.csv" --robots-file "$SCEN/$scen-robots.csv" \
         --robots ${#pids[@]} --mode "$mode" --profile "$profile" "${TIMING[@]}" --until-deployed --timeout 300 \
-        --scenario "$title" --log "$dir" --quiet 2>"$dir/dispatch.log"
+        --scenario "$title" --log "$dir" "${AUTH[@]}" --quiet 2>"$dir/dispatch.log"
     rc=$?
     kill -INT "${pids[@]}" 2>/dev/null
     wait "${pids[@]}"

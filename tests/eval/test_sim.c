@@ -79,8 +79,8 @@ START_TEST(rig_counts_a_full_inbox)
     }
     ck_assert(!tsc_sim_rig_deliver(&rig, &f));
     ck_assert_uint_eq(rig.inbox_dropped, 1u);
-    tsc_sim_rig_tick(&rig); /* the node takes TSC_NODE_RX_MAX per tick */
-    ck_assert_uint_eq(rig.in_len, TSC_SIM_INBOX_MAX - TSC_NODE_RX_MAX);
+    tsc_sim_rig_tick(&rig); /* the node (no keys) takes TSC_NODE_RX_MSGS per tick */
+    ck_assert_uint_eq(rig.in_len, TSC_SIM_INBOX_MAX - TSC_NODE_RX_MSGS);
 }
 END_TEST
 

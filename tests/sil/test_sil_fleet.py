@@ -60,7 +60,7 @@ class Host:
         self.refused = []
         self.lock = threading.Lock()
         self.stop = threading.Event()
-        fid, data = proto.encode("TSC_HOST_HEARTBEAT", dict(PlanEpoch=EPOCH, Counter=0, HostState=2, GoneNode=0))
+        fid, data = proto.encode("TSC_HOST_HEARTBEAT", dict(PlanEpoch=EPOCH, Counter=0, HostState=2, GoneNode=0, Insecure=0))
         period = proto.message("TSC_HOST_HEARTBEAT").cycle_time / 1000.0 / SPEEDUP
         self.heartbeat = bus.send_periodic(can.Message(arbitration_id=fid, data=data, is_extended_id=False), period)
         self.thread = threading.Thread(target=self._receive, daemon=True)
@@ -134,7 +134,7 @@ def run():
             record["traj"][node] = traj
             robots[node] = subprocess.Popen(
                 [str(ROBOT), "--can", CHANNEL, "--node", str(node), "--pose", "%g,%g,%g" % pose,
-                 "--speedup", str(SPEEDUP), "--traj", str(traj), "--traj-period", "0.05", "--quiet"],
+                 "--speedup", str(SPEEDUP), "--traj", str(traj), "--traj-period", "0.05", "--quiet", "--insecure"],
                 stderr=subprocess.PIPE, text=True)
         # 1. Every robot announces itself (State BOOT first), then goes IDLE.
         assert host.wait_for(lambda: all(host.seen("TSC_ROBOT_HEARTBEAT", n) for n in FLEET), 10.0), \
@@ -193,6 +193,7 @@ def test_every_robot_announces_itself_in_boot(run):
     for node, hb in run["first_heartbeat"].items():
         assert hb["State"] == 0, f"robot {node} first heartbeat in state {hb['State']}"
         assert hb["FwMajor"] >= 1
+        assert hb["Insecure"] == 1  # started --insecure: it says so on the bus
 
 
 def test_configuration_is_acknowledged_and_bad_values_refused(run):

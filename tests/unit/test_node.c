@@ -25,7 +25,7 @@ typedef struct {
     bool base_alive;
     bool base_event;
     tsc_health_t health;    /* what the port and driver report */
-    tsc_can_frame_t rx[32];
+    tsc_can_frame_t rx[2 * TSC_NODE_RX_MAX];
     size_t n_rx;
 } rig_t;
 
@@ -50,7 +50,7 @@ static void rig_default(void)
 
 static void queue_rx(const tsc_can_frame_t *f)
 {
-    ck_assert_uint_lt(rig.n_rx, 32u);
+    ck_assert_uint_lt(rig.n_rx, 2u * TSC_NODE_RX_MAX);
     rig.rx[rig.n_rx++] = *f;
 }
 
@@ -860,12 +860,12 @@ END_TEST
 START_TEST(rx_burst_is_bounded)
 {
     rig_ready();
-    for (int i = 0; i < 30; i++) {
+    for (int i = 0; i < (int)TSC_NODE_RX_MAX + 14; i++) {
         send_waypoint(1, (uint8_t)i, false, 1.0f, 0.0f);
     }
     rig_step();
     ck_assert_uint_le(rig.out.n_tx, TSC_NODE_TX_MAX);
-    ck_assert_uint_eq(count_sent(&tsc_waypoint_ack_desc), TSC_NODE_RX_MAX);
+    ck_assert_uint_eq(count_sent(&tsc_waypoint_ack_desc), TSC_NODE_RX_MSGS); /* no keys: 16 a step */
 }
 END_TEST
 

@@ -28,19 +28,22 @@
 #define MSG_CONFIRM 0x800 /* Linux: set on frames this socket sent itself */
 #endif
 
-static void add_filter(struct can_filter *f, size_t *n, uint32_t id)
+static void add_filter_mask(struct can_filter *f, size_t *n, uint32_t id, uint32_t id_mask)
 {
     f[*n].can_id = id;
-    f[*n].can_mask = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG; /* exact id, data frames only */
+    f[*n].can_mask = id_mask | CAN_EFF_FLAG | CAN_RTR_FLAG; /* data frames only */
     (*n)++;
+}
+
+static void add_filter(struct can_filter *f, size_t *n, uint32_t id)
+{
+    add_filter_mask(f, n, id, CAN_SFF_MASK); /* exact id */
 }
 
 /* One message from every node: ids base..base+127 (bits 10..7 name the message). */
 static void add_range(struct can_filter *f, size_t *n, uint32_t base)
 {
-    f[*n].can_id = base;
-    f[*n].can_mask = 0x780u | CAN_EFF_FLAG | CAN_RTR_FLAG;
-    (*n)++;
+    add_filter_mask(f, n, base, CAN_SFF_MASK & ~(uint32_t)TSC_CAN_NODE_MASK);
 }
 
 int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
@@ -75,10 +78,14 @@ int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
         add_filter(filters, &n, TSC_CONFIG_ID + node_id);
         add_filter(filters, &n, TSC_CONFIG_ID + TSC_NODE_BROADCAST);
         /* the peers' telemetry, for the safety filter's neighbour table (and a robot with
-         * our id among the heartbeats) */
+         * our id among the heartbeats), and every node's authenticators, challenges and sync
+         * answers (tsc_sec.h) */
         add_range(filters, &n, TSC_ROBOT_HEARTBEAT_ID);
         add_range(filters, &n, TSC_POSE_ID);
         add_range(filters, &n, TSC_STATUS_ID);
+        add_range(filters, &n, TSC_AUTH_ID);
+        add_range(filters, &n, TSC_AUTH_CHALLENGE_ID);
+        add_range(filters, &n, TSC_AUTH_SYNC_ID);
         if (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters, (socklen_t)(n * sizeof filters[0])) < 0) {
             snprintf(err, err_len, "CAN interface '%s': filters: %s", ifname, strerror(errno));
             close(fd);

@@ -10,17 +10,19 @@ MCU_OPT     ?= -Os
 MCU_CFLAGS  := $(CSTD) $(WARN) $(MCU_OPT) -g $(MCU_ARCH) -ffunction-sections -fdata-sections \
                -fno-math-errno -fstack-usage
 # No message or signal names in the image (TSC_CODEC_NO_NAMES, proto/tsc_codec.h): 1.6 KB.
-MCU_CPPFLAGS := -Iproto -I$(BUILD)/gen -Ifirmware -DTSC_CODEC_NO_NAMES
+MCU_CPPFLAGS := -Iproto -I$(BUILD)/gen -Ifirmware -I$(MONOCYPHER_DIR) -DTSC_CODEC_NO_NAMES
 MCU_LDFLAGS := $(MCU_ARCH) -nostartfiles -Wl,--gc-sections
 MCU_NODE_ID ?= 1
-MCU_FLASH_BUDGET := 32768
-MCU_RAM_BUDGET   := 8192
+MCU_FLASH_BUDGET := 65536
+MCU_RAM_BUDGET   := 12288
 
 MCU_OBJ := $(BUILD)/mcu/obj
 mcu_objs = $(patsubst %.c,$(MCU_OBJ)/%.o,$(1))
 # The loop's hot path (the safety filter's per-peer loop) is compiled for speed, the rest for size.
 MCU_HOT_SRCS := firmware/core/tsc_safety.c
 $(call mcu_objs,$(MCU_HOT_SRCS)): MCU_XCFLAGS += -O2
+$(MCU_OBJ)/$(MONOCYPHER_DIR)/%.o: MCU_CFLAGS := $(CSTD) $(MCU_OPT) -g $(MCU_ARCH) -ffunction-sections \
+                                              -fdata-sections -fstack-usage -w
 
 $(MCU_OBJ)/%.o: %.c | $(GEN_HEADERS)
 	@mkdir -p $(@D)
@@ -33,13 +35,18 @@ MCU_PORT_SRCS := $(sort $(wildcard firmware/port/mcu/*.c))
 MCU_MAIN_SRC := firmware/main/tsc_mcu_main.c
 
 # The node id is compiled into the main; a stamp rebuilds it when MCU_NODE_ID changes.
-MCU_NODE_STAMP := $(BUILD)/mcu/node-id-$(MCU_NODE_ID).stamp
+MCU_NODE_STAMP := $(BUILD)/mcu/node-id-$(MCU_NODE_ID)$(if $(MCU_INSECURE),-insecure).stamp
 $(MCU_NODE_STAMP):
 	@mkdir -p $(@D)
 	@rm -f $(BUILD)/mcu/node-id-*.stamp
 	@touch $@
 $(call mcu_objs,$(MCU_MAIN_SRC)): MCU_XCFLAGS += -DTSC_MCU_NODE_ID=$(MCU_NODE_ID)
 $(call mcu_objs,$(MCU_MAIN_SRC)): $(MCU_NODE_STAMP)
+# MCU_INSECURE=1: an image that runs without a key page (and announces it); not for the field.
+MCU_INSECURE ?=
+ifneq ($(MCU_INSECURE),)
+$(call mcu_objs,$(MCU_MAIN_SRC)): MCU_XCFLAGS += -DTSC_MCU_INSECURE
+endif
 
 MCU_ELF := $(BUILD)/mcu/tsc-robot-stm32f4.elf
 MCU_BIN := $(BUILD)/mcu/tsc-robot-stm32f4.bin
@@ -59,11 +66,20 @@ $(MCU_BIN): $(MCU_ELF)
 MCU_DRIVER_TEST_SRCS := firmware/port/mcu/test/test_mcu_drivers.c firmware/port/mcu/tsc_bxcan.c \
                         firmware/port/mcu/tsc_usart.c firmware/port/mcu/tsc_mcu_loop_timer.c
 $(eval $(call unit_test,test_mcu_drivers,$(MCU_DRIVER_TEST_SRCS)))
+$(eval $(call unit_test,test_mcu_keys,firmware/port/mcu/test/test_mcu_keys.c firmware/port/mcu/tsc_mcu_keys.c \
+                                      $(PROTO_SRCS)))
 $(BUILD)/obj/firmware/port/mcu/%.o $(BUILD)/san/obj/firmware/port/mcu/%.o: XCFLAGS += -DTSC_F4_FAKE_PERIPHERALS
 $(BUILD)/obj/firmware/port/mcu/test/%.o $(BUILD)/san/obj/firmware/port/mcu/test/%.o: XCFLAGS += $(CHECK_CFLAGS)
 
 
-.PHONY: mcu-image mcu-check test-mcu
+.PHONY: mcu-image mcu-check test-mcu provision
+## provision: robot MCU_NODE_ID's key page from KEY_FILE (the fleet key) into build/mcu/keys-node<N>.bin,
+## for flash sector 4 (0x08010000); the image never holds a key
+provision: | $(PY)
+	@test -n "$(KEY_FILE)" || { echo "make provision: give KEY_FILE=FILE (the fleet key file)" >&2; exit 2; }
+	@mkdir -p $(BUILD)/mcu
+	@$(VENV)/bin/tsc-key provision --node $(MCU_NODE_ID) --key-file $(KEY_FILE) --out $(BUILD)/mcu/keys-node$(MCU_NODE_ID).bin
+	@echo "make provision: flash it with: st-flash write $(BUILD)/mcu/keys-node$(MCU_NODE_ID).bin 0x08010000"
 ## mcu-image: the STM32F407 image (build/mcu/tsc-robot-stm32f4.elf/.bin), its size against the budget
 mcu-image: $(MCU_BIN)
 	@$(MCU_SIZE) $(MCU_ELF)

@@ -77,7 +77,7 @@ static int parse_ms(const char *opt, const char *s, double lo_s, double hi_s, ui
     return 0;
 }
 
-static int parse_gains(const char *s, tsc_dsp_config_t *c)
+static int parse_gains(const char *s, tsc_dispatch_config_t *c)
 {
     char extra;
     if (sscanf(s, "%lf,%lf,%lf%c", &c->p, &c->q, &c->k_1_s, &extra) != 3) {
@@ -87,7 +87,7 @@ static int parse_gains(const char *s, tsc_dsp_config_t *c)
     return 0;
 }
 
-static int parse_rto(const char *s, tsc_dsp_config_t *c)
+static int parse_rto(const char *s, tsc_dispatch_config_t *c)
 {
     unsigned lo = 0, hi = 0;
     char extra;
@@ -113,7 +113,7 @@ enum {
 
 static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
 {
-    tsc_dsp_config_t *cfg = &o->cfg;
+    tsc_dispatch_config_t *cfg = &o->cfg;
     uint32_t u = 0;
     switch (c) {
     case O_CAN: o->can = v; return 0;
@@ -131,7 +131,7 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
         return 0;
     case O_DISCOVER: return parse_ms("--discover-timeout", v, 0.001, 3600.0, &cfg->discover_timeout_ms);
     case O_MODE:
-        if (tsc_dsp_mode_parse(v, &cfg->mode) != 0) return usage_error("--mode: '%s' is not direct or paper", v);
+        if (tsc_dispatch_mode_parse(v, &cfg->mode) != 0) return usage_error("--mode: '%s' is not direct or paper", v);
         return 0;
     case O_METHOD:
         o->method_given = true;
@@ -211,7 +211,7 @@ int tsc_dispatch_parse(int argc, char **argv, tsc_dispatch_opts_t *o)
     memset(o, 0, sizeof *o);
     o->speedup = 1.0;
     o->progress_s = 5.0;
-    tsc_dsp_config_default(&o->cfg);
+    tsc_dispatch_config_default(&o->cfg);
     opterr = 0;
     int c;
     while ((c = getopt_long(argc, argv, "h", longs, NULL)) != -1) {
@@ -239,10 +239,10 @@ int tsc_dispatch_parse(int argc, char **argv, tsc_dispatch_opts_t *o)
                                                "without authentication");
     }
     o->cfg.authenticated = o->key_file != NULL;
-    if (!o->method_given && o->cfg.mode == TSC_DSP_MODE_PAPER) {
+    if (!o->method_given && o->cfg.mode == TSC_DISPATCH_MODE_PAPER) {
         o->cfg.opt.method = TSC_OPT_PAPER;
     }
-    const char *why = tsc_dsp_config_check(&o->cfg);
+    const char *why = tsc_dispatch_config_check(&o->cfg);
     if (why != NULL) {
         return usage_error("%s", why);
     }

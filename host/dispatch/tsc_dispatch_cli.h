@@ -5,7 +5,7 @@
 
 #include <stdbool.h>
 
-#include "dispatch/tsc_dsp.h"
+#include "dispatch/tsc_dispatch.h"
 
 #define TSC_DISPATCH_EXIT_USAGE 2
 #define TSC_DISPATCH_HELP 3 /* --help was printed */
@@ -24,7 +24,7 @@ typedef struct {
     bool method_given;
     const char *key_file;   /* NULL with insecure */
     bool insecure;
-    tsc_dsp_config_t cfg;
+    tsc_dispatch_config_t cfg;
 } tsc_dispatch_opts_t;
 
 

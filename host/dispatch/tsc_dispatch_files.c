@@ -45,19 +45,19 @@ static char *read_file(const char *path, size_t *len, char *err, size_t err_size
     return buf;
 }
 
-int tsc_dispatch_load_clients(const char *path, tsc_dsp_clients_t *out, char *err, size_t err_size)
+int tsc_dispatch_load_clients(const char *path, tsc_dispatch_clients_t *out, char *err, size_t err_size)
 {
     size_t len = 0u;
     char *buf = read_file(path, &len, err, err_size);
     if (buf == NULL) {
         return -1;
     }
-    int rc = tsc_dsp_clients_parse(buf, len, path, out, err, err_size);
+    int rc = tsc_dispatch_clients_parse(buf, len, path, out, err, err_size);
     free(buf);
     return rc;
 }
 
-int tsc_dispatch_load_speeds(const char *path, tsc_dsp_t *d)
+int tsc_dispatch_load_speeds(const char *path, tsc_dispatch_t *d)
 {
     char err[TSC_CSV_ERR_MAX];
     size_t len = 0u;
@@ -75,7 +75,7 @@ int tsc_dispatch_load_speeds(const char *path, tsc_dsp_t *d)
     }
     for (size_t i = 0; i < rb.n && rc == 0; i++) {
         if (rb.id[i] < TSC_NODE_ID_MIN || rb.id[i] > TSC_NODE_ID_MAX ||
-            tsc_dsp_set_speed(d, (uint8_t)rb.id[i], rb.speed_m_s[i]) != 0) {
+            tsc_dispatch_set_speed(d, (uint8_t)rb.id[i], rb.speed_m_s[i]) != 0) {
             fprintf(stderr, PROG ": %s: robot %u: the id must be a node id 1..127 and the speed in [0.001, 2] m/s\n",
                     path, (unsigned)rb.id[i]);
             rc = -1;
@@ -126,7 +126,7 @@ int tsc_dispatch_logs_open(tsc_dispatch_logs_t *l, const char *dir)
         fprintf(stderr, PROG ": --log %s: cannot write there: %s\n", dir, strerror(errno));
         return -1;
     }
-    tsc_dsp_log_traj_header(l->traj);
+    tsc_dispatch_log_traj_header(l->traj);
     return 0;
 }
 
@@ -146,7 +146,7 @@ static int finish_file(FILE *f, const char *tmp, const char *dir, const char *na
     return rc;
 }
 
-int tsc_dispatch_logs_close(tsc_dispatch_logs_t *l, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *meta)
+int tsc_dispatch_logs_close(tsc_dispatch_logs_t *l, const tsc_dispatch_t *d, const tsc_dispatch_log_meta_t *meta)
 {
     if (l->dir[0] == '\0') {
         return 0;
@@ -156,7 +156,7 @@ int tsc_dispatch_logs_close(tsc_dispatch_logs_t *l, const tsc_dsp_t *d, const ts
     char tmp[4200];
     snprintf(tmp, sizeof tmp, "%s/.summary.json.%ld", l->dir, (long)getpid());
     FILE *f = fopen(tmp, "w");
-    if (f == NULL || tsc_dsp_log_summary(f, d, meta) != 0) {
+    if (f == NULL || tsc_dispatch_log_summary(f, d, meta) != 0) {
         fprintf(stderr, PROG ": cannot write %s/summary.json: %s\n", l->dir, strerror(errno));
         if (f != NULL) {
             fclose(f);

@@ -5,8 +5,8 @@
 
 #include <stdio.h>
 
-#include "dispatch/tsc_dsp.h"
-#include "dispatch/tsc_dsp_log.h"
+#include "dispatch/tsc_dispatch.h"
+#include "dispatch/tsc_dispatch_log.h"
 
 typedef struct {
     char dir[4096];  /* empty: no --log */
@@ -16,11 +16,11 @@ typedef struct {
 } tsc_dispatch_logs_t;
 
 /* Reads and parses a clients file. Returns 0, or -1 with "FILE:LINE: ..." in err. */
-int tsc_dispatch_load_clients(const char *path, tsc_dsp_clients_t *out, char *err, size_t err_size);
+int tsc_dispatch_load_clients(const char *path, tsc_dispatch_clients_t *out, char *err, size_t err_size);
 
 /* Reads a robots file (id,x,y,theta,speed) and gives each robot its speed. Returns 0, or -1
  * after a message on stderr. */
-int tsc_dispatch_load_speeds(const char *path, tsc_dsp_t *d);
+int tsc_dispatch_load_speeds(const char *path, tsc_dispatch_t *d);
 
 /* Creates dir (and its parents) and opens the streamed logs; dir NULL: no logs. Returns 0, or
  * -1 after a message on stderr. */
@@ -28,6 +28,6 @@ int tsc_dispatch_logs_open(tsc_dispatch_logs_t *l, const char *dir);
 
 /* Completes trajectories.csv and bus.log and writes summary.json, each renamed into place.
  * Returns 0, or -1 after a message on stderr. */
-int tsc_dispatch_logs_close(tsc_dispatch_logs_t *l, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *meta);
+int tsc_dispatch_logs_close(tsc_dispatch_logs_t *l, const tsc_dispatch_t *d, const tsc_dispatch_log_meta_t *meta);
 
 #endif

@@ -1,4 +1,4 @@
-/* tsc-dispatch: the dispatcher core (tsc_dsp.h) on a SocketCAN bus. This file is the edge:
+/* tsc-dispatch: the dispatcher core (tsc_dispatch.h) on a SocketCAN bus. This file is the edge:
  * clocks, the socket, the planner thread, stdin, signals and the terminal (the command line
  * is tsc_dispatch_cli.c, the files tsc_dispatch_files.c). */
 #define _GNU_SOURCE /* SCHED_IDLE: Linux only, like SocketCAN */
@@ -19,12 +19,12 @@
 
 #include "dispatch/tsc_dispatch_cli.h"
 #include "dispatch/tsc_dispatch_files.h"
-#include "dispatch/tsc_dsp.h"
+#include "dispatch/tsc_dispatch.h"
 #include "port/linux/tsc_can_linux.h"
 #include "port/tsc_port.h"
-#include "dispatch/tsc_dsp_log.h"
-#include "dispatch/tsc_dsp_sec.h"
-#include "dispatch/tsc_dsp_term.h"
+#include "dispatch/tsc_dispatch_log.h"
+#include "dispatch/tsc_dispatch_sec.h"
+#include "dispatch/tsc_dispatch_term.h"
 #include "tsc_keyfile.h"
 
 #define PROG "tsc-dispatch"
@@ -61,7 +61,7 @@ static double mono_s(void)
 }
 
 typedef struct {
-    tsc_dsp_job_t *job;
+    tsc_dispatch_job_t *job;
     pthread_t thread;
     bool running;
     int pipe_rd, pipe_wr;
@@ -77,10 +77,10 @@ static double job_clock_s(void *ctx)
 
 static void *plan_thread(void *arg)
 {
-    tsc_dsp_job_t *job = arg;
+    tsc_dispatch_job_t *job = arg;
     job->clock = job_clock_s; /* the certificate's budget is wall time */
     double t0 = mono_s();
-    (void)tsc_dsp_job_run(job);
+    (void)tsc_dispatch_job_run(job);
     job->run_s = mono_s() - t0;
     char one = 1;
     ssize_t w = write(planner_g.pipe_wr, &one, 1u);
@@ -91,7 +91,7 @@ static void *plan_thread(void *arg)
 /* The optimizer runs at SCHED_IDLE, so the heartbeat loop (and, on a shared machine such as
  * the SIL rig, the robots) always get the CPU first: a long global search never trips a
  * robot's watchdog. Falls back to the default policy where SCHED_IDLE is refused. */
-static bool start_planner(tsc_dsp_job_t *job)
+static bool start_planner(tsc_dispatch_job_t *job)
 {
     pthread_attr_t attr;
     struct sched_param prm = {0};
@@ -106,12 +106,12 @@ static bool start_planner(tsc_dsp_job_t *job)
 
 typedef struct {
     const tsc_dispatch_opts_t *o;
-    tsc_dsp_t *d;
+    tsc_dispatch_t *d;
     tsc_can_linux_t can;
     tsc_dispatch_logs_t logs;
-    tsc_dsp_out_t out;
-    tsc_dsp_sec_t *sec;   /* NULL: --insecure */
-    bool refused_told[TSC_DSP_SEC_NODES];
+    tsc_dispatch_out_t out;
+    tsc_dispatch_sec_t *sec;   /* NULL: --insecure */
+    bool refused_told[TSC_DISPATCH_SEC_NODES];
     tsc_can_frame_t backlog[TX_BACKLOG];
     size_t n_backlog;
     double wall0;
@@ -129,7 +129,7 @@ typedef struct {
     bool stdin_open;
     char line[512];
     size_t line_len;
-    tsc_dsp_clients_t clients;
+    tsc_dispatch_clients_t clients;
     struct timespec clients_mtime;
     off_t clients_size;
     double next_file_wall;
@@ -182,7 +182,7 @@ static void transmit(app_t *a, const tsc_can_frame_t *f)
         }
         if (rc != TSC_PORT_EFULL) {
             say(a, "CAN send failed: %s", strerror(errno));
-            a->exit_code = TSC_DSP_EXIT_FAIL;
+            a->exit_code = TSC_DISPATCH_EXIT_FAIL;
             a->done = true;
             return;
         }
@@ -206,7 +206,7 @@ static void flush_backlog(app_t *a)
 static void send_sealed(app_t *a, const tsc_can_frame_t *f)
 {
     tsc_can_frame_t w[TSC_SEC_SEAL_MAX];
-    int k = a->sec != NULL ? tsc_dsp_sec_seal(a->sec, f, w) : 1;
+    int k = a->sec != NULL ? tsc_dispatch_sec_seal(a->sec, f, w) : 1;
     if (a->sec == NULL) {
         w[0] = *f;
     }
@@ -224,7 +224,7 @@ static void poll_sec(app_t *a)
         return;
     }
     tsc_can_frame_t f[32];
-    size_t n = tsc_dsp_sec_poll(a->sec, sim_now_us(a), f, 32);
+    size_t n = tsc_dispatch_sec_poll(a->sec, sim_now_us(a), f, 32);
     for (size_t i = 0; i < n; i++) {
         transmit(a, &f[i]);
     }
@@ -232,16 +232,16 @@ static void poll_sec(app_t *a)
 
 static void handle(app_t *a)
 {
-    tsc_dsp_out_t *out = &a->out;
+    tsc_dispatch_out_t *out = &a->out;
     for (size_t i = 0; i < out->n_tx; i++) {
         send_sealed(a, &out->tx[i]);
     }
     for (size_t i = 0; i < out->n_rows && a->logs.traj != NULL; i++) {
-        tsc_dsp_log_traj_row(a->logs.traj, &out->rows[i]);
+        tsc_dispatch_log_traj_row(a->logs.traj, &out->rows[i]);
     }
     for (size_t i = 0; i < out->n_events; i++) {
         table_erase(a);
-        tsc_dsp_term_event(stderr, &out->events[i]);
+        tsc_dispatch_term_event(stderr, &out->events[i]);
     }
     if (out->dropped > 0u) {
         say(a, "internal: %zu outputs did not fit in one call", out->dropped);
@@ -251,8 +251,8 @@ static void handle(app_t *a)
         planner_g.running = start_planner(out->job);
         if (!planner_g.running) {
             say(a, "cannot start the planner thread: %s", strerror(errno));
-            tsc_dsp_job_free(out->job);
-            a->exit_code = TSC_DSP_EXIT_FAIL;
+            tsc_dispatch_job_free(out->job);
+            a->exit_code = TSC_DISPATCH_EXIT_FAIL;
             a->done = true;
         }
     }
@@ -278,19 +278,19 @@ static void receive(app_t *a)
         }
         if (rc < 0) {
             say(a, "CAN receive failed: %s", strerror(errno));
-            a->exit_code = TSC_DSP_EXIT_FAIL;
+            a->exit_code = TSC_DISPATCH_EXIT_FAIL;
             a->done = true;
             return;
         }
         if (a->logs.bus != NULL) {
-            tsc_dsp_log_candump(line, sizeof line, meta.wall_s, a->o->can, &f);
+            tsc_dispatch_log_candump(line, sizeof line, meta.wall_s, a->o->can, &f);
             fputs(line, a->logs.bus);
         }
         if (meta.own) {
             continue;
         }
         tsc_can_frame_t d = f;
-        int sr = a->sec != NULL ? tsc_dsp_sec_rx(a->sec, sim_now_us(a), &f, &d) : 1;
+        int sr = a->sec != NULL ? tsc_dispatch_sec_rx(a->sec, sim_now_us(a), &f, &d) : 1;
         if (sr < 0) {
             uint8_t node = (uint8_t)(f.id & TSC_CAN_NODE_MASK);
             if (!a->refused_told[node]) { /* once per node: the counts come at exit */
@@ -299,7 +299,7 @@ static void receive(app_t *a)
                     tsc_sec_strerror(sr));
             }
         } else if (sr == 1) {
-            tsc_dsp_on_frame(a->d, sim_now_us(a), &d, &a->out);
+            tsc_dispatch_on_frame(a->d, sim_now_us(a), &d, &a->out);
             handle(a);
         }
     }
@@ -313,14 +313,14 @@ static void collect_plan(app_t *a)
     }
     pthread_join(planner_g.thread, NULL);
     planner_g.running = false;
-    tsc_dsp_on_plan(a->d, sim_now_us(a), planner_g.job, &a->out);
+    tsc_dispatch_on_plan(a->d, sim_now_us(a), planner_g.job, &a->out);
     planner_g.job = NULL;
     handle(a);
 }
 
-static void set_clients(app_t *a, const tsc_dsp_clients_t *c, const char *why)
+static void set_clients(app_t *a, const tsc_dispatch_clients_t *c, const char *why)
 {
-    if (tsc_dsp_set_clients(a->d, sim_now_us(a), c, why, &a->out) != 0) {
+    if (tsc_dispatch_set_clients(a->d, sim_now_us(a), c, why, &a->out) != 0) {
         say(a, "out of memory for the new clients");
     }
     handle(a);
@@ -328,23 +328,23 @@ static void set_clients(app_t *a, const tsc_dsp_clients_t *c, const char *why)
 
 static void stdin_line(app_t *a, const char *line)
 {
-    tsc_dsp_cmd_t cmd;
+    tsc_dispatch_cmd_t cmd;
     char msg[256];
-    if (tsc_dsp_cmd_parse(line, &cmd, msg, sizeof msg) != 0) {
+    if (tsc_dispatch_cmd_parse(line, &cmd, msg, sizeof msg) != 0) {
         say(a, "stdin: %s", msg);
         return;
     }
-    if (cmd.kind == TSC_DSP_CMD_NONE) {
+    if (cmd.kind == TSC_DISPATCH_CMD_NONE) {
         return;
     }
-    if (cmd.kind == TSC_DSP_CMD_GONE) {
-        if (tsc_dsp_forget(a->d, sim_now_us(a), (uint8_t)cmd.index, &a->out) != 0) {
+    if (cmd.kind == TSC_DISPATCH_CMD_GONE) {
+        if (tsc_dispatch_forget(a->d, sim_now_us(a), (uint8_t)cmd.index, &a->out) != 0) {
             say(a, "stdin: gone %zu: no such robot", cmd.index);
         }
         handle(a);
         return;
     }
-    if (tsc_dsp_cmd_apply(&cmd, &a->clients, msg, sizeof msg) != 0) {
+    if (tsc_dispatch_cmd_apply(&cmd, &a->clients, msg, sizeof msg) != 0) {
         say(a, "stdin: %s", msg);
         return;
     }
@@ -395,18 +395,18 @@ static void watch_clients(app_t *a)
     if (!mtime_changed(a)) {
         return;
     }
-    tsc_dsp_clients_t c;
-    char err[TSC_DSP_CLIENTS_ERR_MAX];
+    tsc_dispatch_clients_t c;
+    char err[TSC_DISPATCH_CLIENTS_ERR_MAX];
     if (tsc_dispatch_load_clients(a->o->clients, &c, err, sizeof err) != 0) {
         say(a, "clients file changed but is refused (keeping the old clients): %s", err);
         return;
     }
-    if (!tsc_dsp_clients_equal(&c, &a->clients)) {
-        tsc_dsp_clients_free(&a->clients);
+    if (!tsc_dispatch_clients_equal(&c, &a->clients)) {
+        tsc_dispatch_clients_free(&a->clients);
         a->clients = c;
         set_clients(a, &a->clients, "clients file rewritten");
     } else {
-        tsc_dsp_clients_free(&c);
+        tsc_dispatch_clients_free(&c);
     }
 }
 
@@ -420,12 +420,12 @@ static void progress(app_t *a, uint64_t now_us)
         if (now >= a->next_table_wall) {
             a->next_table_wall = now + TABLE_PERIOD_S;
             table_erase(a);
-            a->table_lines = tsc_dsp_term_table(stdout, a->d, now_us);
+            a->table_lines = tsc_dispatch_term_table(stdout, a->d, now_us);
             fflush(stdout);
         }
     } else if (a->o->progress_s > 0.0 && now_us >= a->next_line_us) {
         a->next_line_us = now_us + (uint64_t)(a->o->progress_s * 1e6);
-        tsc_dsp_term_line(stdout, a->d, now_us);
+        tsc_dispatch_term_line(stdout, a->d, now_us);
         fflush(stdout);
     }
 }
@@ -471,7 +471,7 @@ static void run(app_t *a)
         double pass_wall = mono_s();
         if (stop_signals > 0 && !stop_sent) {
             stop_sent = true;
-            tsc_dsp_stop(a->d, sim_now_us(a), &a->out);
+            tsc_dispatch_stop(a->d, sim_now_us(a), &a->out);
             handle(a);
         }
         flush_backlog(a);
@@ -479,18 +479,18 @@ static void run(app_t *a)
         poll_sec(a);
         collect_plan(a);
         uint64_t now = sim_now_us(a);
-        tsc_dsp_tick(a->d, now, &a->out);
+        tsc_dispatch_tick(a->d, now, &a->out);
         handle(a);
         if (a->done) {
             break;
         }
         if (a->deployed_once && a->o->until_deployed && now >= a->settle_until_us && !stop_sent) {
-            a->exit_code = TSC_DSP_EXIT_OK;
+            a->exit_code = TSC_DISPATCH_EXIT_OK;
             break;
         }
         if (a->o->timeout_s > 0.0 && !a->d->deployed && (double)now / 1e6 >= a->o->timeout_s && !stop_sent) {
             say(a, "not deployed within --timeout %g s: giving up", a->o->timeout_s);
-            a->exit_code = TSC_DSP_EXIT_FAIL;
+            a->exit_code = TSC_DISPATCH_EXIT_FAIL;
             break;
         }
         watch_clients(a);
@@ -507,10 +507,10 @@ static void final_report(app_t *a, uint64_t now_us)
         return;
     }
     if (a->table) {
-        (void)tsc_dsp_term_table(stdout, a->d, now_us);
+        (void)tsc_dispatch_term_table(stdout, a->d, now_us);
     }
-    const tsc_dsp_t *d = a->d;
-    double H = tsc_dsp_H_measured(d);
+    const tsc_dispatch_t *d = a->d;
+    double H = tsc_dispatch_H_measured(d);
     printf("%s: %s, epoch %u, H %.3f s at the measured poses%s%s; simulated time paused %.1f s (the host did "
            "not run the dispatcher)\n", PROG, d->deployed ? "deployed" : "not deployed", d->epoch, H,
            a->logs.dir[0] != '\0' ? ", logs in " : "", a->logs.dir, a->paused_s);
@@ -527,7 +527,7 @@ static int setup(app_t *a, const tsc_dispatch_opts_t *o)
         return TSC_DISPATCH_EXIT_USAGE;
     }
     (void)mtime_changed(a);
-    a->d = tsc_dsp_new(&o->cfg, &a->clients, err, sizeof err);
+    a->d = tsc_dispatch_new(&o->cfg, &a->clients, err, sizeof err);
     if (a->d == NULL) {
         fprintf(stderr, PROG ": %s\n", err);
         return TSC_DISPATCH_EXIT_USAGE;
@@ -536,7 +536,7 @@ static int setup(app_t *a, const tsc_dispatch_opts_t *o)
         return TSC_DISPATCH_EXIT_USAGE;
     }
     if (o->key_file != NULL) {
-        static tsc_dsp_sec_t sec;
+        static tsc_dispatch_sec_t sec;
         tsc_sec_keys_t keys;
         uint8_t seed[TSC_SEC_SEED_LEN];
         if (tsc_keyfile_load(o->key_file, TSC_SEC_HOST, &keys, err, sizeof err) != TSC_KEYFILE_OK ||
@@ -544,15 +544,15 @@ static int setup(app_t *a, const tsc_dispatch_opts_t *o)
             fprintf(stderr, PROG ": --key-file: %s\n", err);
             return TSC_DISPATCH_EXIT_USAGE;
         }
-        if (tsc_dsp_sec_init(&sec, &keys, seed) != TSC_SEC_OK) {
+        if (tsc_dispatch_sec_init(&sec, &keys, seed) != TSC_SEC_OK) {
             fprintf(stderr, PROG ": --key-file %s: cannot start authentication\n", o->key_file);
-            return TSC_DSP_EXIT_FAIL;
+            return TSC_DISPATCH_EXIT_FAIL;
         }
         a->sec = &sec;
     }
     if (tsc_can_linux_open(&a->can, o->can, 0u, TSC_CAN_LINUX_MONITOR, err, sizeof err) != 0) {
         fprintf(stderr, PROG ": %s\n", err);
-        return TSC_DSP_EXIT_FAIL;
+        return TSC_DISPATCH_EXIT_FAIL;
     }
     if (tsc_dispatch_logs_open(&a->logs, o->log_dir) != 0) {
         return TSC_DISPATCH_EXIT_USAGE;
@@ -560,7 +560,7 @@ static int setup(app_t *a, const tsc_dispatch_opts_t *o)
     int p[2];
     if (pipe(p) != 0) {
         fprintf(stderr, PROG ": pipe: %s\n", strerror(errno));
-        return TSC_DSP_EXIT_FAIL;
+        return TSC_DISPATCH_EXIT_FAIL;
     }
     planner_g.pipe_rd = p[0];
     planner_g.pipe_wr = p[1];
@@ -599,21 +599,21 @@ int main(int argc, char **argv)
     if (rc == 0) {
         if (!o.quiet) {
             fprintf(stderr, PROG ": %s mode, %s method, %zu clients, waiting for %u robots on %s (speed-up %g)\n",
-                    tsc_dsp_mode_name(o.cfg.mode), tsc_opt_method_name(o.cfg.opt.method), a.clients.n,
+                    tsc_dispatch_mode_name(o.cfg.mode), tsc_opt_method_name(o.cfg.opt.method), a.clients.n,
                     o.cfg.expected_robots, o.can, o.speedup);
         }
         a.wall0 = mono_s();
         run(&a);
         if (planner_g.running) {
             pthread_join(planner_g.thread, NULL);
-            tsc_dsp_job_free(planner_g.job);
+            tsc_dispatch_job_free(planner_g.job);
         }
         uint64_t now = sim_now_us(&a);
         char name[256];
-        tsc_dsp_log_meta_t meta = {o.scenario != NULL ? o.scenario : base_name(o.clients, name, sizeof name), o.can,
+        tsc_dispatch_log_meta_t meta = {o.scenario != NULL ? o.scenario : base_name(o.clients, name, sizeof name), o.can,
                                    o.speedup, now, NULL, -1};
         if (tsc_dispatch_logs_close(&a.logs, a.d, &meta) != 0 && a.exit_code == 0) {
-            a.exit_code = TSC_DSP_EXIT_FAIL;
+            a.exit_code = TSC_DISPATCH_EXIT_FAIL;
         }
         final_report(&a, now);
         if (a.sec != NULL && !o.quiet) {
@@ -629,7 +629,7 @@ int main(int argc, char **argv)
         rc = a.exit_code;
     }
     tsc_can_linux_close(&a.can);
-    tsc_dsp_free(a.d);
-    tsc_dsp_clients_free(&a.clients);
+    tsc_dispatch_free(a.d);
+    tsc_dispatch_clients_free(&a.clients);
     return rc;
 }

@@ -5,7 +5,7 @@
 # core as tsc-dispatch links it (host/dispatch/dispatch.mk), both read before this fragment.
 SIM_ROBOT_SRCS := host/sim/tsc_sim_rig.c firmware/sil/tsc_plant.c $(FW_ROBOT_SRCS) $(FW_CORE_SRCS) \
                   $(KOBUKI_SRCS)
-TSC_SIM_SRCS := host/sim/tsc_sim.c $(SIM_ROBOT_SRCS) $(TSC_DSP_SRCS)
+TSC_SIM_SRCS := host/sim/tsc_sim.c $(SIM_ROBOT_SRCS) $(TSC_DISPATCH_CORE_SRCS)
 TSC_SIM := $(BUILD)/host/tsc-sim
 
 $(eval $(call program,$(TSC_SIM),$(TSC_SIM_SRCS) $(KEYFILE_SRCS) $(CLI_SRCS) host/sim/tsc_sim_main.c))

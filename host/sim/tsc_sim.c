@@ -1,7 +1,7 @@
 /* The in-process fleet simulator (see tsc_sim.h). */
 #include "sim/tsc_sim.h"
 
-#include "dispatch/tsc_dsp_sec.h"
+#include "dispatch/tsc_dispatch_sec.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -14,13 +14,13 @@
 
 struct tsc_sim {
     tsc_sim_config_t cfg;
-    tsc_dsp_clients_t clients;
-    tsc_dsp_t *dsp;               /* NULL in scripted mode */
-    tsc_dsp_sec_t *sec;           /* the host's authentication, NULL without cfg.authenticate */
+    tsc_dispatch_clients_t clients;
+    tsc_dispatch_t *dsp;               /* NULL in scripted mode */
+    tsc_dispatch_sec_t *sec;           /* the host's authentication, NULL without cfg.authenticate */
     uint8_t script_hb_counter;
     bool script_sent;
     uint64_t loss_rng;
-    tsc_dsp_out_t out;
+    tsc_dispatch_out_t out;
     size_t m;
     tsc_sim_robot_t robots[TSC_SIM_ROBOTS_MAX];
     double speed_m_s[TSC_SIM_ROBOTS_MAX];
@@ -28,7 +28,7 @@ struct tsc_sim {
     uint64_t lag_us[TSC_SIM_ROBOTS_MAX]; /* robot i ticks at rigs[i].now_us + lag_us[i] */
     uint64_t rng;                 /* scheduling delays */
     uint64_t host_due_us, last_tick_us;
-    tsc_dsp_job_t *job;
+    tsc_dispatch_job_t *job;
     uint64_t job_due_us;
     bool deployed, stopping, done, oom;
     uint64_t settle_until_us;
@@ -38,7 +38,7 @@ struct tsc_sim {
     tsc_plant_pose_t *poses;      /* [sample * m + robot] */
     uint8_t *states;
     size_t n_samples, cap_samples;
-    tsc_dsp_row_t *rows;
+    tsc_dispatch_row_t *rows;
     size_t n_rows, cap_rows;
     uint8_t bumper[TSC_SIM_ROBOTS_MAX];
     uint32_t bumps[TSC_SIM_ROBOTS_MAX];
@@ -48,7 +48,7 @@ struct tsc_sim {
 void tsc_sim_config_default(tsc_sim_config_t *cfg)
 {
     memset(cfg, 0, sizeof *cfg);
-    tsc_dsp_config_default(&cfg->dsp);
+    tsc_dispatch_config_default(&cfg->dsp);
     cfg->dsp.expected_robots = 0u;
     cfg->profile = TSC_PROFILE_KOBUKI;
     cfg->unicycle_omega_max_rad_s = 3.14159265358979;
@@ -139,7 +139,7 @@ static int init_rig(tsc_sim_t *s, size_t i)
     return tsc_sim_rig_init(&s->rigs[i], &nc, &pc, 0u);
 }
 
-tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *clients,
+tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dispatch_clients_t *clients,
                        const tsc_sim_robot_t *robots, size_t m, char *err, size_t err_size)
 {
     const char *why = check(cfg, robots, m);
@@ -177,7 +177,7 @@ tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *cli
     if (s->cfg.dsp.expected_robots == 0u) {
         s->cfg.dsp.expected_robots = (uint32_t)m;
     }
-    if (clients->n == 0u || tsc_dsp_clients_copy(&s->clients, clients) != 0) {
+    if (clients->n == 0u || tsc_dispatch_clients_copy(&s->clients, clients) != 0) {
         snprintf(err, err_size, clients->n == 0u ? "no clients" : "out of memory");
         tsc_sim_free(s);
         return NULL;
@@ -188,7 +188,7 @@ tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *cli
         sim_seed(s->cfg.plant_seed, TSC_SEC_HOST, seed);
         s->sec = calloc(1u, sizeof *s->sec);
         if (s->sec == NULL || tsc_sec_derive(s->cfg.fleet_key, TSC_SEC_HOST, &keys) != TSC_SEC_OK ||
-            tsc_dsp_sec_init(s->sec, &keys, seed) != TSC_SEC_OK) {
+            tsc_dispatch_sec_init(s->sec, &keys, seed) != TSC_SEC_OK) {
             snprintf(err, err_size, "cannot start the host's authentication");
             tsc_sim_free(s);
             return NULL;
@@ -196,7 +196,7 @@ tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *cli
         s->cfg.dsp.authenticated = true;
     }
     if (!s->cfg.scripted) {
-        s->dsp = tsc_dsp_new(&s->cfg.dsp, clients, err, err_size);
+        s->dsp = tsc_dispatch_new(&s->cfg.dsp, clients, err, err_size);
         if (s->dsp == NULL) {
             tsc_sim_free(s);
             return NULL;
@@ -213,11 +213,11 @@ void tsc_sim_free(tsc_sim_t *s)
         return;
     }
     if (s->job != NULL) {
-        tsc_dsp_job_free(s->job);
+        tsc_dispatch_job_free(s->job);
     }
-    tsc_dsp_free(s->dsp);
+    tsc_dispatch_free(s->dsp);
     free(s->sec);
-    tsc_dsp_clients_free(&s->clients);
+    tsc_dispatch_clients_free(&s->clients);
     free(s->rigs);
     free(s->samples);
     free(s->poses);
@@ -271,7 +271,7 @@ static void host_send(tsc_sim_t *s, uint64_t now_us, const tsc_can_frame_t *f)
     int k = 1;
     w[0] = *f;
     if (s->sec != NULL) {
-        k = tsc_dsp_sec_seal(s->sec, f, w);
+        k = tsc_dispatch_sec_seal(s->sec, f, w);
     }
     for (int i = 0; i < k; i++) {
         host_wire(s, now_us, &w[i]);
@@ -285,7 +285,7 @@ static void host_sec_poll(tsc_sim_t *s, uint64_t now_us)
         return;
     }
     tsc_can_frame_t f[32];
-    size_t n = tsc_dsp_sec_poll(s->sec, now_us, f, 32);
+    size_t n = tsc_dispatch_sec_poll(s->sec, now_us, f, 32);
     for (size_t i = 0; i < n; i++) {
         host_wire(s, now_us, &f[i]);
     }
@@ -294,7 +294,7 @@ static void host_sec_poll(tsc_sim_t *s, uint64_t now_us)
 /* Whatever the core produced in one call: frames onto the bus, rows, end conditions, a job. */
 static void handle(tsc_sim_t *s, uint64_t now_us)
 {
-    tsc_dsp_out_t *o = &s->out;
+    tsc_dispatch_out_t *o = &s->out;
     for (size_t k = 0; k < o->n_tx; k++) {
         host_send(s, now_us, &o->tx[k]);
     }
@@ -316,7 +316,7 @@ static void handle(tsc_sim_t *s, uint64_t now_us)
     const uint64_t beat = s->last_tick_us + HOST_PERIOD_US;
     s->host_due_us = o->next_due_us < beat ? o->next_due_us : beat;
     if (o->job != NULL) {
-        (void)tsc_dsp_job_run(o->job);
+        (void)tsc_dispatch_job_run(o->job);
         s->stats.jobs++;
         s->job = o->job;
         s->job_due_us = now_us + (uint64_t)((s->cfg.plan_latency_s + s->cfg.plan_jitter_s * uniform(s)) * 1e6);
@@ -382,15 +382,15 @@ static void host_tick(tsc_sim_t *s, uint64_t now_us)
         script_tick(s, now_us);
         return;
     }
-    tsc_dsp_tick(s->dsp, now_us, &s->out);
+    tsc_dispatch_tick(s->dsp, now_us, &s->out);
     handle(s, now_us);
 }
 
 static void job_done(tsc_sim_t *s, uint64_t now_us)
 {
-    tsc_dsp_job_t *job = s->job;
+    tsc_dispatch_job_t *job = s->job;
     s->job = NULL;
-    tsc_dsp_on_plan(s->dsp, now_us, job, &s->out);
+    tsc_dispatch_on_plan(s->dsp, now_us, job, &s->out);
     handle(s, now_us);
 }
 
@@ -437,11 +437,11 @@ static void robot_tick(tsc_sim_t *s, size_t i, uint64_t now_us)
             }
         }
         tsc_can_frame_t heard = f[k];
-        if (s->sec != NULL && tsc_dsp_sec_rx(s->sec, now_us, &f[k], &heard) != 1) {
+        if (s->sec != NULL && tsc_dispatch_sec_rx(s->sec, now_us, &f[k], &heard) != 1) {
             continue; /* held for its authenticator, a sync answer, or refused */
         }
         if (s->dsp != NULL) {
-            tsc_dsp_on_frame(s->dsp, now_us, &heard, &s->out);
+            tsc_dispatch_on_frame(s->dsp, now_us, &heard, &s->out);
             handle(s, now_us);
         }
     }
@@ -452,7 +452,7 @@ static void robot_tick(tsc_sim_t *s, size_t i, uint64_t now_us)
 static double true_H(const tsc_sim_t *s, const double *px, const double *py, uint32_t *assign,
                      size_t *count)
 {
-    const tsc_dsp_clients_t *c = &s->clients;
+    const tsc_dispatch_clients_t *c = &s->clients;
     const tsc_opt_clients_t oc = {c->n, c->x_m, c->y_m, c->w};
     const tsc_opt_robots_t r = {s->m, px, py, s->speed_m_s};
     return tsc_opt_cost(&oc, &r, px, py, assign, count);
@@ -531,7 +531,7 @@ static void floor_step(tsc_sim_t *s, uint64_t now_us)
             const double d = hypot(dx, dy);
             const double contact = s->robots[i].radius_m + s->robots[j].radius_m;
             const uint8_t na = s->robots[i].node_id, nb = s->robots[j].node_id;
-            tsc_dsp_closest_update(&s->stats.closest, d, now_us, na < nb ? na : nb, na < nb ? nb : na, contact);
+            tsc_dispatch_closest_update(&s->stats.closest, d, now_us, na < nb ? na : nb, na < nb ? nb : na, contact);
             const bool touch = d < contact;
             s->stats.contacts += touch && !s->touching[i][j] ? 1u : 0u;
             s->touching[i][j] = touch;
@@ -577,7 +577,7 @@ static void settle_check(tsc_sim_t *s, uint64_t now_us)
         return;
     }
     s->stopping = true;
-    tsc_dsp_stop(s->dsp, now_us, &s->out);
+    tsc_dispatch_stop(s->dsp, now_us, &s->out);
     handle(s, now_us);
 }
 
@@ -615,7 +615,7 @@ int tsc_sim_run(tsc_sim_t *s)
     if (!s->oom && (s->n_samples == 0u || s->samples[s->n_samples - 1u].t_s < (double)now_us * 1e-6)) {
         sample(s, now_us); /* the end state */
     }
-    const tsc_dsp_t *d = s->dsp;
+    const tsc_dispatch_t *d = s->dsp;
     s->stats.deployed = s->deployed;
     s->stats.end_s = (double)now_us * 1e-6;
     if (d != NULL) {
@@ -631,7 +631,7 @@ int tsc_sim_run(tsc_sim_t *s)
     if (s->oom) {
         return -1;
     }
-    const bool stopped = !s->cfg.stop || d == NULL || (d->finished && d->exit_code == TSC_DSP_EXIT_OK);
+    const bool stopped = !s->cfg.stop || d == NULL || (d->finished && d->exit_code == TSC_DISPATCH_EXIT_OK);
     return s->deployed && stopped ? 0 : 1;
 }
 
@@ -642,7 +642,7 @@ tsc_sim_stats_t tsc_sim_stats(const tsc_sim_t *s)
     return s->stats;
 }
 
-const tsc_dsp_t *tsc_sim_dsp(const tsc_sim_t *s)
+const tsc_dispatch_t *tsc_sim_dsp(const tsc_sim_t *s)
 {
     return s->dsp;
 }
@@ -692,7 +692,7 @@ size_t tsc_sim_rows(const tsc_sim_t *s)
     return s->n_rows;
 }
 
-const tsc_dsp_row_t *tsc_sim_row(const tsc_sim_t *s, size_t k)
+const tsc_dispatch_row_t *tsc_sim_row(const tsc_sim_t *s, size_t k)
 {
     return &s->rows[k];
 }

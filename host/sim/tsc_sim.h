@@ -1,4 +1,4 @@
-/* In-process closed-loop fleet simulator: the dispatcher core (dispatch/tsc_dsp.h) and N
+/* In-process closed-loop fleet simulator: the dispatcher core (dispatch/tsc_dispatch.h) and N
  * robots (tsc_sim_rig.h: the firmware's robot loop on the simulated base) on an in-memory
  * CAN bus, in simulated time. No sockets, no threads, no wall clock: a deployment of the
  * paper's 4 robots runs in milliseconds and is deterministic.
@@ -34,7 +34,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "dispatch/tsc_dsp.h"
+#include "dispatch/tsc_dispatch.h"
 #include "sim/tsc_sim_rig.h"
 
 #define TSC_SIM_ROBOTS_MAX 127u
@@ -71,7 +71,7 @@ typedef struct {
 } tsc_sim_robot_t;
 
 typedef struct {
-    tsc_dsp_config_t dsp;           /* the dispatcher's settings (expected_robots: see new) */
+    tsc_dispatch_config_t dsp;           /* the dispatcher's settings (expected_robots: see new) */
     tsc_profile_t profile;          /* every robot's node and base */
     double unicycle_omega_max_rad_s;/* the nodes' start-up limit and the unicycle base's */
     uint32_t plant_seed;            /* base disturbances (robot k's base: seed + node id) */
@@ -132,13 +132,13 @@ typedef struct {
     uint32_t stalls;                /* robot pauses drawn */
     double stalled_s;               /* their total, over all robots */
     uint32_t inbox_dropped, outbox_dropped, host_out_dropped; /* all 0 unless a bug */
-    tsc_dsp_closest_t closest;      /* true closest approach of two centres, at loop ticks */
+    tsc_dispatch_closest_t closest;      /* true closest approach of two centres, at loop ticks */
     uint32_t contacts;              /* pairs coming into contact (footprints overlapping) */
 } tsc_sim_stats_t;
 
 typedef struct tsc_sim tsc_sim_t;
 
-/* Defaults: tsc_dsp_config_default (direct mode, global), Kobuki, unicycle omega_max pi,
+/* Defaults: tsc_dispatch_config_default (direct mode, global), Kobuki, unicycle omega_max pi,
  * no disturbances, no planning latency, samples every 0.1 s, settle 1 s, stop at the end,
  * max 600 s, no tap, no progress. */
 void tsc_sim_config_default(tsc_sim_config_t *cfg);
@@ -147,7 +147,7 @@ void tsc_sim_config_default(tsc_sim_config_t *cfg);
  * (1..TSC_SIM_ROBOTS_MAX; copied).
  * When cfg->dsp.expected_robots is 0 it is set to m. NULL with the reason in err when a
  * setting, a robot or the dispatcher refuses, or memory is short. */
-tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *clients,
+tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dispatch_clients_t *clients,
                        const tsc_sim_robot_t *robots, size_t m, char *err, size_t err_size);
 void tsc_sim_free(tsc_sim_t *s);
 
@@ -163,7 +163,7 @@ tsc_sim_stats_t tsc_sim_stats(const tsc_sim_t *s);
 
 /* The dispatcher core, for its record (events, H samples, waypoints, summary logs); NULL in
  * scripted mode. */
-const tsc_dsp_t *tsc_sim_dsp(const tsc_sim_t *s);
+const tsc_dispatch_t *tsc_sim_dsp(const tsc_sim_t *s);
 
 size_t tsc_sim_robots(const tsc_sim_t *s);
 const tsc_sim_robot_t *tsc_sim_robot(const tsc_sim_t *s, size_t i);
@@ -181,7 +181,7 @@ uint8_t tsc_sim_sample_state(const tsc_sim_t *s, size_t k, size_t i);
 
 /* The TSC_POSE rows the dispatcher received (its view of the trajectories), in order. */
 size_t tsc_sim_rows(const tsc_sim_t *s);
-const tsc_dsp_row_t *tsc_sim_row(const tsc_sim_t *s, size_t k);
+const tsc_dispatch_row_t *tsc_sim_row(const tsc_sim_t *s, size_t k);
 
 /* The true final positions (px_m, py_m: [m]) and H there; assign [n] (robot index per
  * client) and count [m] may be NULL. */

@@ -9,7 +9,7 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "dispatch/tsc_dsp_log.h"
+#include "dispatch/tsc_dispatch_log.h"
 #include "port/linux/tsc_cli.h"
 #include "plan/tsc_csv.h"
 #include "sim/tsc_sim.h"
@@ -78,7 +78,7 @@ enum {
 static int option(int c, const char *v, options_t *o)
 {
     tsc_sim_config_t *s = &o->cfg;
-    tsc_dsp_config_t *d = &o->cfg.dsp;
+    tsc_dispatch_config_t *d = &o->cfg.dsp;
     uint32_t u = 0;
     char extra;
     switch (c) {
@@ -90,7 +90,7 @@ static int option(int c, const char *v, options_t *o)
     case O_QUIET: o->quiet = true; return 0;
     case O_NO_STOP: s->stop = false; return 0;
     case O_MODE:
-        return tsc_dsp_mode_parse(v, &d->mode) == 0 ? 0 : usage_error("--mode: not direct or paper", v);
+        return tsc_dispatch_mode_parse(v, &d->mode) == 0 ? 0 : usage_error("--mode: not direct or paper", v);
     case O_METHOD:
         o->method_given = true;
         return tsc_opt_method_parse(v, &d->opt.method) == 0
@@ -184,12 +184,12 @@ static int parse(int argc, char **argv, options_t *o)
     if (o->clients == NULL || o->robots == NULL) {
         return usage_error("--clients FILE and --robots FILE are required", NULL);
     }
-    if (!o->method_given && o->cfg.dsp.mode == TSC_DSP_MODE_PAPER) {
+    if (!o->method_given && o->cfg.dsp.mode == TSC_DISPATCH_MODE_PAPER) {
         o->cfg.dsp.opt.method = TSC_OPT_PAPER;
     }
-    tsc_dsp_config_t d = o->cfg.dsp;
+    tsc_dispatch_config_t d = o->cfg.dsp;
     d.expected_robots = 1u; /* set from the robots file by tsc_sim_new */
-    const char *why = tsc_dsp_config_check(&d);
+    const char *why = tsc_dispatch_config_check(&d);
     return why == NULL ? 0 : usage_error(why, NULL);
 }
 
@@ -223,7 +223,7 @@ static char *slurp(const char *path, size_t *len)
     return buf;
 }
 
-static int load(const options_t *o, tsc_dsp_clients_t *clients, tsc_sim_robot_t *robots,
+static int load(const options_t *o, tsc_dispatch_clients_t *clients, tsc_sim_robot_t *robots,
                 size_t *m)
 {
     char err[TSC_CSV_ERR_MAX];
@@ -232,7 +232,7 @@ static int load(const options_t *o, tsc_dsp_clients_t *clients, tsc_sim_robot_t 
     if (buf == NULL) {
         return -1;
     }
-    int rc = tsc_dsp_clients_parse(buf, len, o->clients, clients, err, sizeof err);
+    int rc = tsc_dispatch_clients_parse(buf, len, o->clients, clients, err, sizeof err);
     free(buf);
     if (rc != 0) {
         fprintf(stderr, PROG ": %s\n", err);
@@ -277,7 +277,7 @@ static void tap(void *ctx, uint64_t t_us, const tsc_can_frame_t *f, bool from_ho
     (void)from_host;
     tap_t *t = ctx;
     char line[96];
-    tsc_dsp_log_candump(line, sizeof line, (double)t_us * 1e-6, "sim", f);
+    tsc_dispatch_log_candump(line, sizeof line, (double)t_us * 1e-6, "sim", f);
     fputs(line, t->bus);
 }
 
@@ -327,17 +327,17 @@ static int write_logs(const tsc_sim_t *s, const options_t *o)
     FILE *sum = open_in(o->out, "summary.json");
     int rc = traj != NULL && sum != NULL ? 0 : -1;
     if (traj != NULL) {
-        tsc_dsp_log_traj_header(traj);
+        tsc_dispatch_log_traj_header(traj);
         for (size_t k = 0; k < tsc_sim_rows(s); k++) {
-            tsc_dsp_log_traj_row(traj, tsc_sim_row(s, k));
+            tsc_dispatch_log_traj_row(traj, tsc_sim_row(s, k));
         }
         rc |= close_ok(traj);
     }
     if (sum != NULL) {
         const tsc_sim_stats_t st = tsc_sim_stats(s);
-        const tsc_dsp_log_meta_t meta = {o->scenario, "sim", (double)NAN, (uint64_t)(st.end_s * 1e6 + 0.5),
+        const tsc_dispatch_log_meta_t meta = {o->scenario, "sim", (double)NAN, (uint64_t)(st.end_s * 1e6 + 0.5),
                                          &st.closest, (long)st.contacts};
-        rc |= tsc_dsp_log_summary(sum, tsc_sim_dsp(s), &meta);
+        rc |= tsc_dispatch_log_summary(sum, tsc_sim_dsp(s), &meta);
         rc |= close_ok(sum);
     }
     return rc | write_truth(s, o->out);
@@ -391,10 +391,10 @@ int main(int argc, char **argv)
         return prc == 3 ? 0 : prc;
     }
     static tsc_sim_robot_t robots[TSC_SIM_ROBOTS_MAX];
-    tsc_dsp_clients_t clients = {0};
+    tsc_dispatch_clients_t clients = {0};
     size_t m = 0u;
     if (load(&o, &clients, robots, &m) != 0) {
-        tsc_dsp_clients_free(&clients);
+        tsc_dispatch_clients_free(&clients);
         return EXIT_USAGE;
     }
     o.scenario = o.scenario != NULL ? o.scenario : base_name(o.clients);
@@ -403,7 +403,7 @@ int main(int argc, char **argv)
         char kerr[512];
         if (tsc_keyfile_load(o.key_file, TSC_SEC_HOST, &keys, kerr, sizeof kerr) != TSC_KEYFILE_OK) {
             fprintf(stderr, PROG ": --key-file: %s\n", kerr);
-            tsc_dsp_clients_free(&clients);
+            tsc_dispatch_clients_free(&clients);
             return EXIT_USAGE;
         }
         o.cfg.authenticate = true;
@@ -413,7 +413,7 @@ int main(int argc, char **argv)
     if (o.out != NULL) {
         if (mkdir(o.out, 0777) != 0 && errno != EEXIST) {
             fprintf(stderr, PROG ": --out %s: %s\n", o.out, strerror(errno));
-            tsc_dsp_clients_free(&clients);
+            tsc_dispatch_clients_free(&clients);
             return 1;
         }
         t.bus = open_in(o.out, "bus.log");
@@ -427,7 +427,7 @@ int main(int argc, char **argv)
     }
     char err[256];
     tsc_sim_t *s = tsc_sim_new(&o.cfg, &clients, robots, m, err, sizeof err);
-    tsc_dsp_clients_free(&clients);
+    tsc_dispatch_clients_free(&clients);
     if (s == NULL) {
         fprintf(stderr, PROG ": %s\n", err);
         if (t.bus != NULL) fclose(t.bus);
@@ -453,14 +453,14 @@ int main(int argc, char **argv)
     if (!o.quiet) {
         double px[TSC_SIM_ROBOTS_MAX], py[TSC_SIM_ROBOTS_MAX];
         const double H = tsc_sim_final(s, px, py, NULL, NULL);
-        const tsc_dsp_clients_t *c = &tsc_sim_dsp(s)->clients;
+        const tsc_dispatch_clients_t *c = &tsc_sim_dsp(s)->clients;
         printf("%s: %s mode, %zu robots, %zu clients: %s at %.2f s (first waypoint at %.2f s), "
                "H %.3f s (mean arrival %.3f s) at the true final poses; end %.2f s, %u plans, "
                "%llu + %llu frames (host + robots); closest approach %.3f m (robots %u and %u at "
                "%.2f s), %u contacts; %u robot pauses (%.1f s)\n",
-               o.scenario, tsc_dsp_mode_name(o.cfg.dsp.mode), m, c->n,
+               o.scenario, tsc_dispatch_mode_name(o.cfg.dsp.mode), m, c->n,
                st.deployed ? "deployed" : "NOT deployed", st.deployed_s, st.first_wp_s, H,
-               tsc_dsp_mean_arrival_s(c, H), st.end_s, st.jobs,
+               tsc_dispatch_mean_arrival_s(c, H), st.end_s, st.jobs,
                (unsigned long long)st.host_frames, (unsigned long long)st.robot_frames,
                st.closest.have ? st.closest.distance_m : (double)NAN, st.closest.a, st.closest.b,
                (double)st.closest.t_us * 1e-6, st.contacts, st.stalls, st.stalled_s);

@@ -48,7 +48,7 @@ typedef struct {
     size_t k;
 } run_t;
 
-static run_t run(const setting_t *st, tsc_dsp_mode_t mode, const tsc_dsp_clients_t *c,
+static run_t run(const setting_t *st, tsc_dispatch_mode_t mode, const tsc_dispatch_clients_t *c,
                  uint64_t seed)
 {
     tsc_sim_config_t cfg;
@@ -57,7 +57,7 @@ static run_t run(const setting_t *st, tsc_dsp_mode_t mode, const tsc_dsp_clients
     cfg.dsp.mode = mode;
     cfg.dsp.profile = (int)(st->profile == TSC_PROFILE_KOBUKI ? TSC_WIRE_PROFILE_KOBUKI
                                                               : TSC_WIRE_PROFILE_UNICYCLE);
-    tsc_opt_config_default(&cfg.dsp.opt, mode == TSC_DSP_MODE_PAPER ? TSC_OPT_PAPER
+    tsc_opt_config_default(&cfg.dsp.opt, mode == TSC_DISPATCH_MODE_PAPER ? TSC_OPT_PAPER
                                                                     : TSC_OPT_GLOBAL);
     cfg.dsp.opt.seed = seed;
     tsc_sim_robot_t robots[MAX_M];
@@ -139,9 +139,9 @@ int main(int argc, char **argv)
         for (size_t j = 0; j < st->n; j++) {
             w[j] = 1.0;
         }
-        const tsc_dsp_clients_t c = {st->n, st->n, x, y, w};
-        run_t p = run(st, TSC_DSP_MODE_PAPER, &c, seed);
-        run_t d = run(st, TSC_DSP_MODE_DIRECT, &c, seed);
+        const tsc_dispatch_clients_t c = {st->n, st->n, x, y, w};
+        run_t p = run(st, TSC_DISPATCH_MODE_PAPER, &c, seed);
+        run_t d = run(st, TSC_DISPATCH_MODE_DIRECT, &c, seed);
         const double T = fmax(p.ok ? p.deployed_s : p.t[p.k - 1u], d.ok ? d.deployed_s : d.t[d.k - 1u]);
         row(st, seed, "paper", &p, T);
         row(st, seed, "direct", &d, T);

@@ -58,7 +58,7 @@ typedef struct {
 static result_t play(scene_t *sc, const char *name)
 {
     const double one[3] = {0.0, 0.0, 1.0};
-    const tsc_dsp_clients_t clients = {
+    const tsc_dispatch_clients_t clients = {
         .n = 1u, .cap = 1u, .x_m = (double *)&one[0], .y_m = (double *)&one[1], .w = (double *)&one[2]};
     char err[256];
     tsc_sim_t *s = tsc_sim_new(&sc->cfg, &clients, sc->r, sc->m, err, sizeof err);

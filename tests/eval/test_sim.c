@@ -7,7 +7,7 @@
 #include <string.h>
 
 #include "../bench/reg/reg_sim.h"
-#include "dispatch/tsc_dsp_log.h"
+#include "dispatch/tsc_dispatch_log.h"
 #include "sim/tsc_sim.h"
 
 static tsc_sim_rig_t rig;
@@ -106,7 +106,7 @@ static const tsc_sim_robot_t ROBOTS[2] = {
     {.node_id = 1u, .x_m = 0.15, .y_m = 0.75, .theta_rad = 0.785398, .speed_m_s = 0.15},
     {.node_id = 2u, .x_m = 0.36, .y_m = 0.05, .theta_rad = 0.785398, .speed_m_s = 0.2}};
 
-static tsc_dsp_clients_t clients(void)
+static tsc_dispatch_clients_t clients(void)
 {
     uint64_t seed = 6u;
     for (size_t j = 0; j < N_CLIENTS; j++) {
@@ -114,21 +114,21 @@ static tsc_dsp_clients_t clients(void)
         cy[j] = reg_sim_uniform(&seed, 0.0, 3.0);
         cw[j] = 1.0;
     }
-    return (tsc_dsp_clients_t){N_CLIENTS, N_CLIENTS, cx, cy, cw};
+    return (tsc_dispatch_clients_t){N_CLIENTS, N_CLIENTS, cx, cy, cw};
 }
 
-static tsc_sim_config_t kobuki_config(tsc_dsp_mode_t mode)
+static tsc_sim_config_t kobuki_config(tsc_dispatch_mode_t mode)
 {
     tsc_sim_config_t cfg;
     tsc_sim_config_default(&cfg);
     cfg.dsp.mode = mode;
-    tsc_opt_config_default(&cfg.dsp.opt, mode == TSC_DSP_MODE_PAPER ? TSC_OPT_PAPER : TSC_OPT_GLOBAL);
+    tsc_opt_config_default(&cfg.dsp.opt, mode == TSC_DISPATCH_MODE_PAPER ? TSC_OPT_PAPER : TSC_OPT_GLOBAL);
     return cfg;
 }
 
 static tsc_sim_t *make(const tsc_sim_config_t *cfg)
 {
-    const tsc_dsp_clients_t c = clients();
+    const tsc_dispatch_clients_t c = clients();
     char err[256];
     tsc_sim_t *s = tsc_sim_new(cfg, &c, ROBOTS, 2u, err, sizeof err);
     ck_assert_msg(s != NULL, "%s", err);
@@ -147,14 +147,14 @@ static void count_tap(void *ctx, uint64_t t_us, const tsc_can_frame_t *f, bool f
 
 START_TEST(direct_mode_deploys_stops_and_agrees_with_the_plan)
 {
-    tsc_sim_config_t cfg = kobuki_config(TSC_DSP_MODE_DIRECT);
+    tsc_sim_config_t cfg = kobuki_config(TSC_DISPATCH_MODE_DIRECT);
     tapped = 0;
     cfg.tap = count_tap;
     tsc_sim_t *s = make(&cfg);
     ck_assert_int_eq(tsc_sim_run(s), 0);
     const tsc_sim_stats_t st = tsc_sim_stats(s);
     ck_assert(st.deployed && st.finished && !st.timed_out);
-    ck_assert_int_eq(st.exit_code, TSC_DSP_EXIT_OK);
+    ck_assert_int_eq(st.exit_code, TSC_DISPATCH_EXIT_OK);
     ck_assert_double_lt(st.first_wp_s, st.deployed_s);
     ck_assert_double_le(st.end_s, st.deployed_s + cfg.settle_s + 1.5);
     ck_assert_uint_eq(tapped, st.host_frames + st.robot_frames);
@@ -162,12 +162,12 @@ START_TEST(direct_mode_deploys_stops_and_agrees_with_the_plan)
     ck_assert_uint_ge(st.jobs, 1u);
     /* The true final positions are the dispatcher's last targets, to within its tolerance
      * and the arrival radius; H there matches its plan. */
-    const tsc_dsp_t *d = tsc_sim_dsp(s);
+    const tsc_dispatch_t *d = tsc_sim_dsp(s);
     double px[2], py[2];
     size_t count[2];
     const double H = tsc_sim_final(s, px, py, NULL, count);
     for (size_t i = 0; i < 2; i++) {
-        const tsc_dsp_robot_t *r = &d->robots[ROBOTS[i].node_id];
+        const tsc_dispatch_robot_t *r = &d->robots[ROBOTS[i].node_id];
         ck_assert(r->have_target);
         ck_assert_double_le(hypot(px[i] - r->target_x_m, py[i] - r->target_y_m),
                             cfg.dsp.arrival_radius_m + cfg.dsp.tolerance_m);
@@ -194,7 +194,7 @@ END_TEST
 
 START_TEST(runs_are_deterministic)
 {
-    tsc_sim_config_t cfg = kobuki_config(TSC_DSP_MODE_DIRECT);
+    tsc_sim_config_t cfg = kobuki_config(TSC_DISPATCH_MODE_DIRECT);
     cfg.wheel_noise_frac = 0.02;
     cfg.slip_max = 0.01;
     cfg.plant_seed = 7u;
@@ -215,17 +215,17 @@ END_TEST
 
 START_TEST(paper_mode_deploys_through_iterations)
 {
-    tsc_sim_config_t cfg = kobuki_config(TSC_DSP_MODE_PAPER);
+    tsc_sim_config_t cfg = kobuki_config(TSC_DISPATCH_MODE_PAPER);
     cfg.stop = false;
     tsc_sim_t *s = make(&cfg);
     ck_assert_int_eq(tsc_sim_run(s), 0);
     const tsc_sim_stats_t st = tsc_sim_stats(s);
     ck_assert(st.deployed && !st.finished);
     ck_assert_uint_ge(st.jobs, 2u); /* a plan and at least one step */
-    const tsc_dsp_t *d = tsc_sim_dsp(s);
+    const tsc_dispatch_t *d = tsc_sim_dsp(s);
     size_t iterations = 0;
     for (size_t k = 0; k < d->n_events; k++) {
-        iterations += d->events[k].type == TSC_DSP_EV_ITERATION;
+        iterations += d->events[k].type == TSC_DISPATCH_EV_ITERATION;
     }
     ck_assert_uint_ge(iterations, 1u);
     ck_assert_double_lt(tsc_sim_sample(s, tsc_sim_samples(s) - 1).H_s, tsc_sim_sample(s, 0).H_s);
@@ -236,7 +236,7 @@ END_TEST
 
 START_TEST(planning_latency_delays_the_first_waypoint)
 {
-    tsc_sim_config_t cfg = kobuki_config(TSC_DSP_MODE_DIRECT);
+    tsc_sim_config_t cfg = kobuki_config(TSC_DISPATCH_MODE_DIRECT);
     tsc_sim_t *s = make(&cfg);
     (void)tsc_sim_run(s);
     const double t0 = tsc_sim_stats(s).first_wp_s;
@@ -321,7 +321,7 @@ START_TEST(paper_mode_ends_where_tsc_plan_does_whatever_the_scheduling)
     for (uint32_t seed = 0; seed <= 4u; seed++) {
         tsc_sim_config_t cfg;
         tsc_sim_config_default(&cfg);
-        cfg.dsp.mode = TSC_DSP_MODE_PAPER;
+        cfg.dsp.mode = TSC_DISPATCH_MODE_PAPER;
         tsc_opt_config_default(&cfg.dsp.opt, TSC_OPT_PAPER);
         cfg.profile = TSC_PROFILE_UNICYCLE;
         cfg.dsp.profile = (int)TSC_WIRE_PROFILE_UNICYCLE;
@@ -332,13 +332,13 @@ START_TEST(paper_mode_ends_where_tsc_plan_does_whatever_the_scheduling)
             cfg.plan_jitter_s = 2.0;
             cfg.delay_seed = seed;
         }
-        const tsc_dsp_clients_t c = {n, n, f4x, f4y, f4w};
+        const tsc_dispatch_clients_t c = {n, n, f4x, f4y, f4w};
         char err[256];
         tsc_sim_t *s = tsc_sim_new(&cfg, &c, robots, 4u, err, sizeof err);
         ck_assert_msg(s != NULL, "%s", err);
         ck_assert_int_eq(tsc_sim_run(s), 0);
         const tsc_sim_stats_t st = tsc_sim_stats(s);
-        const tsc_dsp_t *d = tsc_sim_dsp(s);
+        const tsc_dispatch_t *d = tsc_sim_dsp(s);
         ck_assert(st.deployed);
         ck_assert_uint_eq(d->epochs, 1u); /* no robot lost on the way: one epoch, iterated */
         if (seed == 0u) {
@@ -373,24 +373,24 @@ static double number_after(const char *text, const char *key)
  * and differ from H / the number of clients. */
 START_TEST(mean_arrival_is_weighted_everywhere)
 {
-    tsc_dsp_clients_t c = clients();
+    tsc_dispatch_clients_t c = clients();
     double total = 0.0;
     for (size_t j = 0; j < N_CLIENTS; j++) {
         cw[j] = j % 3u == 0u ? 4.0 : 0.5; /* weights 0.5 and 4, summing to 50 */
         total += cw[j];
     }
     ck_assert_double_eq(total, 50.0);
-    tsc_sim_config_t cfg = kobuki_config(TSC_DSP_MODE_DIRECT);
+    tsc_sim_config_t cfg = kobuki_config(TSC_DISPATCH_MODE_DIRECT);
     char err[256];
     tsc_sim_t *s = tsc_sim_new(&cfg, &c, ROBOTS, 2u, err, sizeof err);
     ck_assert_msg(s != NULL, "%s", err);
     ck_assert_int_eq(tsc_sim_run(s), 0);
-    const tsc_dsp_t *d = tsc_sim_dsp(s);
+    const tsc_dispatch_t *d = tsc_sim_dsp(s);
     double plan_mean = NAN, deployed_mean = NAN, deployed_H = NAN;
     for (size_t k = 0; k < d->n_events; k++) {
-        if (d->events[k].type == TSC_DSP_EV_PLAN) {
+        if (d->events[k].type == TSC_DISPATCH_EV_PLAN) {
             plan_mean = number_after(d->events[k].detail, "planned (mean arrival ");
-        } else if (d->events[k].type == TSC_DSP_EV_DEPLOYED) {
+        } else if (d->events[k].type == TSC_DISPATCH_EV_DEPLOYED) {
             deployed_mean = number_after(d->events[k].detail, "mean arrival ");
             deployed_H = number_after(d->events[k].detail, ": H ");
         }
@@ -403,8 +403,8 @@ START_TEST(mean_arrival_is_weighted_everywhere)
     size_t len = 0;
     FILE *f = open_memstream(&json, &len);
     ck_assert_ptr_nonnull(f);
-    const tsc_dsp_log_meta_t meta = {"weighted", "sim", 1.0, 0u, NULL, -1};
-    ck_assert_int_eq(tsc_dsp_log_summary(f, d, &meta), 0);
+    const tsc_dispatch_log_meta_t meta = {"weighted", "sim", 1.0, 0u, NULL, -1};
+    ck_assert_int_eq(tsc_dispatch_log_summary(f, d, &meta), 0);
     fclose(f);
     const double H_final = number_after(json, "\"H_final_s\": ");
     ck_assert_double_eq_tol(number_after(json, "\"mean_arrival_s\": "), H_final / total, 1e-9);
@@ -412,7 +412,7 @@ START_TEST(mean_arrival_is_weighted_everywhere)
     /* tsc-plan's figure at the same positions (tsc_opt: H / weight_total) */
     double px[2], py[2];
     const double H_true = tsc_sim_final(s, px, py, NULL, NULL);
-    ck_assert_double_eq_tol(tsc_dsp_mean_arrival_s(&d->clients, H_true), H_true / total, 1e-12);
+    ck_assert_double_eq_tol(tsc_dispatch_mean_arrival_s(&d->clients, H_true), H_true / total, 1e-12);
     tsc_sim_free(s);
     for (size_t j = 0; j < N_CLIENTS; j++) {
         cw[j] = 1.0;
@@ -422,7 +422,7 @@ END_TEST
 
 START_TEST(gives_up_at_max_time)
 {
-    tsc_sim_config_t cfg = kobuki_config(TSC_DSP_MODE_DIRECT);
+    tsc_sim_config_t cfg = kobuki_config(TSC_DISPATCH_MODE_DIRECT);
     cfg.max_time_s = 1.0;
     tsc_sim_t *s = make(&cfg);
     ck_assert_int_eq(tsc_sim_run(s), 1);
@@ -435,8 +435,8 @@ END_TEST
 
 START_TEST(refusals_say_why)
 {
-    tsc_sim_config_t cfg = kobuki_config(TSC_DSP_MODE_DIRECT);
-    const tsc_dsp_clients_t c = clients();
+    tsc_sim_config_t cfg = kobuki_config(TSC_DISPATCH_MODE_DIRECT);
+    const tsc_dispatch_clients_t c = clients();
     char err[256];
     tsc_sim_robot_t r[2] = {ROBOTS[0], ROBOTS[1]};
     r[1].node_id = r[0].node_id;
@@ -448,10 +448,10 @@ START_TEST(refusals_say_why)
     r[1].speed_m_s = 0.8;
     ck_assert_ptr_null(tsc_sim_new(&cfg, &c, r, 2u, err, sizeof err));
     ck_assert_ptr_nonnull(strstr(err, "robot 2: the node refuses"));
-    cfg.dsp.mode = TSC_DSP_MODE_PAPER; /* global in paper mode: the dispatcher refuses */
+    cfg.dsp.mode = TSC_DISPATCH_MODE_PAPER; /* global in paper mode: the dispatcher refuses */
     ck_assert_ptr_null(tsc_sim_new(&cfg, &c, ROBOTS, 2u, err, sizeof err));
     ck_assert_ptr_nonnull(strstr(err, "paper mode"));
-    cfg = kobuki_config(TSC_DSP_MODE_DIRECT);
+    cfg = kobuki_config(TSC_DISPATCH_MODE_DIRECT);
     cfg.sample_period_s = 0.0;
     ck_assert_ptr_null(tsc_sim_new(&cfg, &c, ROBOTS, 2u, err, sizeof err));
 }

@@ -1,11 +1,11 @@
-/* One robot's command channel (see tsc_dsp_link.h for the contract). */
-#include "dispatch/tsc_dsp_link.h"
+/* One robot's command channel (see tsc_dispatch_link.h for the contract). */
+#include "dispatch/tsc_dispatch_link.h"
 
 #include <string.h>
 
 #define US_PER_MS 1000u
 
-void tsc_dsp_link_init(tsc_dsp_link_t *l, uint8_t node, uint32_t rto_min_ms, uint32_t rto_max_ms)
+void tsc_dispatch_link_init(tsc_dispatch_link_t *l, uint8_t node, uint32_t rto_min_ms, uint32_t rto_max_ms)
 {
     memset(l, 0, sizeof *l);
     l->node = node;
@@ -14,44 +14,44 @@ void tsc_dsp_link_init(tsc_dsp_link_t *l, uint8_t node, uint32_t rto_min_ms, uin
     l->rto_ms = rto_min_ms;
 }
 
-static void forget_in_flight(tsc_dsp_link_t *l)
+static void forget_in_flight(tsc_dispatch_link_t *l)
 {
-    l->sent_kind = TSC_DSP_LINK_NONE;
+    l->sent_kind = TSC_DISPATCH_LINK_NONE;
     l->tries = 0u;
     l->rto_ms = l->rto_min_ms;
 }
 
-void tsc_dsp_link_clear_estop(tsc_dsp_link_t *l)
+void tsc_dispatch_link_clear_estop(tsc_dispatch_link_t *l)
 {
     l->clear_pending = true;
 }
 
-void tsc_dsp_link_configure(tsc_dsp_link_t *l, const tsc_config_msg_t pages[TSC_DSP_LINK_PAGES])
+void tsc_dispatch_link_configure(tsc_dispatch_link_t *l, const tsc_config_msg_t pages[TSC_DISPATCH_LINK_PAGES])
 {
-    for (unsigned p = 0u; p < TSC_DSP_LINK_PAGES; p++) {
+    for (unsigned p = 0u; p < TSC_DISPATCH_LINK_PAGES; p++) {
         l->pages[p] = pages[p];
     }
-    l->pages_pending = (uint8_t)((1u << TSC_DSP_LINK_PAGES) - 1u);
+    l->pages_pending = (uint8_t)((1u << TSC_DISPATCH_LINK_PAGES) - 1u);
 }
 
-void tsc_dsp_link_new_epoch(tsc_dsp_link_t *l, uint16_t epoch)
+void tsc_dispatch_link_new_epoch(tsc_dispatch_link_t *l, uint16_t epoch)
 {
     l->have_epoch = true;
     l->epoch = epoch;
     l->n_wp = 0u;
     l->n_acked = 0u;
-    if (l->sent_kind == TSC_DSP_LINK_WAYPOINT) {
+    if (l->sent_kind == TSC_DISPATCH_LINK_WAYPOINT) {
         forget_in_flight(l); /* an answer for the old epoch must not match the new seq 0 */
     }
 }
 
-int tsc_dsp_link_push(tsc_dsp_link_t *l, bool final, double x_m, double y_m)
+int tsc_dispatch_link_push(tsc_dispatch_link_t *l, bool final, double x_m, double y_m)
 {
-    if (!l->have_epoch || l->n_wp >= TSC_DSP_LINK_WP_MAX ||
+    if (!l->have_epoch || l->n_wp >= TSC_DISPATCH_LINK_WP_MAX ||
         (l->n_wp > 0u && l->wp[l->n_wp - 1u].final)) {
         return -1;
     }
-    tsc_dsp_wp_t *w = &l->wp[l->n_wp];
+    tsc_dispatch_wp_t *w = &l->wp[l->n_wp];
     w->seq = l->n_wp;
     w->final = final;
     w->sent = false;
@@ -61,7 +61,7 @@ int tsc_dsp_link_push(tsc_dsp_link_t *l, bool final, double x_m, double y_m)
     return w->seq;
 }
 
-void tsc_dsp_link_cancel(tsc_dsp_link_t *l)
+void tsc_dispatch_link_cancel(tsc_dispatch_link_t *l)
 {
     l->clear_pending = false;
     l->pages_pending = 0u;
@@ -69,22 +69,22 @@ void tsc_dsp_link_cancel(tsc_dsp_link_t *l)
     forget_in_flight(l);
 }
 
-bool tsc_dsp_link_configuring(const tsc_dsp_link_t *l)
+bool tsc_dispatch_link_configuring(const tsc_dispatch_link_t *l)
 {
     return l->clear_pending || l->pages_pending != 0u;
 }
 
-bool tsc_dsp_link_all_acked(const tsc_dsp_link_t *l)
+bool tsc_dispatch_link_all_acked(const tsc_dispatch_link_t *l)
 {
     return l->have_epoch && l->n_wp > 0u && l->n_acked == l->n_wp;
 }
 
 /* The command that should be in flight now. */
-static tsc_dsp_link_kind_t current(const tsc_dsp_link_t *l, uint8_t *key)
+static tsc_dispatch_link_kind_t current(const tsc_dispatch_link_t *l, uint8_t *key)
 {
     *key = 0u;
     if (l->clear_pending) {
-        return TSC_DSP_LINK_CLEAR;
+        return TSC_DISPATCH_LINK_CLEAR;
     }
     if (l->pages_pending != 0u) {
         uint8_t p = 0u;
@@ -92,54 +92,54 @@ static tsc_dsp_link_kind_t current(const tsc_dsp_link_t *l, uint8_t *key)
             p++;
         }
         *key = p;
-        return TSC_DSP_LINK_CONFIG;
+        return TSC_DISPATCH_LINK_CONFIG;
     }
     if (l->have_epoch && l->n_acked < l->n_wp) {
         *key = l->wp[l->n_acked].seq;
-        return TSC_DSP_LINK_WAYPOINT;
+        return TSC_DISPATCH_LINK_WAYPOINT;
     }
-    return TSC_DSP_LINK_NONE;
+    return TSC_DISPATCH_LINK_NONE;
 }
 
-static int encode(const tsc_dsp_link_t *l, tsc_dsp_link_kind_t kind, uint8_t key, tsc_can_frame_t *f)
+static int encode(const tsc_dispatch_link_t *l, tsc_dispatch_link_kind_t kind, uint8_t key, tsc_can_frame_t *f)
 {
-    if (kind == TSC_DSP_LINK_CLEAR) {
+    if (kind == TSC_DISPATCH_LINK_CLEAR) {
         tsc_estop_msg_t m = {.command = TSC_WIRE_COMMAND_CLEAR, .target_node = l->node};
         return tsc_estop_pack(&m, f, NULL);
     }
-    if (kind == TSC_DSP_LINK_CONFIG) {
+    if (kind == TSC_DISPATCH_LINK_CONFIG) {
         return tsc_config_pack(&l->pages[key], l->node, f, NULL);
     }
-    const tsc_dsp_wp_t *w = &l->wp[key];
+    const tsc_dispatch_wp_t *w = &l->wp[key];
     tsc_waypoint_msg_t m = {.plan_epoch = l->epoch, .seq = w->seq, .final = w->final,
                             .x_m = (float)w->x_m, .y_m = (float)w->y_m};
     return tsc_waypoint_pack(&m, l->node, f, NULL);
 }
 
 /* Drops the current command for good (refused by the robot, or not encodable). */
-static void drop(tsc_dsp_link_t *l, tsc_dsp_link_kind_t kind, uint8_t key)
+static void drop(tsc_dispatch_link_t *l, tsc_dispatch_link_kind_t kind, uint8_t key)
 {
-    if (kind == TSC_DSP_LINK_CLEAR) {
+    if (kind == TSC_DISPATCH_LINK_CLEAR) {
         l->clear_pending = false;
-    } else if (kind == TSC_DSP_LINK_CONFIG) {
+    } else if (kind == TSC_DISPATCH_LINK_CONFIG) {
         l->pages_pending = (uint8_t)(l->pages_pending & ~(1u << key));
-    } else if (kind == TSC_DSP_LINK_WAYPOINT) {
+    } else if (kind == TSC_DISPATCH_LINK_WAYPOINT) {
         l->n_wp = l->n_acked; /* later seqs would only meet OUT_OF_ORDER */
     }
     forget_in_flight(l);
 }
 
-static uint32_t doubled(const tsc_dsp_link_t *l, uint32_t rto_ms)
+static uint32_t doubled(const tsc_dispatch_link_t *l, uint32_t rto_ms)
 {
     return rto_ms >= l->rto_max_ms / 2u ? l->rto_max_ms : 2u * rto_ms;
 }
 
-bool tsc_dsp_link_poll(tsc_dsp_link_t *l, uint64_t now_us, tsc_dsp_link_tx_t *tx)
+bool tsc_dispatch_link_poll(tsc_dispatch_link_t *l, uint64_t now_us, tsc_dispatch_link_tx_t *tx)
 {
     uint8_t key = 0u;
-    tsc_dsp_link_kind_t kind = current(l, &key);
-    if (kind == TSC_DSP_LINK_NONE) {
-        l->sent_kind = TSC_DSP_LINK_NONE;
+    tsc_dispatch_link_kind_t kind = current(l, &key);
+    if (kind == TSC_DISPATCH_LINK_NONE) {
+        l->sent_kind = TSC_DISPATCH_LINK_NONE;
         return false;
     }
     bool fresh = kind != l->sent_kind || key != l->sent_key;
@@ -148,8 +148,8 @@ bool tsc_dsp_link_poll(tsc_dsp_link_t *l, uint64_t now_us, tsc_dsp_link_tx_t *tx
     }
     memset(tx, 0, sizeof *tx);
     tx->kind = kind;
-    tx->page = kind == TSC_DSP_LINK_CONFIG ? key : 0u;
-    tx->seq = kind == TSC_DSP_LINK_WAYPOINT ? key : 0u;
+    tx->page = kind == TSC_DISPATCH_LINK_CONFIG ? key : 0u;
+    tx->seq = kind == TSC_DISPATCH_LINK_WAYPOINT ? key : 0u;
     if (encode(l, kind, key, &tx->frame) != TSC_CODEC_OK) {
         drop(l, kind, key);
         tx->encode_failed = true;
@@ -164,7 +164,7 @@ bool tsc_dsp_link_poll(tsc_dsp_link_t *l, uint64_t now_us, tsc_dsp_link_tx_t *tx
         l->retransmissions++;
         l->rto_ms = doubled(l, l->rto_ms);
     }
-    if (kind == TSC_DSP_LINK_WAYPOINT) {
+    if (kind == TSC_DISPATCH_LINK_WAYPOINT) {
         tx->first = !l->wp[key].sent;
         l->wp[key].sent = true;
     } else {
@@ -176,48 +176,48 @@ bool tsc_dsp_link_poll(tsc_dsp_link_t *l, uint64_t now_us, tsc_dsp_link_tx_t *tx
     return true;
 }
 
-uint64_t tsc_dsp_link_next_due(const tsc_dsp_link_t *l)
+uint64_t tsc_dispatch_link_next_due(const tsc_dispatch_link_t *l)
 {
     uint8_t key = 0u;
-    tsc_dsp_link_kind_t kind = current(l, &key);
-    if (kind == TSC_DSP_LINK_NONE) {
+    tsc_dispatch_link_kind_t kind = current(l, &key);
+    if (kind == TSC_DISPATCH_LINK_NONE) {
         return UINT64_MAX;
     }
     return (kind != l->sent_kind || key != l->sent_key) ? 0u : l->due_us;
 }
 
-static tsc_dsp_link_result_t accepted(tsc_dsp_link_t *l)
+static tsc_dispatch_link_result_t accepted(tsc_dispatch_link_t *l)
 {
     forget_in_flight(l);
-    return TSC_DSP_LINK_ACCEPTED;
+    return TSC_DISPATCH_LINK_ACCEPTED;
 }
 
 /* Retry the command in flight after the current backoff, which then doubles. */
-static tsc_dsp_link_result_t retry(tsc_dsp_link_t *l, uint64_t now_us)
+static tsc_dispatch_link_result_t retry(tsc_dispatch_link_t *l, uint64_t now_us)
 {
     l->due_us = now_us + (uint64_t)l->rto_ms * US_PER_MS;
     l->rto_ms = doubled(l, l->rto_ms);
-    return TSC_DSP_LINK_RETRY;
+    return TSC_DISPATCH_LINK_RETRY;
 }
 
-tsc_dsp_link_result_t tsc_dsp_link_on_ack(tsc_dsp_link_t *l, uint64_t now_us, const tsc_ack_msg_t *ack)
+tsc_dispatch_link_result_t tsc_dispatch_link_on_ack(tsc_dispatch_link_t *l, uint64_t now_us, const tsc_ack_msg_t *ack)
 {
-    tsc_dsp_link_kind_t kind;
+    tsc_dispatch_link_kind_t kind;
     uint8_t key = 0u;
-    if (ack->function == TSC_ESTOP_FUNCTION && l->sent_kind == TSC_DSP_LINK_CLEAR) {
-        kind = TSC_DSP_LINK_CLEAR;
-    } else if (ack->function == TSC_CONFIG_FUNCTION && l->sent_kind == TSC_DSP_LINK_CONFIG &&
+    if (ack->function == TSC_ESTOP_FUNCTION && l->sent_kind == TSC_DISPATCH_LINK_CLEAR) {
+        kind = TSC_DISPATCH_LINK_CLEAR;
+    } else if (ack->function == TSC_CONFIG_FUNCTION && l->sent_kind == TSC_DISPATCH_LINK_CONFIG &&
                ack->page == l->sent_key) {
-        kind = TSC_DSP_LINK_CONFIG;
+        kind = TSC_DISPATCH_LINK_CONFIG;
         key = l->sent_key;
     } else {
-        return TSC_DSP_LINK_IGNORED;
+        return TSC_DISPATCH_LINK_IGNORED;
     }
     l->last_result = ack->result;
     l->last_bad_signal = ack->bad_signal;
     switch (ack->result) {
     case TSC_WIRE_RESULT_OK:
-        if (kind == TSC_DSP_LINK_CLEAR) {
+        if (kind == TSC_DISPATCH_LINK_CLEAR) {
             l->clear_pending = false;
         } else {
             l->pages_pending = (uint8_t)(l->pages_pending & ~(1u << key));
@@ -230,16 +230,16 @@ tsc_dsp_link_result_t tsc_dsp_link_on_ack(tsc_dsp_link_t *l, uint64_t now_us, co
     default:
         l->nacks++;
         drop(l, kind, key);
-        return TSC_DSP_LINK_REFUSED;
+        return TSC_DISPATCH_LINK_REFUSED;
     }
 }
 
-tsc_dsp_link_result_t tsc_dsp_link_on_waypoint_ack(tsc_dsp_link_t *l, uint64_t now_us,
+tsc_dispatch_link_result_t tsc_dispatch_link_on_waypoint_ack(tsc_dispatch_link_t *l, uint64_t now_us,
                                                    const tsc_waypoint_ack_msg_t *ack)
 {
-    if (l->sent_kind != TSC_DSP_LINK_WAYPOINT || !l->have_epoch || ack->plan_epoch != l->epoch ||
+    if (l->sent_kind != TSC_DISPATCH_LINK_WAYPOINT || !l->have_epoch || ack->plan_epoch != l->epoch ||
         ack->seq != l->sent_key || l->n_acked >= l->n_wp || l->wp[l->n_acked].seq != l->sent_key) {
-        return TSC_DSP_LINK_IGNORED;
+        return TSC_DISPATCH_LINK_IGNORED;
     }
     l->last_result = ack->result;
     l->last_bad_signal = ack->bad_signal;
@@ -259,16 +259,16 @@ tsc_dsp_link_result_t tsc_dsp_link_on_waypoint_ack(tsc_dsp_link_t *l, uint64_t n
         }
         l->n_acked = 0u;
         forget_in_flight(l);
-        return TSC_DSP_LINK_REWOUND;
+        return TSC_DISPATCH_LINK_REWOUND;
     case TSC_WIRE_RESULT_STALE_EPOCH:
         l->nacks++;
         l->n_wp = 0u;
         l->n_acked = 0u;
         forget_in_flight(l);
-        return TSC_DSP_LINK_STALE;
+        return TSC_DISPATCH_LINK_STALE;
     default:
         l->nacks++;
-        drop(l, TSC_DSP_LINK_WAYPOINT, l->sent_key);
-        return TSC_DSP_LINK_REFUSED;
+        drop(l, TSC_DISPATCH_LINK_WAYPOINT, l->sent_key);
+        return TSC_DISPATCH_LINK_REFUSED;
     }
 }

@@ -1,5 +1,5 @@
-/* Client set and commands (see tsc_dsp_clients.h). */
-#include "dispatch/tsc_dsp_clients.h"
+/* Client set and commands (see tsc_dispatch_clients.h). */
+#include "dispatch/tsc_dispatch_clients.h"
 
 #include <errno.h>
 #include <math.h>
@@ -9,7 +9,7 @@
 
 #include "plan/tsc_csv.h"
 
-static int reserve(tsc_dsp_clients_t *c, size_t n)
+static int reserve(tsc_dispatch_clients_t *c, size_t n)
 {
     if (n <= c->cap) {
         return 0;
@@ -37,7 +37,7 @@ static int reserve(tsc_dsp_clients_t *c, size_t n)
     return 0;
 }
 
-double tsc_dsp_mean_arrival_s(const tsc_dsp_clients_t *c, double H_s)
+double tsc_dispatch_mean_arrival_s(const tsc_dispatch_clients_t *c, double H_s)
 {
     double w = 0.0;
     for (size_t j = 0; j < c->n; j++) {
@@ -46,7 +46,7 @@ double tsc_dsp_mean_arrival_s(const tsc_dsp_clients_t *c, double H_s)
     return w > 0.0 ? H_s / w : (double)NAN;
 }
 
-void tsc_dsp_clients_free(tsc_dsp_clients_t *c)
+void tsc_dispatch_clients_free(tsc_dispatch_clients_t *c)
 {
     free(c->x_m);
     free(c->y_m);
@@ -54,7 +54,7 @@ void tsc_dsp_clients_free(tsc_dsp_clients_t *c)
     memset(c, 0, sizeof *c);
 }
 
-int tsc_dsp_clients_parse(const char *buf, size_t len, const char *file, tsc_dsp_clients_t *out,
+int tsc_dispatch_clients_parse(const char *buf, size_t len, const char *file, tsc_dispatch_clients_t *out,
                           char *err, size_t err_size)
 {
     memset(out, 0, sizeof *out);
@@ -64,9 +64,9 @@ int tsc_dsp_clients_parse(const char *buf, size_t len, const char *file, tsc_dsp
     }
     int rc = 0;
     for (size_t j = 0; j < csv.n; j++) {
-        if (fabs(csv.x_m[j]) > TSC_DSP_CLIENT_LIMIT_M || fabs(csv.y_m[j]) > TSC_DSP_CLIENT_LIMIT_M) {
+        if (fabs(csv.x_m[j]) > TSC_DISPATCH_CLIENT_LIMIT_M || fabs(csv.y_m[j]) > TSC_DISPATCH_CLIENT_LIMIT_M) {
             snprintf(err, err_size, "%s:%zu: client (%g, %g) is outside the bus range of +-%g m", file,
-                     j + 2u, csv.x_m[j], csv.y_m[j], TSC_DSP_CLIENT_LIMIT_M);
+                     j + 2u, csv.x_m[j], csv.y_m[j], TSC_DISPATCH_CLIENT_LIMIT_M);
             rc = -1;
             break;
         }
@@ -83,17 +83,17 @@ int tsc_dsp_clients_parse(const char *buf, size_t len, const char *file, tsc_dsp
         }
         out->n = csv.n;
     } else {
-        tsc_dsp_clients_free(out);
+        tsc_dispatch_clients_free(out);
     }
     tsc_csv_clients_free(&csv);
     return rc;
 }
 
-int tsc_dsp_clients_copy(tsc_dsp_clients_t *dst, const tsc_dsp_clients_t *src)
+int tsc_dispatch_clients_copy(tsc_dispatch_clients_t *dst, const tsc_dispatch_clients_t *src)
 {
     memset(dst, 0, sizeof *dst);
     if (reserve(dst, src->n) != 0) {
-        tsc_dsp_clients_free(dst);
+        tsc_dispatch_clients_free(dst);
         return -1;
     }
     if (src->n > 0u) {
@@ -105,7 +105,7 @@ int tsc_dsp_clients_copy(tsc_dsp_clients_t *dst, const tsc_dsp_clients_t *src)
     return 0;
 }
 
-bool tsc_dsp_clients_equal(const tsc_dsp_clients_t *a, const tsc_dsp_clients_t *b)
+bool tsc_dispatch_clients_equal(const tsc_dispatch_clients_t *a, const tsc_dispatch_clients_t *b)
 {
     if (a->n != b->n) {
         return false;
@@ -143,21 +143,21 @@ static int number(const char *s, double *v)
     return (errno == 0 && end != s && *end == '\0' && isfinite(*v)) ? 0 : -1;
 }
 
-static int coords(char **words, tsc_dsp_cmd_t *cmd, char *err, size_t err_size)
+static int coords(char **words, tsc_dispatch_cmd_t *cmd, char *err, size_t err_size)
 {
     if (number(words[0], &cmd->x_m) != 0 || number(words[1], &cmd->y_m) != 0) {
         snprintf(err, err_size, "'%s %s' is not two numbers (metres)", words[0], words[1]);
         return -1;
     }
-    if (fabs(cmd->x_m) > TSC_DSP_CLIENT_LIMIT_M || fabs(cmd->y_m) > TSC_DSP_CLIENT_LIMIT_M) {
+    if (fabs(cmd->x_m) > TSC_DISPATCH_CLIENT_LIMIT_M || fabs(cmd->y_m) > TSC_DISPATCH_CLIENT_LIMIT_M) {
         snprintf(err, err_size, "(%g, %g) is outside the bus range of +-%g m", cmd->x_m, cmd->y_m,
-                 TSC_DSP_CLIENT_LIMIT_M);
+                 TSC_DISPATCH_CLIENT_LIMIT_M);
         return -1;
     }
     return 0;
 }
 
-static int parse_add(char **words, size_t n, tsc_dsp_cmd_t *cmd, char *err, size_t err_size)
+static int parse_add(char **words, size_t n, tsc_dispatch_cmd_t *cmd, char *err, size_t err_size)
 {
     if (n != 3u && n != 4u) {
         snprintf(err, err_size, "usage: add X Y [W]");
@@ -171,11 +171,11 @@ static int parse_add(char **words, size_t n, tsc_dsp_cmd_t *cmd, char *err, size
         snprintf(err, err_size, "weight '%s' is not a number > 0", words[3]);
         return -1;
     }
-    cmd->kind = TSC_DSP_CMD_ADD;
+    cmd->kind = TSC_DISPATCH_CMD_ADD;
     return 0;
 }
 
-static int parse_remove(char **words, size_t n, tsc_dsp_cmd_t *cmd, char *err, size_t err_size)
+static int parse_remove(char **words, size_t n, tsc_dispatch_cmd_t *cmd, char *err, size_t err_size)
 {
     if (n == 2u) {
         char *end = NULL;
@@ -185,19 +185,19 @@ static int parse_remove(char **words, size_t n, tsc_dsp_cmd_t *cmd, char *err, s
             snprintf(err, err_size, "'%s' is not a client index (0, 1, ...)", words[1]);
             return -1;
         }
-        cmd->kind = TSC_DSP_CMD_REMOVE_INDEX;
+        cmd->kind = TSC_DISPATCH_CMD_REMOVE_INDEX;
         cmd->index = (size_t)i;
         return 0;
     }
     if (n == 3u) {
-        cmd->kind = TSC_DSP_CMD_REMOVE_AT;
+        cmd->kind = TSC_DISPATCH_CMD_REMOVE_AT;
         return coords(words + 1, cmd, err, err_size);
     }
     snprintf(err, err_size, "usage: remove INDEX | remove X Y");
     return -1;
 }
 
-static int parse_gone(char **words, size_t n, tsc_dsp_cmd_t *cmd, char *err, size_t err_size)
+static int parse_gone(char **words, size_t n, tsc_dispatch_cmd_t *cmd, char *err, size_t err_size)
 {
     char *end = NULL;
     errno = 0;
@@ -207,12 +207,12 @@ static int parse_gone(char **words, size_t n, tsc_dsp_cmd_t *cmd, char *err, siz
         snprintf(err, err_size, "usage: gone N (a robot's node id, 1..127)");
         return -1;
     }
-    cmd->kind = TSC_DSP_CMD_GONE;
+    cmd->kind = TSC_DISPATCH_CMD_GONE;
     cmd->index = (size_t)node;
     return 0;
 }
 
-int tsc_dsp_cmd_parse(const char *line, tsc_dsp_cmd_t *cmd, char *err, size_t err_size)
+int tsc_dispatch_cmd_parse(const char *line, tsc_dispatch_cmd_t *cmd, char *err, size_t err_size)
 {
     memset(cmd, 0, sizeof *cmd);
     char buf[256];
@@ -244,7 +244,7 @@ int tsc_dsp_cmd_parse(const char *line, tsc_dsp_cmd_t *cmd, char *err, size_t er
     return -1;
 }
 
-static void remove_at(tsc_dsp_clients_t *c, size_t i)
+static void remove_at(tsc_dispatch_clients_t *c, size_t i)
 {
     size_t tail = c->n - i - 1u;
     memmove(c->x_m + i, c->x_m + i + 1u, tail * sizeof(double));
@@ -253,7 +253,7 @@ static void remove_at(tsc_dsp_clients_t *c, size_t i)
     c->n--;
 }
 
-static int nearest(const tsc_dsp_clients_t *c, double x, double y, size_t *best)
+static int nearest(const tsc_dispatch_clients_t *c, double x, double y, size_t *best)
 {
     double best_d = HUGE_VAL;
     for (size_t j = 0; j < c->n; j++) {
@@ -263,14 +263,14 @@ static int nearest(const tsc_dsp_clients_t *c, double x, double y, size_t *best)
             *best = j;
         }
     }
-    return best_d <= TSC_DSP_CLIENT_MATCH_M ? 0 : -1;
+    return best_d <= TSC_DISPATCH_CLIENT_MATCH_M ? 0 : -1;
 }
 
-int tsc_dsp_cmd_apply(const tsc_dsp_cmd_t *cmd, tsc_dsp_clients_t *c, char *msg, size_t msg_size)
+int tsc_dispatch_cmd_apply(const tsc_dispatch_cmd_t *cmd, tsc_dispatch_clients_t *c, char *msg, size_t msg_size)
 {
     size_t i = 0;
     switch (cmd->kind) {
-    case TSC_DSP_CMD_ADD:
+    case TSC_DISPATCH_CMD_ADD:
         if (reserve(c, c->n + 1u) != 0) {
             snprintf(msg, msg_size, "out of memory");
             return -1;
@@ -281,16 +281,16 @@ int tsc_dsp_cmd_apply(const tsc_dsp_cmd_t *cmd, tsc_dsp_clients_t *c, char *msg,
         c->n++;
         snprintf(msg, msg_size, "added client %zu at (%.3f, %.3f) w %g", c->n - 1u, cmd->x_m, cmd->y_m, cmd->w);
         return 0;
-    case TSC_DSP_CMD_REMOVE_INDEX:
-    case TSC_DSP_CMD_REMOVE_AT:
-        if (cmd->kind == TSC_DSP_CMD_REMOVE_INDEX) {
+    case TSC_DISPATCH_CMD_REMOVE_INDEX:
+    case TSC_DISPATCH_CMD_REMOVE_AT:
+        if (cmd->kind == TSC_DISPATCH_CMD_REMOVE_INDEX) {
             if (cmd->index >= c->n) {
                 snprintf(msg, msg_size, "no client %zu (there are %zu: 0..%zu)", cmd->index, c->n, c->n - 1u);
                 return -1;
             }
             i = cmd->index;
         } else if (nearest(c, cmd->x_m, cmd->y_m, &i) != 0) {
-            snprintf(msg, msg_size, "no client within %g m of (%.3f, %.3f)", TSC_DSP_CLIENT_MATCH_M, cmd->x_m,
+            snprintf(msg, msg_size, "no client within %g m of (%.3f, %.3f)", TSC_DISPATCH_CLIENT_MATCH_M, cmd->x_m,
                      cmd->y_m);
             return -1;
         }

@@ -28,30 +28,30 @@
  * trajectories.csv: header t,id,x,y,theta,state, one row per TSC_POSE received.
  * bus.log: candump -L lines "(sec.usec) IFACE ID#HEX", wall-clock stamps.
  */
-#ifndef TSC_DSP_LOG_H
-#define TSC_DSP_LOG_H
+#ifndef TSC_DISPATCH_LOG_H
+#define TSC_DISPATCH_LOG_H
 
 #include <stddef.h>
 #include <stdio.h>
 
-#include "dispatch/tsc_dsp.h"
+#include "dispatch/tsc_dispatch.h"
 
 typedef struct {
     const char *scenario;
     const char *interface;
     double speedup;
     uint64_t now_us;       /* the caller's clock at the end of the run */
-    const tsc_dsp_closest_t *truth; /* the simulator's ground truth, or NULL: measured poses */
+    const tsc_dispatch_closest_t *truth; /* the simulator's ground truth, or NULL: measured poses */
     long contacts;         /* footprint contacts (the simulator's), < 0: unknown */
-} tsc_dsp_log_meta_t;
+} tsc_dispatch_log_meta_t;
 
 /* Writes summary.json to f. Returns 0, or -1 if a write failed. Cost O(n m + record). */
-int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *meta);
+int tsc_dispatch_log_summary(FILE *f, const tsc_dispatch_t *d, const tsc_dispatch_log_meta_t *meta);
 
 /* One candump -L line (with '\n') into buf; returns its length (truncated to size - 1). */
-size_t tsc_dsp_log_candump(char *buf, size_t size, double wall_s, const char *iface, const tsc_can_frame_t *f);
+size_t tsc_dispatch_log_candump(char *buf, size_t size, double wall_s, const char *iface, const tsc_can_frame_t *f);
 
-void tsc_dsp_log_traj_header(FILE *f);
-void tsc_dsp_log_traj_row(FILE *f, const tsc_dsp_row_t *row);
+void tsc_dispatch_log_traj_header(FILE *f);
+void tsc_dispatch_log_traj_row(FILE *f, const tsc_dispatch_row_t *row);
 
 #endif

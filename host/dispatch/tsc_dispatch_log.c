@@ -1,5 +1,5 @@
-/* Log formats of the dispatcher (see tsc_dsp_log.h). */
-#include "dispatch/tsc_dsp_log.h"
+/* Log formats of the dispatcher (see tsc_dispatch_log.h). */
+#include "dispatch/tsc_dispatch_log.h"
 #include "plan/tsc_json.h"
 
 #include <math.h>
@@ -24,7 +24,7 @@ static void put_pose(FILE *f, double x, double y, double theta)
 
 /* The base's identity from TSC_DIAG: "base": "ASKING" | "SILENT" | the versions and unique id
  * (udid0-udid1-udid2 in hex from the six 16-bit parts; "?" until both pages came). */
-static void put_base(FILE *f, const tsc_dsp_robot_t *r)
+static void put_base(FILE *f, const tsc_dispatch_robot_t *r)
 {
     if (r->base_info != TSC_WIRE_BASE_INFO_IDENTIFIED) {
         fprintf(f, ", \"base\": \"%s\"", tsc_wire_base_info_name(r->base_info));
@@ -41,7 +41,7 @@ static void put_base(FILE *f, const tsc_dsp_robot_t *r)
     }
 }
 
-static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients, double status_s)
+static void put_robot(FILE *f, const tsc_dispatch_robot_t *r, size_t clients, double status_s)
 {
     fprintf(f, "    {\"id\": %u, \"speed\": ", r->node);
     tsc_json_number(f, r->speed_m_s > 0.0 ? r->speed_m_s : r->reported_speed_m_s);
@@ -50,7 +50,7 @@ static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients, double 
     fputs(", \"final\": ", f);
     put_pose(f, r->x_m, r->y_m, r->theta_rad);
     fprintf(f, ", \"clients\": %zu, \"profile\": \"%s\", \"state\": \"%s\", \"role\": \"%s\", \"times_lost\": %u",
-            clients, tsc_wire_profile_name(r->profile), tsc_wire_state_name(r->state), tsc_dsp_role_name(r->role),
+            clients, tsc_wire_profile_name(r->profile), tsc_wire_state_name(r->state), tsc_dispatch_role_name(r->role),
             r->times_lost);
     fprintf(f, ", \"transmissions\": %u, \"retransmissions\": %u, \"nacks\": %u, \"loop_overruns\": %u",
             r->link.transmissions, r->link.retransmissions, r->link.nacks, r->loop_overruns);
@@ -66,7 +66,7 @@ static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients, double 
     fprintf(f, ", \"detours\": %u, \"targets_moved\": %u", r->detours, r->targets_moved);
     fputs(",\n     \"waypoints\": [", f);
     for (size_t k = 0; k < r->n_wps; k++) {
-        const tsc_dsp_wp_record_t *w = &r->wps[k];
+        const tsc_dispatch_wp_record_t *w = &r->wps[k];
         fputs(k > 0u ? ",\n       " : "\n       ", f);
         fputs("{\"t\": ", f);
         tsc_json_number(f, t_s(w->t_us));
@@ -80,9 +80,9 @@ static void put_robot(FILE *f, const tsc_dsp_robot_t *r, size_t clients, double 
     fputs("]}", f);
 }
 
-static void put_closest(FILE *f, const tsc_dsp_log_meta_t *meta, const tsc_dsp_t *d)
+static void put_closest(FILE *f, const tsc_dispatch_log_meta_t *meta, const tsc_dispatch_t *d)
 {
-    const tsc_dsp_closest_t *c = meta->truth != NULL ? meta->truth : &d->closest;
+    const tsc_dispatch_closest_t *c = meta->truth != NULL ? meta->truth : &d->closest;
     fputs("  \"min_separation_m\": ", f);
     tsc_json_number(f, c->have ? c->distance_m : (double)NAN);
     fputs(",\n  \"min_separation\": ", f);
@@ -109,7 +109,7 @@ static void put_closest(FILE *f, const tsc_dsp_log_meta_t *meta, const tsc_dsp_t
     fputs(",\n", f);
 }
 
-static void put_clients(FILE *f, const tsc_dsp_clients_t *c)
+static void put_clients(FILE *f, const tsc_dispatch_clients_t *c)
 {
     fputs("  \"clients\": [", f);
     for (size_t j = 0; j < c->n; j++) {
@@ -125,15 +125,15 @@ static void put_clients(FILE *f, const tsc_dsp_clients_t *c)
     fputs("],\n", f);
 }
 
-static void put_events(FILE *f, const tsc_dsp_t *d)
+static void put_events(FILE *f, const tsc_dispatch_t *d)
 {
     fputs("  \"events\": [", f);
     for (size_t k = 0; k < d->n_events; k++) {
-        const tsc_dsp_event_t *e = &d->events[k];
+        const tsc_dispatch_event_t *e = &d->events[k];
         fputs(k > 0u ? ",\n    " : "\n    ", f);
         fputs("{\"t\": ", f);
         tsc_json_number(f, t_s(e->t_us));
-        fprintf(f, ", \"type\": \"%s\", \"id\": ", tsc_dsp_event_name(e->type));
+        fprintf(f, ", \"type\": \"%s\", \"id\": ", tsc_dispatch_event_name(e->type));
         if (e->node != 0u) {
             fprintf(f, "%u", e->node);
         } else {
@@ -146,7 +146,7 @@ static void put_events(FILE *f, const tsc_dsp_t *d)
     fputs("]\n", f);
 }
 
-static void put_H(FILE *f, const tsc_dsp_t *d)
+static void put_H(FILE *f, const tsc_dispatch_t *d)
 {
     fputs("  \"H\": [", f);
     for (size_t k = 0; k < d->n_H; k++) {
@@ -162,7 +162,7 @@ static void put_H(FILE *f, const tsc_dsp_t *d)
     fputs("],\n", f);
 }
 
-static double deployment_s(const tsc_dsp_t *d, uint64_t now_us)
+static double deployment_s(const tsc_dispatch_t *d, uint64_t now_us)
 {
     if (!d->have_first_wp) {
         return 0.0;
@@ -172,7 +172,7 @@ static double deployment_s(const tsc_dsp_t *d, uint64_t now_us)
 
 /* "certificate": the last plan's (null before the first): its proven lower bound on H, the
  * planned H's gap to it and how it was obtained. */
-static void put_cert(FILE *f, const tsc_dsp_t *d)
+static void put_cert(FILE *f, const tsc_dispatch_t *d)
 {
     const tsc_opt_cert_result_t *c = &d->cert.last;
     if (!d->cert.have) {
@@ -191,18 +191,18 @@ static void put_cert(FILE *f, const tsc_dsp_t *d)
     fputc('}', f);
 }
 
-int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *meta)
+int tsc_dispatch_log_summary(FILE *f, const tsc_dispatch_t *d, const tsc_dispatch_log_meta_t *meta)
 {
     size_t n = d->clients.n;
     uint8_t *assign = malloc(n > 0u ? n : 1u);
-    size_t counts[TSC_DSP_NODES];
+    size_t counts[TSC_DISPATCH_NODES];
     if (assign == NULL) {
         return -1;
     }
-    double H = tsc_dsp_assignment(d, assign, counts);
+    double H = tsc_dispatch_assignment(d, assign, counts);
     fputs("{\n  \"scenario\": ", f);
     tsc_json_string(f, meta->scenario);
-    fprintf(f, ",\n  \"mode\": \"%s\",\n  \"method\": \"%s\",\n  \"speedup\": ", tsc_dsp_mode_name(d->cfg.mode),
+    fprintf(f, ",\n  \"mode\": \"%s\",\n  \"method\": \"%s\",\n  \"speedup\": ", tsc_dispatch_mode_name(d->cfg.mode),
             tsc_opt_method_name(d->cfg.opt.method));
     tsc_json_number(f, meta->speedup);
     fputs(",\n  \"interface\": ", f);
@@ -217,12 +217,12 @@ int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *m
     }
     fputs("],\n  \"robots\": [\n", f);
     bool first = true;
-    for (unsigned i = TSC_NODE_ID_MIN; i < TSC_DSP_NODES; i++) {
-        const tsc_dsp_robot_t *r = &d->robots[i];
+    for (unsigned i = TSC_NODE_ID_MIN; i < TSC_DISPATCH_NODES; i++) {
+        const tsc_dispatch_robot_t *r = &d->robots[i];
         /* Robots the dispatcher dealt with: announced (heartbeat and pose heard) and then
          * configured, refused or found latched. Node ids heard only in passing (well-formed
          * junk, which CAN cannot tell from a robot) stay out; their events are kept. */
-        bool dealt_with = r->configured || r->role == TSC_DSP_ROBOT_EXCLUDED || r->role == TSC_DSP_ROBOT_ESTOP;
+        bool dealt_with = r->configured || r->role == TSC_DISPATCH_ROBOT_EXCLUDED || r->role == TSC_DISPATCH_ROBOT_ESTOP;
         if (r->known && r->announced && r->have_pose && dealt_with) {
             fputs(first ? "" : ",\n", f);
             put_robot(f, r, counts[i], (double)d->cfg.status_period_ms / 1000.0);
@@ -240,7 +240,7 @@ int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *m
     fputs(",\n", f);
     put_cert(f, d);
     fputs(",\n  \"mean_arrival_s\": ", f);
-    tsc_json_number(f, tsc_dsp_mean_arrival_s(&d->clients, H));
+    tsc_json_number(f, tsc_dispatch_mean_arrival_s(&d->clients, H));
     fprintf(f, ",\n  \"epochs\": %u,\n  \"epoch\": %u,\n  \"bad_frames\": %u,\n  \"duration_s\": ", d->epochs,
             d->epoch, d->bad_frames);
     tsc_json_number(f, t_s(meta->now_us - d->t0_us));
@@ -252,7 +252,7 @@ int tsc_dsp_log_summary(FILE *f, const tsc_dsp_t *d, const tsc_dsp_log_meta_t *m
     return ferror(f) ? -1 : 0;
 }
 
-size_t tsc_dsp_log_candump(char *buf, size_t size, double wall_s, const char *iface, const tsc_can_frame_t *f)
+size_t tsc_dispatch_log_candump(char *buf, size_t size, double wall_s, const char *iface, const tsc_can_frame_t *f)
 {
     long long sec = (long long)wall_s;
     long usec = (long)((wall_s - (double)sec) * 1e6 + 0.5);
@@ -278,12 +278,12 @@ size_t tsc_dsp_log_candump(char *buf, size_t size, double wall_s, const char *if
     return len < size ? len : size - 1u;
 }
 
-void tsc_dsp_log_traj_header(FILE *f)
+void tsc_dispatch_log_traj_header(FILE *f)
 {
     fputs("t,id,x,y,theta,state\n", f);
 }
 
-void tsc_dsp_log_traj_row(FILE *f, const tsc_dsp_row_t *row)
+void tsc_dispatch_log_traj_row(FILE *f, const tsc_dispatch_row_t *row)
 {
     fprintf(f, "%.4f,%u,%.4f,%.4f,%.4f,%s\n", t_s(row->t_us), row->node, row->x_m, row->y_m, row->theta_rad,
             tsc_wire_state_name(row->state));

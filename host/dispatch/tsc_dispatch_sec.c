@@ -1,15 +1,15 @@
-/* The dispatcher's authentication edge (see tsc_dsp_sec.h). */
-#include "dispatch/tsc_dsp_sec.h"
+/* The dispatcher's authentication edge (see tsc_dispatch_sec.h). */
+#include "dispatch/tsc_dispatch_sec.h"
 
 #include <string.h>
 
 #define ACKED_CLEAR 5u /* sent[][] index of an ESTOP CLEAR; 0..4 are the CONFIG pages */
 
-int tsc_dsp_sec_init(tsc_dsp_sec_t *s, const tsc_sec_keys_t *keys, const uint8_t *seed)
+int tsc_dispatch_sec_init(tsc_dispatch_sec_t *s, const tsc_sec_keys_t *keys, const uint8_t *seed)
 {
     memset(s, 0, sizeof *s);
     tsc_sec_config_t c = {.node = TSC_SEC_HOST, .keys = keys, .seed = seed, .peers = s->peers,
-                          .n_peers = TSC_DSP_SEC_NODES, .hold_ms = TSC_DSP_SEC_HOLD_MS};
+                          .n_peers = TSC_DISPATCH_SEC_NODES, .hold_ms = TSC_DISPATCH_SEC_HOLD_MS};
     return tsc_sec_init(&s->sec, &c);
 }
 
@@ -30,12 +30,12 @@ static bool acked_slot(const tsc_can_frame_t *f, uint8_t *node, uint8_t *index)
     return false;
 }
 
-int tsc_dsp_sec_seal(tsc_dsp_sec_t *s, const tsc_can_frame_t *f, tsc_can_frame_t out[TSC_SEC_SEAL_MAX])
+int tsc_dispatch_sec_seal(tsc_dispatch_sec_t *s, const tsc_can_frame_t *f, tsc_can_frame_t out[TSC_SEC_SEAL_MAX])
 {
     int k = tsc_sec_seal(&s->sec, f, out);
     uint8_t node = 0u, index = 0u;
     if (k == 2 && acked_slot(f, &node, &index)) {
-        tsc_dsp_sec_sent_t *t = &s->sent[node][index];
+        tsc_dispatch_sec_sent_t *t = &s->sent[node][index];
         uint16_t c = (uint16_t)s->sec.counter;
         if (!t->sent || memcmp(t->data, f->data, sizeof t->data) != 0) {
             t->sent = true;
@@ -48,7 +48,7 @@ int tsc_dsp_sec_seal(tsc_dsp_sec_t *s, const tsc_can_frame_t *f, tsc_can_frame_t
 }
 
 /* A verified TSC_ACK from robot node: false when it answers an earlier transmission. */
-static bool ack_current(const tsc_dsp_sec_t *s, uint8_t node, const tsc_can_frame_t *f)
+static bool ack_current(const tsc_dispatch_sec_t *s, uint8_t node, const tsc_can_frame_t *f)
 {
     tsc_ack_msg_t ack;
     if (tsc_ack_unpack(f, &ack, NULL, NULL) != TSC_CODEC_OK) {
@@ -60,7 +60,7 @@ static bool ack_current(const tsc_dsp_sec_t *s, uint8_t node, const tsc_can_fram
         return true; /* a pose fix's refusal, or the answer to an open STOP */
     }
     for (unsigned k = 0; k < 2u; k++) {
-        const tsc_dsp_sec_sent_t *t = &s->sent[k == 0u ? node : TSC_NODE_BROADCAST][index]; /* to it, or to all */
+        const tsc_dispatch_sec_sent_t *t = &s->sent[k == 0u ? node : TSC_NODE_BROADCAST][index]; /* to it, or to all */
         if (t->sent && (uint16_t)(ack.counter - t->first) <= (uint16_t)(t->last - t->first)) {
             return true;
         }
@@ -68,7 +68,7 @@ static bool ack_current(const tsc_dsp_sec_t *s, uint8_t node, const tsc_can_fram
     return !s->sent[node][index].sent && !s->sent[TSC_NODE_BROADCAST][index].sent;
 }
 
-int tsc_dsp_sec_rx(tsc_dsp_sec_t *s, uint64_t now_us, const tsc_can_frame_t *f, tsc_can_frame_t *deliver)
+int tsc_dispatch_sec_rx(tsc_dispatch_sec_t *s, uint64_t now_us, const tsc_can_frame_t *f, tsc_can_frame_t *deliver)
 {
     int rc = tsc_sec_rx(&s->sec, now_us, f, deliver);
     if (rc == 1 && tsc_codec_matches(&tsc_ack_desc, deliver->id, deliver->flags) &&
@@ -79,7 +79,7 @@ int tsc_dsp_sec_rx(tsc_dsp_sec_t *s, uint64_t now_us, const tsc_can_frame_t *f, 
     return rc;
 }
 
-size_t tsc_dsp_sec_poll(tsc_dsp_sec_t *s, uint64_t now_us, tsc_can_frame_t *out, size_t cap)
+size_t tsc_dispatch_sec_poll(tsc_dispatch_sec_t *s, uint64_t now_us, tsc_can_frame_t *out, size_t cap)
 {
     return tsc_sec_poll(&s->sec, now_us, out, cap);
 }

@@ -15,16 +15,16 @@
  * earlier answer) is ignored. Times are the caller's clock in microseconds (simulated time
  * in tsc-dispatch). Pure: no I/O, no clock, no allocation.
  */
-#ifndef TSC_DSP_LINK_H
-#define TSC_DSP_LINK_H
+#ifndef TSC_DISPATCH_LINK_H
+#define TSC_DISPATCH_LINK_H
 
 #include <stdbool.h>
 #include <stdint.h>
 
 #include "tsc_proto.h"
 
-#define TSC_DSP_LINK_PAGES 5u     /* TSC_CONFIG pages 0..4 */
-#define TSC_DSP_LINK_WP_MAX 128u  /* seq is 7 bits: 0..127 per epoch */
+#define TSC_DISPATCH_LINK_PAGES 5u     /* TSC_CONFIG pages 0..4 */
+#define TSC_DISPATCH_LINK_WP_MAX 128u  /* seq is 7 bits: 0..127 per epoch */
 
 typedef struct {
     uint8_t seq;
@@ -32,35 +32,35 @@ typedef struct {
     bool sent;       /* transmitted at least once */
     double x_m;
     double y_m;
-} tsc_dsp_wp_t;
+} tsc_dispatch_wp_t;
 
 /* What an answer did to the channel. */
 typedef enum {
-    TSC_DSP_LINK_IGNORED = 0,  /* matches nothing in flight */
-    TSC_DSP_LINK_ACCEPTED,     /* OK or DUPLICATE: the command is done */
-    TSC_DSP_LINK_RETRY,        /* BUSY, NOT_READY, QUEUE_FULL: resent after the backoff */
-    TSC_DSP_LINK_REWOUND,      /* OUT_OF_ORDER: waypoints resent from seq 0 */
-    TSC_DSP_LINK_STALE,        /* STALE_EPOCH: the robot holds a newer epoch; waypoints dropped */
-    TSC_DSP_LINK_REFUSED       /* any other refusal: the command is dropped */
-} tsc_dsp_link_result_t;
+    TSC_DISPATCH_LINK_IGNORED = 0,  /* matches nothing in flight */
+    TSC_DISPATCH_LINK_ACCEPTED,     /* OK or DUPLICATE: the command is done */
+    TSC_DISPATCH_LINK_RETRY,        /* BUSY, NOT_READY, QUEUE_FULL: resent after the backoff */
+    TSC_DISPATCH_LINK_REWOUND,      /* OUT_OF_ORDER: waypoints resent from seq 0 */
+    TSC_DISPATCH_LINK_STALE,        /* STALE_EPOCH: the robot holds a newer epoch; waypoints dropped */
+    TSC_DISPATCH_LINK_REFUSED       /* any other refusal: the command is dropped */
+} tsc_dispatch_link_result_t;
 
 /* What the command in flight is. */
 typedef enum {
-    TSC_DSP_LINK_NONE = 0,
-    TSC_DSP_LINK_CLEAR,
-    TSC_DSP_LINK_CONFIG,
-    TSC_DSP_LINK_WAYPOINT
-} tsc_dsp_link_kind_t;
+    TSC_DISPATCH_LINK_NONE = 0,
+    TSC_DISPATCH_LINK_CLEAR,
+    TSC_DISPATCH_LINK_CONFIG,
+    TSC_DISPATCH_LINK_WAYPOINT
+} tsc_dispatch_link_kind_t;
 
-/* A transmission produced by tsc_dsp_link_poll. */
+/* A transmission produced by tsc_dispatch_link_poll. */
 typedef struct {
     tsc_can_frame_t frame;
-    tsc_dsp_link_kind_t kind;
+    tsc_dispatch_link_kind_t kind;
     uint8_t page;        /* CONFIG */
     uint8_t seq;         /* WAYPOINT */
     bool first;          /* first transmission of this command (not a retransmission) */
     bool encode_failed;  /* the command could not be encoded and was dropped (no frame) */
-} tsc_dsp_link_tx_t;
+} tsc_dispatch_link_tx_t;
 
 typedef struct {
     uint8_t node;
@@ -69,14 +69,14 @@ typedef struct {
     /* work still to do */
     bool clear_pending;
     uint8_t pages_pending;   /* bit p: page p not yet acknowledged */
-    tsc_config_msg_t pages[TSC_DSP_LINK_PAGES];
+    tsc_config_msg_t pages[TSC_DISPATCH_LINK_PAGES];
     bool have_epoch;
     uint16_t epoch;
-    tsc_dsp_wp_t wp[TSC_DSP_LINK_WP_MAX];
+    tsc_dispatch_wp_t wp[TSC_DISPATCH_LINK_WP_MAX];
     uint8_t n_wp;            /* waypoints of the epoch, acknowledged or not */
     uint8_t n_acked;         /* wp[0..n_acked-1] are acknowledged */
     /* the command in flight */
-    tsc_dsp_link_kind_t sent_kind; /* NONE until the current command is first sent */
+    tsc_dispatch_link_kind_t sent_kind; /* NONE until the current command is first sent */
     uint8_t sent_key;        /* its page or seq */
     uint64_t due_us;         /* next (re)transmission */
     uint32_t rto_ms;
@@ -87,48 +87,48 @@ typedef struct {
     uint32_t nacks;
     uint8_t last_result;     /* TSC_WIRE_RESULT_* of the last answer that matched */
     uint8_t last_bad_signal;
-} tsc_dsp_link_t;
+} tsc_dispatch_link_t;
 
 /* Empty channel for node (1..127). rto_min_ms >= 1, rto_max_ms >= rto_min_ms. */
-void tsc_dsp_link_init(tsc_dsp_link_t *l, uint8_t node, uint32_t rto_min_ms, uint32_t rto_max_ms);
+void tsc_dispatch_link_init(tsc_dispatch_link_t *l, uint8_t node, uint32_t rto_min_ms, uint32_t rto_max_ms);
 
 /* Queue an ESTOP CLEAR for this node (TSC_ESTOP with TargetNode = node). */
-void tsc_dsp_link_clear_estop(tsc_dsp_link_t *l);
+void tsc_dispatch_link_clear_estop(tsc_dispatch_link_t *l);
 
 /* Queue every configuration page (pages[p].page must be p). Pages already pending are
  * replaced. */
-void tsc_dsp_link_configure(tsc_dsp_link_t *l, const tsc_config_msg_t pages[TSC_DSP_LINK_PAGES]);
+void tsc_dispatch_link_configure(tsc_dispatch_link_t *l, const tsc_config_msg_t pages[TSC_DISPATCH_LINK_PAGES]);
 
 /* Start a new epoch: every waypoint of the previous one is dropped, acknowledged or not. */
-void tsc_dsp_link_new_epoch(tsc_dsp_link_t *l, uint16_t epoch);
+void tsc_dispatch_link_new_epoch(tsc_dispatch_link_t *l, uint16_t epoch);
 
 /* Append a waypoint to the current epoch. Returns its seq, or -1 if there is no epoch, the
  * epoch already has its final waypoint, or seq 127 is used. */
-int tsc_dsp_link_push(tsc_dsp_link_t *l, bool final, double x_m, double y_m);
+int tsc_dispatch_link_push(tsc_dispatch_link_t *l, bool final, double x_m, double y_m);
 
 /* Drop all pending work (the robot is lost or excluded). Counters stay. */
-void tsc_dsp_link_cancel(tsc_dsp_link_t *l);
+void tsc_dispatch_link_cancel(tsc_dispatch_link_t *l);
 
 /* True while a CLEAR or a configuration page is still to be acknowledged. */
-bool tsc_dsp_link_configuring(const tsc_dsp_link_t *l);
+bool tsc_dispatch_link_configuring(const tsc_dispatch_link_t *l);
 
 /* True when every waypoint of the epoch is acknowledged (and there is at least one). */
-bool tsc_dsp_link_all_acked(const tsc_dsp_link_t *l);
+bool tsc_dispatch_link_all_acked(const tsc_dispatch_link_t *l);
 
 /* The command to transmit at now_us, if one is due: the first transmission of the next
  * command, or a retransmission after its timeout. Returns true and fills *tx when a frame
  * must go out (or, with tx->encode_failed, when a command was dropped). Call it again until
  * it returns false. Cost O(1). */
-bool tsc_dsp_link_poll(tsc_dsp_link_t *l, uint64_t now_us, tsc_dsp_link_tx_t *tx);
+bool tsc_dispatch_link_poll(tsc_dispatch_link_t *l, uint64_t now_us, tsc_dispatch_link_tx_t *tx);
 
 /* Earliest time poll has something to do, UINT64_MAX if nothing is pending. */
-uint64_t tsc_dsp_link_next_due(const tsc_dsp_link_t *l);
+uint64_t tsc_dispatch_link_next_due(const tsc_dispatch_link_t *l);
 
 /* A TSC_ACK from this node (CLEAR and configuration answers). */
-tsc_dsp_link_result_t tsc_dsp_link_on_ack(tsc_dsp_link_t *l, uint64_t now_us, const tsc_ack_msg_t *ack);
+tsc_dispatch_link_result_t tsc_dispatch_link_on_ack(tsc_dispatch_link_t *l, uint64_t now_us, const tsc_ack_msg_t *ack);
 
 /* A TSC_WAYPOINT_ACK from this node. */
-tsc_dsp_link_result_t tsc_dsp_link_on_waypoint_ack(tsc_dsp_link_t *l, uint64_t now_us,
+tsc_dispatch_link_result_t tsc_dispatch_link_on_waypoint_ack(tsc_dispatch_link_t *l, uint64_t now_us,
                                                    const tsc_waypoint_ack_msg_t *ack);
 
 #endif

@@ -1,17 +1,17 @@
-/* Planning jobs (see tsc_dsp_job.h). */
-#include "dispatch/tsc_dsp_job.h"
+/* Planning jobs (see tsc_dispatch_job.h). */
+#include "dispatch/tsc_dispatch_job.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-tsc_dsp_job_t *tsc_dsp_job_new(size_t n, size_t m)
+tsc_dispatch_job_t *tsc_dispatch_job_new(size_t n, size_t m)
 {
     if (n == 0u || m == 0u) {
         return NULL;
     }
-    tsc_dsp_job_t *j = calloc(1u, sizeof *j);
+    tsc_dispatch_job_t *j = calloc(1u, sizeof *j);
     if (j == NULL) {
         return NULL;
     }
@@ -23,7 +23,7 @@ tsc_dsp_job_t *tsc_dsp_job_new(size_t n, size_t m)
     j->count = calloc(m, sizeof(size_t));
     j->node = calloc(m, sizeof(uint8_t));
     if (j->cx_m == NULL || j->assign == NULL || j->px_m == NULL || j->count == NULL || j->node == NULL) {
-        tsc_dsp_job_free(j);
+        tsc_dispatch_job_free(j);
         return NULL;
     }
     j->cy_m = j->cx_m + n;
@@ -35,7 +35,7 @@ tsc_dsp_job_t *tsc_dsp_job_new(size_t n, size_t m)
     return j;
 }
 
-void tsc_dsp_job_free(tsc_dsp_job_t *job)
+void tsc_dispatch_job_free(tsc_dispatch_job_t *job)
 {
     if (job == NULL) {
         return;
@@ -50,7 +50,7 @@ void tsc_dsp_job_free(tsc_dsp_job_t *job)
     free(job);
 }
 
-void tsc_dsp_cert_free(tsc_dsp_cert_t *c)
+void tsc_dispatch_cert_free(tsc_dispatch_cert_t *c)
 {
     free(c->duals);
     c->duals = NULL;
@@ -59,14 +59,14 @@ void tsc_dsp_cert_free(tsc_dsp_cert_t *c)
 
 static int cmp_dual(const void *a, const void *b)
 {
-    const tsc_dsp_dual_t *p = a, *q = b;
+    const tsc_dispatch_dual_t *p = a, *q = b;
     return p->x_m < q->x_m ? -1 : p->x_m > q->x_m ? 1 : p->y_m < q->y_m ? -1 : p->y_m > q->y_m;
 }
 
-int tsc_dsp_job_seed(tsc_dsp_job_t *job, const tsc_dsp_cert_t *c, double certify_s)
+int tsc_dispatch_job_seed(tsc_dispatch_job_t *job, const tsc_dispatch_cert_t *c, double certify_s)
 {
     job->certify_s = certify_s;
-    if (!(certify_s > 0.0) || job->kind != TSC_DSP_JOB_PLAN) {
+    if (!(certify_s > 0.0) || job->kind != TSC_DISPATCH_JOB_PLAN) {
         return 0;
     }
     job->pi = malloc(job->n * sizeof *job->pi);
@@ -77,34 +77,34 @@ int tsc_dsp_job_seed(tsc_dsp_job_t *job, const tsc_dsp_cert_t *c, double certify
         return -1;
     }
     for (size_t j = 0; job->pi0 != NULL && j < job->n; j++) {
-        const tsc_dsp_dual_t key = {job->cx_m[j], job->cy_m[j], 0.0};
-        const tsc_dsp_dual_t *hit = bsearch(&key, c->duals, c->n, sizeof key, cmp_dual);
+        const tsc_dispatch_dual_t key = {job->cx_m[j], job->cy_m[j], 0.0};
+        const tsc_dispatch_dual_t *hit = bsearch(&key, c->duals, c->n, sizeof key, cmp_dual);
         job->pi0[j] = hit != NULL ? hit->pi : (double)NAN;
     }
     return 0;
 }
 
-void tsc_dsp_job_keep(const tsc_dsp_job_t *job, tsc_dsp_cert_t *c)
+void tsc_dispatch_job_keep(const tsc_dispatch_job_t *job, tsc_dispatch_cert_t *c)
 {
     if (!job->certified || job->pi == NULL) {
         return;
     }
     c->have = true;
     c->last = job->cert;
-    tsc_dsp_dual_t *d = malloc(job->n * sizeof *d);
+    tsc_dispatch_dual_t *d = malloc(job->n * sizeof *d);
     if (d == NULL) {
         return; /* the next job starts cold */
     }
     for (size_t j = 0; j < job->n; j++) {
-        d[j] = (tsc_dsp_dual_t){job->cx_m[j], job->cy_m[j], job->pi[j]};
+        d[j] = (tsc_dispatch_dual_t){job->cx_m[j], job->cy_m[j], job->pi[j]};
     }
     qsort(d, job->n, sizeof *d, cmp_dual);
-    tsc_dsp_cert_free(c);
+    tsc_dispatch_cert_free(c);
     c->duals = d;
     c->n = job->n;
 }
 
-void tsc_dsp_job_cert_note(const tsc_dsp_job_t *job, char *buf, size_t size)
+void tsc_dispatch_job_cert_note(const tsc_dispatch_job_t *job, char *buf, size_t size)
 {
     const tsc_opt_cert_result_t *r = &job->cert;
     if (!job->certified) {
@@ -121,7 +121,7 @@ void tsc_dsp_job_cert_note(const tsc_dsp_job_t *job, char *buf, size_t size)
 
 /* The certificate of the job's plan; a plan from global takes a better one found (global
  * runs in direct mode only). */
-static void certify(tsc_dsp_job_t *job, const tsc_opt_clients_t *c, const tsc_opt_robots_t *r)
+static void certify(tsc_dispatch_job_t *job, const tsc_opt_clients_t *c, const tsc_opt_robots_t *r)
 {
     if (job->clock == NULL || !(job->certify_s > 0.0) || job->pi == NULL ||
         job->n > TSC_OPT_CERT_MAX_CLIENTS) {
@@ -132,7 +132,7 @@ static void certify(tsc_dsp_job_t *job, const tsc_opt_clients_t *c, const tsc_op
     cc.budget_s = job->certify_s;
     cc.clock = job->clock;
     cc.threads = job->cfg.threads;
-    cc.improve = job->kind == TSC_DSP_JOB_PLAN && job->cfg.method == TSC_OPT_GLOBAL;
+    cc.improve = job->kind == TSC_DISPATCH_JOB_PLAN && job->cfg.method == TSC_OPT_GLOBAL;
     if (tsc_opt_cert_run(&cc, c, r, job->tx_m, job->ty_m, job->pi0, job->pi, &job->cert) !=
         TSC_OPT_CERT_OK) {
         return;
@@ -143,7 +143,7 @@ static void certify(tsc_dsp_job_t *job, const tsc_opt_clients_t *c, const tsc_op
     }
 }
 
-int tsc_dsp_job_run(tsc_dsp_job_t *job)
+int tsc_dispatch_job_run(tsc_dispatch_job_t *job)
 {
     const tsc_opt_clients_t c = {job->n, job->cx_m, job->cy_m, job->cw};
     const tsc_opt_robots_t r = {job->m, job->px_m, job->py_m, job->speed_m_s};

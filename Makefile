@@ -79,7 +79,7 @@ GEN_HEADERS :=
 # In layer order: a fragment uses only what the fragments before it define, and no fragment
 # includes another.
 FRAGMENT_DIRS := proto firmware/core firmware/kobuki firmware/port firmware/port/linux \
-                 firmware/robot firmware/sil firmware/port/mcu tests/pil \
+                 firmware/robot firmware/sil firmware/main firmware/port/mcu tests/pil \
                  host/opt host/dispatch host/sim tests/eval tests/fuzz tests/fault tests tools
 include $(foreach d,$(FRAGMENT_DIRS),$(sort $(wildcard $(d)/*.mk)))
 

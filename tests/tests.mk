@@ -17,7 +17,7 @@ TEST_TARGETS += test-sil
 # Product C code (not tests, not the MCU port, which `make cross` compiles with its own
 # toolchain) through clang as well, with the project's warnings plus prototype discipline.
 LINT_C_SRCS := $(sort $(wildcard proto/*.c firmware/core/*.c firmware/kobuki/*.c firmware/robot/*.c \
-                                 firmware/sil/*.c firmware/port/linux/*.c host/*/*.c))
+                                 firmware/sil/*.c firmware/main/tsc_robot_linux.c firmware/port/linux/*.c host/*/*.c))
 LINT_CLANG_FLAGS := $(CSTD) $(WARN) -Wmissing-prototypes -Wstrict-prototypes -Wcast-qual -fsyntax-only
 
 ## lint-c: clang -fsyntax-only over the product C code

@@ -1,6 +1,6 @@
 /* The robot controller on an STM32F407: clocks, drivers, then the robot loop (node + Kobuki
  * driver, firmware/robot) once per SysTick at the node's configured rate. The same loop body
- * as the Linux SIL robot (firmware/sil/robot_sil.c), on bxCAN and USART2 instead of SocketCAN
+ * as the Linux robot (firmware/main/tsc_robot_linux.c), on bxCAN and USART2 instead of SocketCAN
  * and a tty. Build-time node id: TSC_MCU_NODE_ID (make cross MCU_NODE_ID=n).
  *
  * Start-up: 168 MHz clock, status LEDs, Kobuki UART, CAN; then it listens for two robot

@@ -40,6 +40,18 @@ typedef struct {
     uint32_t base_unique_id[3];
 } tsc_health_t;
 
+/* splitmix64 (Steele, Lea, Flood 2014): the next 64 random bits of the stream *state. Tiny,
+ * seedable, the same sequence on every platform: the simulated world's noise, the fault
+ * bridge, the tests and the optimizer's search all draw from it (nothing on the robot does).
+ * A uniform double in [0, 1) is (double)(tsc_splitmix64(s) >> 11) * 0x1.0p-53. */
+static inline uint64_t tsc_splitmix64(uint64_t *state)
+{
+    uint64_t z = (*state += 0x9E3779B97F4A7C15u);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9u;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBu;
+    return z ^ (z >> 31);
+}
+
 /* Base profiles: what limits the turn rate. */
 typedef enum {
     TSC_PROFILE_KOBUKI = 0,   /* Kobuki: wheel speed 0.7 m/s, wheelbase 0.23 m */

@@ -77,19 +77,11 @@ const char *tsc_plant_config_check(const tsc_plant_config_t *cfg)
     return NULL;
 }
 
-/* ---- random numbers (splitmix64: tiny, seedable, deterministic) ------------------------- */
-
-static uint64_t rng_u64(uint64_t *s)
-{
-    uint64_t z = (*s += 0x9E3779B97F4A7C15u);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9u;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBu;
-    return z ^ (z >> 31);
-}
+/* ---- random numbers (tsc_splitmix64, core/tsc_types.h) ---------------------------------- */
 
 static double rng_uniform(uint64_t *s)
 {
-    return (double)(rng_u64(s) >> 11) * 0x1.0p-53;
+    return (double)(tsc_splitmix64(s) >> 11) * 0x1.0p-53;
 }
 
 static double rng_gauss(uint64_t *s)

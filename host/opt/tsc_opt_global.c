@@ -6,6 +6,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "core/tsc_types.h"
 #include "opt/tsc_opt_internal.h"
 #include "opt/tsc_opt_par.h"
 
@@ -110,15 +111,6 @@ size_t tsc_opt_global_work_size(const tsc_opt_config_t *cfg, size_t n, size_t m)
     return layout(cfg, n, m, NULL, NULL);
 }
 
-/* splitmix64: small, fast, and good enough to drive a search. */
-static uint64_t rng_next(uint64_t *s)
-{
-    uint64_t z = (*s += 0x9E3779B97F4A7C15u);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9u;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBu;
-    return z ^ (z >> 31);
-}
-
 /* Euclidean norm; plain sqrt (the coordinates are bounded, hypot's care is not needed). */
 static inline double norm2(double dx, double dy)
 {
@@ -127,7 +119,7 @@ static inline double norm2(double dx, double dy)
 
 static double rng_unit(uint64_t *s)
 {
-    return (double)(rng_next(s) >> 11) * 0x1p-53;
+    return (double)(tsc_splitmix64(s) >> 11) * 0x1p-53;
 }
 
 /* k of n indices in increasing order, uniformly (Knuth's selection sampling). */

@@ -1,6 +1,7 @@
 /* The in-process fleet simulator (see tsc_sim.h). */
 #include "sim/tsc_sim.h"
 
+#include "core/tsc_types.h"
 #include "dispatch/tsc_dispatch_sec.h"
 
 #include <math.h>
@@ -246,10 +247,7 @@ static bool grow(void **p, size_t *cap, size_t need, size_t elem)
 /* A uniform draw in [0, 1) (splitmix64). */
 static double uniform(tsc_sim_t *s)
 {
-    uint64_t z = (s->rng += 0x9E3779B97F4A7C15u);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9u;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBu;
-    return (double)((z ^ (z >> 31)) >> 11) * 0x1.0p-53;
+    return (double)(tsc_splitmix64(&s->rng) >> 11) * 0x1.0p-53;
 }
 
 /* A frame of the host as it goes on the bus (already sealed): to every robot. */

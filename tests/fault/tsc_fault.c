@@ -3,34 +3,27 @@
 
 #include <string.h>
 
+#include "core/tsc_types.h"
 #include "tsc_proto.h"
 
 /* ---- random numbers: splitmix64 (Steele, Lea, Flood 2014) ------------------------------ */
 
-static uint64_t next_u64(uint64_t *state)
-{
-    uint64_t z = (*state += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-}
-
 /* Uniform in [0, 1). */
 static double next_unit(uint64_t *state)
 {
-    return (double)(next_u64(state) >> 11) * 0x1.0p-53;
+    return (double)(tsc_splitmix64(state) >> 11) * 0x1.0p-53;
 }
 
 /* Uniform in 0..n-1, n >= 1 (the modulo bias is below 2^-32 for the small n used here). */
 static uint32_t next_below(uint64_t *state, uint32_t n)
 {
-    return (uint32_t)(next_u64(state) % n);
+    return (uint32_t)(tsc_splitmix64(state) % n);
 }
 
 static uint64_t seed_state(uint64_t seed, uint64_t stream)
 {
     uint64_t s = seed ^ (stream * 0xD1B54A32D192ED03ull);
-    (void)next_u64(&s); /* nearby seeds start far apart */
+    (void)tsc_splitmix64(&s); /* nearby seeds start far apart */
     return s;
 }
 
@@ -138,7 +131,7 @@ void tsc_fault_dir_input(tsc_fault_dir_t *d, uint64_t now_us, const tsc_can_fram
     double u_loss = next_unit(&d->rng);
     double u_dup = next_unit(&d->rng);
     double u_hold = next_unit(&d->rng);
-    uint64_t u_jitter = next_u64(&d->rng);
+    uint64_t u_jitter = tsc_splitmix64(&d->rng);
     uint64_t jitter = d->cfg.jitter_us > 0u ? u_jitter % ((uint64_t)d->cfg.jitter_us + 1u) : 0u;
     d->stats.received++;
     if (u_loss < d->cfg.loss) {
@@ -339,7 +332,7 @@ void tsc_fault_junk_next(tsc_fault_junk_t *j, tsc_can_frame_t *f)
         j->stats.rtr++;
         return; /* a remote frame has a DLC but no data */
     }
-    uint64_t bits = next_u64(&j->rng);
+    uint64_t bits = tsc_splitmix64(&j->rng);
     for (uint8_t i = 0u; i < f->dlc; i++) {
         f->data[i] = (uint8_t)(bits >> (8u * i));
     }

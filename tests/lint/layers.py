@@ -46,7 +46,7 @@ ALLOWED: Dict[str, Set[str]] = {
     "robot": {"core", "types", "kobuki", "port", "proto"},
     "sil": {"core", "types", "kobuki", "port", "robot", "proto"},
     "firmware-main": {"core", "types", "kobuki", "port", "robot", "sil", "proto"},
-    "opt": set(),
+    "opt": {"types"},                # tsc_splitmix64
     "plan": {"opt", "firmware/port/linux/tsc_cli.h"},
     "traffic": set(),
     "dispatch": {"proto", "types", "opt", "plan", "traffic", "firmware/port/tsc_port.h",

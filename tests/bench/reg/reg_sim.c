@@ -115,9 +115,5 @@ reg_sim_result_t reg_sim_run(const tsc_reg_params_t *prm, reg_sim_pose_t start, 
 
 double reg_sim_uniform(uint64_t *seed, double lo, double hi)
 {
-    uint64_t z = (*seed += 0x9E3779B97F4A7C15u);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9u;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBu;
-    z ^= z >> 31;
-    return lo + (hi - lo) * (double)(z >> 11) * (1.0 / 9007199254740992.0);
+    return lo + (hi - lo) * (double)(tsc_splitmix64(seed) >> 11) * (1.0 / 9007199254740992.0);
 }

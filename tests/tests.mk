@@ -41,8 +41,15 @@ lint-py: | $(PY)
 lint-layers: $(PROTO_GEN_H)
 	@python3 tests/lint/layers.py -I proto -I $(BUILD)/gen -I firmware -I host
 
-LINT_TARGETS += lint-c lint-proto lint-py lint-layers
-.PHONY: lint-c lint-proto lint-py lint-layers
+## lint-py-style: ruff (lint and format check) and mypy over tools/, configured in tools/pyproject.toml
+lint-py-style: | $(PY)
+	@$(VENV)/bin/ruff check --config tools/pyproject.toml tools
+	@$(VENV)/bin/ruff format --config tools/pyproject.toml --check tools
+	@$(VENV)/bin/mypy --config-file tools/pyproject.toml tools/tsc_tools tools/vcan
+	@echo "lint-py-style: tools/ clean under ruff and mypy"
+
+LINT_TARGETS += lint-c lint-proto lint-py lint-layers lint-py-style
+.PHONY: lint-c lint-proto lint-py lint-layers lint-py-style
 
 # The throwaway fleet key of the tests on vcan (never committed: build/ is git-ignored).
 TEST_KEY := $(BUILD)/test-fleet.key

@@ -5,6 +5,7 @@ friends. Whatever is not given on the command line comes from python-can's confi
 (~/.canrc, can.ini, CAN_INTERFACE/CAN_CHANNEL/CAN_BITRATE, CAN_CONFIG), so a tool works on
 socketcan, virtual, udp_multicast or a USB adapter alike.
 """
+
 import argparse
 import contextlib
 import os
@@ -68,8 +69,9 @@ def progress(iterable=None, desc: str = "", total=None, unit: str = "step") -> t
     """A tqdm progress bar on stderr (step, count, elapsed, ETA) for long drivers.
 
     Drawn only when stderr is a terminal: pipes and CI logs get nothing from it."""
-    return tqdm(iterable, desc=desc, total=total, unit=unit, file=sys.stderr, disable=None, dynamic_ncols=True,
-                leave=False)
+    return tqdm(
+        iterable, desc=desc, total=total, unit=unit, file=sys.stderr, disable=None, dynamic_ncols=True, leave=False
+    )
 
 
 def positive(text):

@@ -6,6 +6,7 @@ robot in the order given). The mean arrival time is H / sum_j w_j, the weighted 
 Clients files are tsc-plan's CSV (header `x,y` or `x,y,w`); a bad file raises ClientsError
 naming FILE:LINE, the field and why, as tsc-plan does.
 """
+
 import csv
 import math
 from pathlib import Path
@@ -53,8 +54,9 @@ def read_clients(path: "str | Path") -> List[Client]:
     return clients
 
 
-def assign(clients: Sequence[Client], poses: Sequence[Tuple[float, float]],
-           speeds_m_s: Sequence[float]) -> Tuple[np.ndarray, np.ndarray]:
+def assign(
+    clients: Sequence[Client], poses: Sequence[Tuple[float, float]], speeds_m_s: Sequence[float]
+) -> Tuple[np.ndarray, np.ndarray]:
     """(index of the serving robot, arrival time in s) per client. Needs >= 1 robot, speeds > 0."""
     c = np.asarray(clients, dtype=float).reshape(-1, 3)
     p = np.asarray(poses, dtype=float).reshape(-1, 2)

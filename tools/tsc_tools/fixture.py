@@ -10,6 +10,7 @@ optimizer.
 
     python -m tsc_tools.fixture OUT_DIR
 """
+
 import csv
 import json
 import math
@@ -40,8 +41,9 @@ def _wrap(a):
 def _mean_arrival_s(clients, poses, speeds):
     """Weighted mean over clients of the fastest straight-line arrival time."""
     total = sum(w for _, _, w in clients)
-    return sum(w * min(math.hypot(x - p[0], y - p[1]) / v for p, v in zip(poses, speeds))
-               for x, y, w in clients) / total
+    return (
+        sum(w * min(math.hypot(x - p[0], y - p[1]) / v for p, v in zip(poses, speeds)) for x, y, w in clients) / total
+    )
 
 
 def _improve(clients, points, speeds, rng, iters=400):
@@ -92,8 +94,11 @@ class _Robot:
 
 def _frame(frames, t, name, values, node=0):
     fid, data = proto.encode(name, values, node)
-    frames.append(can.Message(timestamp=T0_S + t, arbitration_id=fid, data=data, is_extended_id=False,
-                              is_rx=False, channel="vcan0"))
+    frames.append(
+        can.Message(
+            timestamp=T0_S + t, arbitration_id=fid, data=data, is_extended_id=False, is_rx=False, channel="vcan0"
+        )
+    )
 
 
 def write_run(folder, seed=7, clients_n=50, duration_s=12.0):
@@ -101,8 +106,10 @@ def write_run(folder, seed=7, clients_n=50, duration_s=12.0):
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     rng = random.Random(seed)
-    clients = [[round(rng.uniform(0, 3), 3), round(rng.uniform(0, 3), 3), round(rng.uniform(0.5, 1.5), 2)]
-               for _ in range(clients_n)]
+    clients = [
+        [round(rng.uniform(0, 3), 3), round(rng.uniform(0, 3), 3), round(rng.uniform(0.5, 1.5), 2)]
+        for _ in range(clients_n)
+    ]
     robots = [_Robot(rid, v, start) for rid, v, start, _ in ROBOTS]
     speeds = [r.speed for r in robots]
     sent = {r.id: [] for r in robots}
@@ -126,54 +133,124 @@ def write_run(folder, seed=7, clients_n=50, duration_s=12.0):
                 robot.plan(epoch, points)
                 for seq, (x, y) in enumerate(points):
                     final = seq == len(points) - 1
-                    sent[robot.id].append({"t": round(t, 3), "epoch": epoch, "seq": seq, "final": final,
-                                           "x": round(x, 3), "y": round(y, 3)})
-                    _frame(frames, t, "TSC_WAYPOINT", {"PlanEpoch": epoch, "Seq": seq, "Final": int(final),
-                                                       "X_m": x, "Y_m": y}, robot.id)
-                    _frame(frames, t + 0.001, "TSC_WAYPOINT_ACK", {"PlanEpoch": epoch, "Seq": seq, "Result": 0,
-                                                                   "QueueDepth": seq + 1, "BadSignal": 0}, robot.id)
+                    sent[robot.id].append(
+                        {
+                            "t": round(t, 3),
+                            "epoch": epoch,
+                            "seq": seq,
+                            "final": final,
+                            "x": round(x, 3),
+                            "y": round(y, 3),
+                        }
+                    )
+                    _frame(
+                        frames,
+                        t,
+                        "TSC_WAYPOINT",
+                        {"PlanEpoch": epoch, "Seq": seq, "Final": int(final), "X_m": x, "Y_m": y},
+                        robot.id,
+                    )
+                    _frame(
+                        frames,
+                        t + 0.001,
+                        "TSC_WAYPOINT_ACK",
+                        {"PlanEpoch": epoch, "Seq": seq, "Result": 0, "QueueDepth": seq + 1, "BadSignal": 0},
+                        robot.id,
+                    )
             planned = _mean_arrival_s(clients, [p[-1] for p in plan], speeds)
         for robot in robots:
             if robot.step(DT_S) == "arrived":
-                events.append({"t": round(t, 3), "type": "arrived", "id": robot.id, "detail": f"epoch {robot.epoch} final"})
+                events.append(
+                    {"t": round(t, 3), "type": "arrived", "id": robot.id, "detail": f"epoch {robot.epoch} final"}
+                )
         if deployed_t is None and all(r.state == "HOLD" for r in robots):
             deployed_t = round(t, 3)
         if ms % 100 == 0:
-            _frame(frames, t, "TSC_HOST_HEARTBEAT", {"PlanEpoch": epoch, "Counter": (ms // 100) % 256,
-                                                     "HostState": 3 if deployed_t is not None else 2, "GoneNode": 0,
-                                                     "Insecure": 0})
+            _frame(
+                frames,
+                t,
+                "TSC_HOST_HEARTBEAT",
+                {
+                    "PlanEpoch": epoch,
+                    "Counter": (ms // 100) % 256,
+                    "HostState": 3 if deployed_t is not None else 2,
+                    "GoneNode": 0,
+                    "Insecure": 0,
+                },
+            )
             for robot in robots:
-                traj.append([f"{t:.2f}", robot.id, f"{robot.x:.4f}", f"{robot.y:.4f}", f"{robot.theta:.4f}", robot.state])
-                _frame(frames, t, "TSC_POSE", {"X_m": robot.x, "Y_m": robot.y, "Theta_rad": robot.theta,
-                                               "Counter": (ms // 100) % 256}, robot.id)
+                traj.append(
+                    [f"{t:.2f}", robot.id, f"{robot.x:.4f}", f"{robot.y:.4f}", f"{robot.theta:.4f}", robot.state]
+                )
+                _frame(
+                    frames,
+                    t,
+                    "TSC_POSE",
+                    {"X_m": robot.x, "Y_m": robot.y, "Theta_rad": robot.theta, "Counter": (ms // 100) % 256},
+                    robot.id,
+                )
         if ms % 200 == 0:
             state = proto.message("TSC_STATUS").get_signal_by_name("State")
             for robot in robots:
                 number = next(n for n, name in state.choices.items() if str(name) == robot.state)
-                _frame(frames, t, "TSC_STATUS", {"State": number, "Saturated": int(robot.saturated), "Detour": 0,
-                                                 "BaseFault": 0, "CanErrorPassive": 0, "Seq": robot.seq,
-                                                 "Final": int(robot.seq == len(robot.queue) - 1),
-                                                 "QueueDepth": len(robot.queue) - robot.seq, "Avoiding": 0, "Blocked": 0,
-                                                 "Alpha_rad": robot.alpha, "Rho_m": min(robot.rho, 65.535),
-                                                 "Radius_m": 0.18}, robot.id)
+                _frame(
+                    frames,
+                    t,
+                    "TSC_STATUS",
+                    {
+                        "State": number,
+                        "Saturated": int(robot.saturated),
+                        "Detour": 0,
+                        "BaseFault": 0,
+                        "CanErrorPassive": 0,
+                        "Seq": robot.seq,
+                        "Final": int(robot.seq == len(robot.queue) - 1),
+                        "QueueDepth": len(robot.queue) - robot.seq,
+                        "Avoiding": 0,
+                        "Blocked": 0,
+                        "Alpha_rad": robot.alpha,
+                        "Rho_m": min(robot.rho, 65.535),
+                        "Radius_m": 0.18,
+                    },
+                    robot.id,
+                )
         if ms % 500 == 0:
-            h_rows.append([round(t, 2), round(_mean_arrival_s(clients, [(r.x, r.y) for r in robots], speeds), 4),
-                           round(planned, 4)])
+            h_rows.append(
+                [
+                    round(t, 2),
+                    round(_mean_arrival_s(clients, [(r.x, r.y) for r in robots], speeds), 4),
+                    round(planned, 4),
+                ]
+            )
     log = can.CanutilsLogWriter(str(folder / "bus.log"), channel="vcan0")
     for msg in sorted(frames, key=lambda m: m.timestamp):
         log.on_message_received(msg)
     log.stop()
     finals = [(r.x, r.y) for r in robots]
-    assignment = [robots[min(range(len(robots)), key=lambda i: math.hypot(x - finals[i][0], y - finals[i][1]) / speeds[i])].id
-                  for x, y, _ in clients]
+    assignment = [
+        robots[min(range(len(robots)), key=lambda i: math.hypot(x - finals[i][0], y - finals[i][1]) / speeds[i])].id
+        for x, y, _ in clients
+    ]
     summary = {
-        "scenario": "fixture-fig6", "mode": "direct", "method": "paper", "speedup": 1.0,
-        "clients": clients, "assignment": assignment,
-        "robots": [{"id": r.id, "speed": r.speed, "start": list(spec[2]),
-                    "final": [round(r.x, 4), round(r.y, 4), round(r.theta, 4)],
-                    "clients": assignment.count(r.id), "waypoints": sent[r.id]}
-                   for spec, r in zip(ROBOTS, robots)],
-        "H": h_rows, "deployment_time_s": deployed_t if deployed_t is not None else duration_s,
+        "scenario": "fixture-fig6",
+        "mode": "direct",
+        "method": "paper",
+        "speedup": 1.0,
+        "clients": clients,
+        "assignment": assignment,
+        "robots": [
+            {
+                "id": r.id,
+                "speed": r.speed,
+                "start": list(spec[2]),
+                "final": [round(r.x, 4), round(r.y, 4), round(r.theta, 4)],
+                "clients": assignment.count(r.id),
+                "waypoints": sent[r.id],
+            }
+            for spec, r in zip(ROBOTS, robots)
+        ],
+        "H": h_rows,
+        "deployment_time_s": deployed_t if deployed_t is not None else duration_s,
         "events": events,
     }
     (folder / "summary.json").write_text(json.dumps(summary, indent=1))

@@ -6,6 +6,7 @@ reproducible state. Every frame is accounted for: decoded frames update their ro
 the host), frames of no DBC message are kept raw in `unknown`, frames the bus rules refuse
 (wrong DLC, out of range, unknown page) in `refused` with the ProtoError text.
 """
+
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Optional
@@ -206,8 +207,10 @@ class Fleet:
         robot.diag = {**(robot.diag or {}), **values}
 
     def _waypoint_ack(self, robot, values, t):
-        robot.answer = (f"wp {int(values['PlanEpoch'])}/{int(values['Seq'])} "
-                        f"{_result('TSC_WAYPOINT_ACK', values)}{_bad_signal('TSC_WAYPOINT', values)}")
+        robot.answer = (
+            f"wp {int(values['PlanEpoch'])}/{int(values['Seq'])} "
+            f"{_result('TSC_WAYPOINT_ACK', values)}{_bad_signal('TSC_WAYPOINT', values)}"
+        )
 
     def _ack(self, robot, values, t):
         answered = function_message(int(values["Function"]))
@@ -236,8 +239,9 @@ class Fleet:
     # Broadcast.
     def _estop(self, robot, values, t):
         target = int(values["TargetNode"])
-        self.host.estop = (f"{names.choice_name('TSC_ESTOP', 'Command', values['Command'])} "
-                           f"-> {target if target else 'all'}")
+        self.host.estop = (
+            f"{names.choice_name('TSC_ESTOP', 'Command', values['Command'])} -> {target if target else 'all'}"
+        )
 
     def _host_heartbeat(self, robot, values, t):
         self.host.heartbeat = values

@@ -7,6 +7,7 @@ Page layout (120 bytes): "TSCK", version 1, node id, two zero bytes, K_host, K_r
 K_cmd(node) (32 bytes each), then the unkeyed BLAKE2b-128 of the 104 bytes before it (the
 robot checks it with the BLAKE2b it already has).
 """
+
 import argparse
 import hashlib
 import struct

@@ -16,6 +16,7 @@ CSV (one row per frame, physical values, UTF-8, header row):
 With --message NAME only that message's frames are written and `signals` becomes one column
 per signal of the message (empty where a multiplexed page lacks it).
 """
+
 import argparse
 import csv
 import struct
@@ -167,7 +168,9 @@ def main(argv=None):
     rec = sub.add_parser("record", help="record the bus to FILE (.log candump -L, .asc or .blf, by suffix)")
     cli.add_bus_args(rec, filters=True)
     rec.add_argument("file", metavar="FILE")
-    rec.add_argument("--duration", type=cli.positive, metavar="S", help="stop after S seconds (default: Ctrl-C/SIGTERM)")
+    rec.add_argument(
+        "--duration", type=cli.positive, metavar="S", help="stop after S seconds (default: Ctrl-C/SIGTERM)"
+    )
     dec = sub.add_parser("decode", help="decode a log to CSV with physical values")
     dec.add_argument("file", metavar="LOG", help=".log/.asc/.blf, candump -L text, or - for stdin")
     dec.add_argument("-o", "--output", metavar="CSV", help="output file (default stdout)")
@@ -221,14 +224,19 @@ def _export(ns) -> int:
         cli.die(f"{log_path}: no such log", 2)
     try:
         clients = coverage.read_clients(ns.clients) if ns.clients else None
-        counts = mcap_export.export(log_path, ns.mcap, summary if summary.exists() else None, clients,
-                                    sec.keys_from_args(ns))
+        counts = mcap_export.export(
+            log_path, ns.mcap, summary if summary.exists() else None, clients, sec.keys_from_args(ns)
+        )
     except (coverage.ClientsError, LogError) as err:
         cli.die(str(err), 2)
     except (OSError, ValueError) as err:
         cli.die(f"cannot write {ns.mcap}: {err}", 1)
-    print(f"tsc-log: {ns.mcap}: " + ", ".join(f"{t} {n}" for t, n in sorted(counts.items()) if "/tsc/" not in t)
-          + f", decoded {sum(n for t, n in counts.items() if '/tsc/' in t)}", file=sys.stderr)
+    print(
+        f"tsc-log: {ns.mcap}: "
+        + ", ".join(f"{t} {n}" for t, n in sorted(counts.items()) if "/tsc/" not in t)
+        + f", decoded {sum(n for t, n in counts.items() if '/tsc/' in t)}",
+        file=sys.stderr,
+    )
     return 0
 
 

@@ -7,23 +7,37 @@ Written with foxglove-sdk's MCAP writer. Log times are the frames' own timestamp
 | `/can/frames` | `tsc.CanFrame` (JSON): id, extended, dlc, data hex, message, node, error | frame |
 | `/tsc/<MESSAGE>` | `tsc.<MESSAGE>` (JSON, from the DBC): node and the signals, physical values | decoded frame |
 | `/robot/<n>/pose` | `foxglove.PoseInFrame` (protobuf), frame `field` | TSC_POSE of robot n |
-| `/field/scene` | `foxglove.SceneUpdate` (protobuf): robots (footprint, heading), waypoints, clients coloured by serving robot | 0.25 s of the run, and at its end |
-| `/fleet/coverage` | `tsc.Coverage` (JSON): H_s, mean_arrival_s, clients per robot | scene update, when clients are known |
+| `/field/scene` | `foxglove.SceneUpdate`: robots, waypoints, clients by robot | every 0.25 s, and at the end |
+| `/fleet/coverage` | `tsc.Coverage` (JSON): H_s, mean_arrival_s, clients per robot | with a scene, clients known |
 
 Clients come from `summary.json` beside the log (or --clients); the assignment and H are
 computed from the poses and speeds on the bus (tsc_tools.coverage). summary.json, when
 present, is also stored whole as the MCAP metadata record `summary`.
 """
+
 import json
 import math
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Any, Dict, List, Optional
 
 import foxglove
 from foxglove import Channel, Context, Schema
 from foxglove.channels import PoseInFrameChannel, SceneUpdateChannel
-from foxglove.messages import (ArrowPrimitive, Color, CylinderPrimitive, LinePrimitive, Point3, Pose, PoseInFrame,
-                               Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3)
+from foxglove.messages import (
+    ArrowPrimitive,
+    Color,
+    CylinderPrimitive,
+    LinePrimitive,
+    Point3,
+    Pose,
+    PoseInFrame,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    SpherePrimitive,
+    Timestamp,
+    Vector3,
+)
 
 from . import coverage, log, proto, sec
 from .fleet import Fleet
@@ -31,9 +45,18 @@ from .fleet import Fleet
 FRAME_ID = "field"
 SCENE_PERIOD_S = 0.25
 # Robot colours (matplotlib's tab10, as tsc-plot and tsc-web draw them), RGB 0..1.
-PALETTE = [(0.122, 0.467, 0.706), (1.0, 0.498, 0.055), (0.173, 0.627, 0.173), (0.839, 0.153, 0.157),
-           (0.58, 0.404, 0.741), (0.549, 0.337, 0.294), (0.89, 0.467, 0.761), (0.498, 0.498, 0.498),
-           (0.737, 0.741, 0.133), (0.09, 0.745, 0.812)]
+PALETTE = [
+    (0.122, 0.467, 0.706),
+    (1.0, 0.498, 0.055),
+    (0.173, 0.627, 0.173),
+    (0.839, 0.153, 0.157),
+    (0.58, 0.404, 0.741),
+    (0.549, 0.337, 0.294),
+    (0.89, 0.467, 0.761),
+    (0.498, 0.498, 0.498),
+    (0.737, 0.741, 0.133),
+    (0.09, 0.745, 0.812),
+]
 _JSON_TYPES = {True: "number", False: "integer"}
 
 
@@ -65,18 +88,33 @@ def _message_schema(msg) -> Schema:
     props = {"node": {"type": "integer", "description": "node id (0 on broadcast messages)"}}
     for sig in msg.signals:
         exact = sig.scale == 1 and sig.offset == 0
-        props[sig.name] = {"type": _JSON_TYPES[not exact],
-                           "description": " ".join(x for x in (sig.unit, sig.comment) if x)}
+        props[sig.name] = {
+            "type": _JSON_TYPES[not exact],
+            "description": " ".join(x for x in (sig.unit, sig.comment) if x),
+        }
     return _json_schema(f"tsc.{msg.name}", props)
 
 
-FRAME_SCHEMA = _json_schema("tsc.CanFrame", {
-    "id": {"type": "integer"}, "extended": {"type": "boolean"}, "dlc": {"type": "integer"},
-    "data": {"type": "string", "description": "payload, hex"}, "message": {"type": "string"},
-    "node": {"type": "integer"}, "error": {"type": "string", "description": "why the frame was not decoded"}})
-COVERAGE_SCHEMA = _json_schema("tsc.Coverage", {
-    "H_s": {"type": "number"}, "mean_arrival_s": {"type": "number"},
-    "clients_per_robot": {"type": "object", "additionalProperties": {"type": "integer"}}})
+FRAME_SCHEMA = _json_schema(
+    "tsc.CanFrame",
+    {
+        "id": {"type": "integer"},
+        "extended": {"type": "boolean"},
+        "dlc": {"type": "integer"},
+        "data": {"type": "string", "description": "payload, hex"},
+        "message": {"type": "string"},
+        "node": {"type": "integer"},
+        "error": {"type": "string", "description": "why the frame was not decoded"},
+    },
+)
+COVERAGE_SCHEMA = _json_schema(
+    "tsc.Coverage",
+    {
+        "H_s": {"type": "number"},
+        "mean_arrival_s": {"type": "number"},
+        "clients_per_robot": {"type": "object", "additionalProperties": {"type": "integer"}},
+    },
+)
 
 
 class _Writer:
@@ -98,8 +136,9 @@ class _Writer:
 
     def message_channel(self, name: str) -> Channel:
         if name not in self.decoded:
-            self.decoded[name] = Channel(f"/tsc/{name}", schema=_message_schema(proto.message(name)),
-                                         message_encoding="json", context=self.ctx)
+            self.decoded[name] = Channel(
+                f"/tsc/{name}", schema=_message_schema(proto.message(name)), message_encoding="json", context=self.ctx
+            )
         return self.decoded[name]
 
     def pose_channel(self, node: int) -> PoseInFrameChannel:
@@ -118,15 +157,32 @@ def _scene(fleet: Fleet, clients: List[coverage.Client], t_s: float):
         x, y, th = r.pose["X_m"], r.pose["Y_m"], r.pose["Theta_rad"]
         d = 2 * r.radius_m
         at = Pose(position=Vector3(x=x, y=y, z=0.05), orientation=_yaw(th))
-        shapes = {"cylinders": [CylinderPrimitive(pose=at, size=Vector3(x=d, y=d, z=0.1), bottom_scale=1.0,
-                                                  top_scale=1.0, color=robot_color(i, 0.8))],
-                  "arrows": [ArrowPrimitive(pose=Pose(position=Vector3(x=x, y=y, z=0.11), orientation=_yaw(th)),
-                                            shaft_length=r.radius_m, shaft_diameter=0.03, head_length=0.08,
-                                            head_diameter=0.08, color=Color(r=0, g=0, b=0, a=1))]}
+        shapes: Dict[str, Any] = {
+            "cylinders": [
+                CylinderPrimitive(
+                    pose=at, size=Vector3(x=d, y=d, z=0.1), bottom_scale=1.0, top_scale=1.0, color=robot_color(i, 0.8)
+                )
+            ],
+            "arrows": [
+                ArrowPrimitive(
+                    pose=Pose(position=Vector3(x=x, y=y, z=0.11), orientation=_yaw(th)),
+                    shaft_length=r.radius_m,
+                    shaft_diameter=0.03,
+                    head_length=0.08,
+                    head_diameter=0.08,
+                    color=Color(r=0, g=0, b=0, a=1),
+                )
+            ],
+        }
         waypoints = [(w["X_m"], w["Y_m"]) for _, w in sorted(r.waypoints.items())[-16:]]
         if waypoints:
-            shapes["lines"] = [LinePrimitive(thickness=0.02, points=[Point3(x=x, y=y, z=0.01)] + [
-                Point3(x=wx, y=wy, z=0.01) for wx, wy in waypoints], color=robot_color(i, 0.6))]
+            shapes["lines"] = [
+                LinePrimitive(
+                    thickness=0.02,
+                    points=[Point3(x=x, y=y, z=0.01)] + [Point3(x=wx, y=wy, z=0.01) for wx, wy in waypoints],
+                    color=robot_color(i, 0.6),
+                )
+            ]
         entities.append(SceneEntity(timestamp=stamp, frame_id=FRAME_ID, id=f"robot/{node}", **shapes))
     cov = None
     speeds = [fleet.robots[n].speed_m_s for n in robots]
@@ -134,18 +190,31 @@ def _scene(fleet: Fleet, clients: List[coverage.Client], t_s: float):
         poses = [(fleet.robots[n].pose["X_m"], fleet.robots[n].pose["Y_m"]) for n in robots]
         served, _ = coverage.assign(clients, poses, speeds)
         H = coverage.cost(clients, poses, speeds)
-        spheres = [SpherePrimitive(pose=Pose(position=Vector3(x=cx, y=cy, z=0.02)),
-                                   size=Vector3(x=0.08, y=0.08, z=0.08), color=robot_color(int(k)))
-                   for (cx, cy, _), k in zip(clients, served)]
+        spheres = [
+            SpherePrimitive(
+                pose=Pose(position=Vector3(x=cx, y=cy, z=0.02)),
+                size=Vector3(x=0.08, y=0.08, z=0.08),
+                color=robot_color(int(k)),
+            )
+            for (cx, cy, _), k in zip(clients, served)
+        ]
         entities.append(SceneEntity(timestamp=stamp, frame_id=FRAME_ID, id="clients", spheres=spheres))
-        cov = {"timestamp": {"sec": stamp.sec, "nsec": stamp.nsec}, "H_s": H,
-               "mean_arrival_s": coverage.mean_arrival_s(H, clients),
-               "clients_per_robot": {str(n): int((served == i).sum()) for i, n in enumerate(robots)}}
+        cov = {
+            "timestamp": {"sec": stamp.sec, "nsec": stamp.nsec},
+            "H_s": H,
+            "mean_arrival_s": coverage.mean_arrival_s(H, clients),
+            "clients_per_robot": {str(n): int((served == i).sum()) for i, n in enumerate(robots)},
+        }
     return SceneUpdate(entities=entities), cov
 
 
-def export(log_path: "str | Path", out_path: "str | Path", summary_path: Optional["str | Path"] = None,
-           clients: Optional[List[coverage.Client]] = None, keys=None) -> Dict[str, int]:
+def export(
+    log_path: "str | Path",
+    out_path: "str | Path",
+    summary_path: Optional["str | Path"] = None,
+    clients: Optional[List[coverage.Client]] = None,
+    keys=None,
+) -> Dict[str, int]:
     """Write the run of `log_path` (any log tsc_tools.log.read takes) to `out_path` as MCAP.
 
     Clients: `clients` if given, else summary.json's. With keys (sec.Keys), only frames that
@@ -168,17 +237,38 @@ def export(log_path: "str | Path", out_path: "str | Path", summary_path: Optiona
             name, node, values, error = log.decode_frame(msg)
             data = bytes(msg.data or b"")
             stamp = {"timestamp": {"sec": int(math.floor(t)), "nsec": _stamp(t).nsec}}
-            w.log(w.frames, "/can/frames", {**stamp, "id": msg.arbitration_id, "extended": msg.is_extended_id,
-                                            "dlc": msg.dlc, "data": data.hex().upper(), "message": name or "",
-                                            "node": -1 if node is None else node, "error": error}, t)
+            w.log(
+                w.frames,
+                "/can/frames",
+                {
+                    **stamp,
+                    "id": msg.arbitration_id,
+                    "extended": msg.is_extended_id,
+                    "dlc": msg.dlc,
+                    "data": data.hex().upper(),
+                    "message": name or "",
+                    "node": -1 if node is None else node,
+                    "error": error,
+                },
+                t,
+            )
             fleet.update(msg)
             if name and not error:
                 w.log(w.message_channel(name), f"/tsc/{name}", {**stamp, "node": node, **values}, t)
                 if name == "TSC_POSE":
-                    w.log(w.pose_channel(node), f"/robot/{node}/pose", PoseInFrame(
-                        timestamp=_stamp(t), frame_id=FRAME_ID,
-                        pose=Pose(position=Vector3(x=values["X_m"], y=values["Y_m"], z=0.0),
-                                  orientation=_yaw(values["Theta_rad"]))), t)
+                    w.log(
+                        w.pose_channel(node),
+                        f"/robot/{node}/pose",
+                        PoseInFrame(
+                            timestamp=_stamp(t),
+                            frame_id=FRAME_ID,
+                            pose=Pose(
+                                position=Vector3(x=values["X_m"], y=values["Y_m"], z=0.0),
+                                orientation=_yaw(values["Theta_rad"]),
+                            ),
+                        ),
+                        t,
+                    )
             next_scene = t if next_scene is None else next_scene
             if t >= next_scene:
                 _log_scene(w, fleet, clients, t)

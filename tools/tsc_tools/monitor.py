@@ -5,6 +5,7 @@ python-can's virtual bus); `render(fleet, now)` is the table as text. The comman
 redraws the table in place on a terminal, or with --once / --duration / a pipe prints only
 the final table; --file reads a recorded log instead of a bus.
 """
+
 import argparse
 import sys
 import threading
@@ -82,8 +83,10 @@ def _diag(robot):
         return "-"
     out = []
     if "CanState" in d:
-        out.append(f"{names.choice_name('TSC_DIAG', 'CanState', d['CanState'])} tx{int(d['CanTxErrors'])} "
-                   f"rx{int(d['CanRxErrors'])} refused{int(d['FramesRefused'])} lost{int(d['CanRxOverruns'])}")
+        out.append(
+            f"{names.choice_name('TSC_DIAG', 'CanState', d['CanState'])} tx{int(d['CanTxErrors'])} "
+            f"rx{int(d['CanRxErrors'])} refused{int(d['FramesRefused'])} lost{int(d['CanRxOverruns'])}"
+        )
     if "LoopOverruns" in d:
         out.append(f"overruns{int(d['LoopOverruns'])} base-lost{int(d['BaseRxOverruns'])}")
     if "BaseInfo" in d:
@@ -98,14 +101,18 @@ def render(fleet, now=None):
     """The fleet table as text; `now` (frame time base) defaults to the newest frame's time."""
     now = fleet.last_t if now is None else now
     span = 0.0 if fleet.first_t is None else (now or 0.0) - fleet.first_t
-    out = [f"tsc-monitor  {span:.1f} s  frames {fleet.frames}  robots {len(fleet.robots)}  "
-           f"unknown {sum(e.count for e in fleet.unknown.values())}  "
-           f"refused {sum(e.count for e in fleet.refused.values())}  error frames {fleet.error_frames}"]
+    out = [
+        f"tsc-monitor  {span:.1f} s  frames {fleet.frames}  robots {len(fleet.robots)}  "
+        f"unknown {sum(e.count for e in fleet.unknown.values())}  "
+        f"refused {sum(e.count for e in fleet.refused.values())}  error frames {fleet.error_frames}"
+    ]
     hb = fleet.host.heartbeat
     host = "host: no heartbeat"
     if hb:
-        host = (f"host: {names.choice_name('TSC_HOST_HEARTBEAT', 'HostState', hb['HostState'])} "
-                f"epoch {int(hb['PlanEpoch'])}")
+        host = (
+            f"host: {names.choice_name('TSC_HOST_HEARTBEAT', 'HostState', hb['HostState'])} "
+            f"epoch {int(hb['PlanEpoch'])}"
+        )
     rate = fleet.host.rates.get("TSC_HOST_HEARTBEAT")
     if rate:
         host += f"  heartbeat {rate.rate(now):.1f}/s"
@@ -113,30 +120,61 @@ def render(fleet, now=None):
         host += f"  estop: {fleet.host.estop}"
     out += [host, ""]
 
-    header = ["node", "state", "v_m_s", "age_s", "x_m", "y_m", "theta_rad", "waypoint", "alpha_rad", "rho_m",
-              "flags", "diag", "refused", "command", "answer"]
+    header = [
+        "node",
+        "state",
+        "v_m_s",
+        "age_s",
+        "x_m",
+        "y_m",
+        "theta_rad",
+        "waypoint",
+        "alpha_rad",
+        "rho_m",
+        "flags",
+        "diag",
+        "refused",
+        "command",
+        "answer",
+    ]
     rows = []
     for node in sorted(fleet.robots):
         r = fleet.robots[node]
-        rows.append([node if node else "0(all)", r.state_name or "-",
-                     _num("TSC_ROBOT_HEARTBEAT", "Speed_m_s", r.heartbeat),
-                     "-" if r.last_t is None else f"{now - r.last_t:.2f}",
-                     _num("TSC_POSE", "X_m", r.pose), _num("TSC_POSE", "Y_m", r.pose),
-                     _num("TSC_POSE", "Theta_rad", r.pose), _waypoint(r),
-                     _num("TSC_STATUS", "Alpha_rad", r.status), _num("TSC_STATUS", "Rho_m", r.status),
-                     ",".join(r.flags()) or "-", _diag(r), r.refused, r.command or "-", r.answer or "-"])
+        rows.append(
+            [
+                node if node else "0(all)",
+                r.state_name or "-",
+                _num("TSC_ROBOT_HEARTBEAT", "Speed_m_s", r.heartbeat),
+                "-" if r.last_t is None else f"{now - r.last_t:.2f}",
+                _num("TSC_POSE", "X_m", r.pose),
+                _num("TSC_POSE", "Y_m", r.pose),
+                _num("TSC_POSE", "Theta_rad", r.pose),
+                _waypoint(r),
+                _num("TSC_STATUS", "Alpha_rad", r.status),
+                _num("TSC_STATUS", "Rho_m", r.status),
+                ",".join(r.flags()) or "-",
+                _diag(r),
+                r.refused,
+                r.command or "-",
+                r.answer or "-",
+            ]
+        )
     out += table(header, rows, right={0, 2, 3, 4, 5, 6, 8, 9, 12}) if rows else ["no robots seen"]
 
     seen = [m.name for m in proto.database().messages if any(m.name in r.rates for r in fleet.robots.values())]
     if seen:
         out += ["", "frames/s"]
-        rows = [[node] + [f"{r.rates[m].rate(now):.1f}" if m in r.rates else "-" for m in seen]
-                for node, r in sorted(fleet.robots.items())]
+        rows = [
+            [node] + [f"{r.rates[m].rate(now):.1f}" if m in r.rates else "-" for m in seen]
+            for node, r in sorted(fleet.robots.items())
+        ]
         out += table(["node"] + [names.command_name(m) for m in seen], rows, right=set(range(len(seen) + 1)))
     if fleet.unknown:
         out += ["", "unknown frames (no DBC message)"]
-        rows = [[_id(fid, ext), e.count, "R" if e.remote else len(e.data), e.data.hex(" ").upper()]
-                for (fid, ext), e in sorted(fleet.unknown.items())]
+        rows = [
+            [_id(fid, ext), e.count, "R" if e.remote else len(e.data), e.data.hex(" ").upper()]
+            for (fid, ext), e in sorted(fleet.unknown.items())
+        ]
         out += table(["id", "count", "dlc", "last data"], rows, right={1, 2})
     if fleet.refused:
         out += ["", "refused frames (bus rules)"]
@@ -161,7 +199,9 @@ def main(argv=None):
     parser.add_argument("--once", action="store_true", help="no live redraw: print the final table only")
     parser.add_argument("--refresh", type=cli.positive, default=0.5, metavar="S", help="redraw period (default 0.5 s)")
     parser.add_argument("--window", type=cli.positive, default=5.0, metavar="S", help="rate window (default 5 s)")
-    parser.add_argument("--file", metavar="LOG", help="read a log (.log/.asc/.blf/candump text, - = stdin) instead of a bus")
+    parser.add_argument(
+        "--file", metavar="LOG", help="read a log (.log/.asc/.blf/candump text, - = stdin) instead of a bus"
+    )
     sec.add_key_arg(parser)
     ns = parser.parse_args(argv)
     keys = sec.keys_from_args(ns)

@@ -1,4 +1,5 @@
 """How DBC values read to people: choice names, decimals from the LSB, option names."""
+
 import math
 import re
 

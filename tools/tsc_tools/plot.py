@@ -15,6 +15,7 @@ Kobuki's 0.177 m. Closest approach: the summary's `min_separation` (the robots p
 truth.csv when it is ground truth, else from their paths), else computed from the paths.
 Times: summary times as written; bus-log times from the log's first frame.
 """
+
 import argparse
 import csv
 import json
@@ -110,8 +111,9 @@ def load_bus_log(path, run=None, paths=True, time_scale=1.0):
             if "Radius_m" in values and run.track(node).radius_m is None:
                 run.track(node).radius_m = values["Radius_m"]
         elif name == "TSC_WAYPOINT" and not had_waypoints:
-            run.track(node).waypoints.append((values["PlanEpoch"], values["Seq"], bool(values["Final"]),
-                                              values["X_m"], values["Y_m"]))
+            run.track(node).waypoints.append(
+                (values["PlanEpoch"], values["Seq"], bool(values["Final"]), values["X_m"], values["Y_m"])
+            )
         elif name == "TSC_ROBOT_HEARTBEAT" and run.track(node).speed is None:
             run.track(node).speed = values["Speed_m_s"]
     return run
@@ -127,8 +129,12 @@ def load_summary(path):
         title += f", speedup {s['speedup']:g}x"
     if s.get("deployment_time_s") is not None:
         title += f", deployed in {s['deployment_time_s']:.1f} s"
-    run = Run(title, clients=[tuple(c) for c in s.get("clients", [])], assignment=list(s.get("assignment", [])),
-              H=[tuple(h) for h in s.get("H", [])])
+    run = Run(
+        title,
+        clients=[tuple(c) for c in s.get("clients", [])],
+        assignment=list(s.get("assignment", [])),
+        H=[tuple(h) for h in s.get("H", [])],
+    )
     for r in s.get("robots", []):
         track = run.track(int(r["id"]))
         track.speed, track.clients, track.radius_m = r.get("speed"), r.get("clients"), r.get("radius_m")
@@ -140,7 +146,8 @@ def load_summary(path):
         with open(traj, newline="") as f:
             for row in csv.DictReader(f):
                 run.track(int(row["id"])).path.append(
-                    (float(row["t"]), float(row["x"]), float(row["y"]), float(row["theta"])))
+                    (float(row["t"]), float(row["x"]), float(row["y"]), float(row["theta"]))
+                )
     bus_log = folder / "bus.log"
     if bus_log.exists():
         load_bus_log(bus_log, run, paths=not traj.exists(), time_scale=float(s.get("speedup") or 1.0))
@@ -205,33 +212,80 @@ def _trajectories(ax, run, colors):
         xs, ys, ws = zip(*[(c[0], c[1], c[2] if len(c) > 2 else 1.0) for c in run.clients])
         top = max(ws) or 1.0
         served = run.assignment if len(run.assignment) == len(run.clients) else [None] * len(run.clients)
-        ax.scatter(xs, ys, s=[8 + 22 * w / top for w in ws], c=[colors.get(r, "lightgray") for r in served],
-                   alpha=0.55, linewidths=0, zorder=1)
+        ax.scatter(
+            xs,
+            ys,
+            s=[8 + 22 * w / top for w in ws],
+            c=[colors.get(r, "lightgray") for r in served],
+            alpha=0.55,
+            linewidths=0,
+            zorder=1,
+        )
     size = 0.04 * _extent(run)
     for rid, track in sorted(run.tracks.items()):
         color = colors[rid]
         if track.path:
-            ax.plot([p[1] for p in track.path], [p[2] for p in track.path], color=color, lw=1.5,
-                    label=_label(track), zorder=2)
+            ax.plot(
+                [p[1] for p in track.path],
+                [p[2] for p in track.path],
+                color=color,
+                lw=1.5,
+                label=_label(track),
+                zorder=2,
+            )
         else:
             ax.plot([], [], color=color, label=_label(track))
         if track.waypoints:
             last = max(w[0] for w in track.waypoints)
             for epoch, _, final, x, y in track.waypoints:
-                ax.plot(x, y, marker="*" if final else "x", ms=9 if final else 6, color=color,
-                        alpha=1.0 if epoch == last else 0.35, ls="none", zorder=3)
+                ax.plot(
+                    x,
+                    y,
+                    marker="*" if final else "x",
+                    ms=9 if final else 6,
+                    color=color,
+                    alpha=1.0 if epoch == last else 0.35,
+                    ls="none",
+                    zorder=3,
+                )
         start, end = track.first_pose(), track.last_pose()
         if start:
-            ax.add_patch(Circle(start[:2], track.radius(), fill=False, ec=color, lw=0.8, ls="--", alpha=0.45,
-                                zorder=2, gid=f"footprint-start-{rid}"))
+            ax.add_patch(
+                Circle(
+                    start[:2],
+                    track.radius(),
+                    fill=False,
+                    ec=color,
+                    lw=0.8,
+                    ls="--",
+                    alpha=0.45,
+                    zorder=2,
+                    gid=f"footprint-start-{rid}",
+                )
+            )
             ax.plot(start[0], start[1], marker="^", ms=11, color=START_COLOR, mec="black", ls="none", zorder=4)
         if end:
-            ax.add_patch(Circle(end[:2], track.radius(), fc=color, ec=color, alpha=0.25, lw=1.2, zorder=2,
-                                gid=f"footprint-final-{rid}"))
+            ax.add_patch(
+                Circle(
+                    end[:2],
+                    track.radius(),
+                    fc=color,
+                    ec=color,
+                    alpha=0.25,
+                    lw=1.2,
+                    zorder=2,
+                    gid=f"footprint-final-{rid}",
+                )
+            )
             ax.plot(end[0], end[1], marker="o", ms=8, color=color, mec="black", ls="none", zorder=4)
             if len(end) > 2:
-                ax.plot([end[0], end[0] + size * math.cos(end[2])], [end[1], end[1] + size * math.sin(end[2])],
-                        color="black", lw=1.5, zorder=5)
+                ax.plot(
+                    [end[0], end[0] + size * math.cos(end[2])],
+                    [end[1], end[1] + size * math.sin(end[2])],
+                    color="black",
+                    lw=1.5,
+                    zorder=5,
+                )
     _closest(ax, run)
     ax.plot([], [], marker="^", color=START_COLOR, mec="black", ls="none", label="start")
     ax.plot([], [], marker="o", ms=10, color="lightgray", alpha=0.6, ls="none", label="footprint")
@@ -251,15 +305,26 @@ def _closest(ax, run):
     if c is None:
         return
     for rid, (x, y) in zip(c.pair, c.positions):
-        ax.add_patch(Circle((x, y), run.track(rid).radius(), fill=False, ec="black", lw=1.0, ls=":", zorder=6,
-                            gid=f"closest-{rid}"))
+        ax.add_patch(
+            Circle(
+                (x, y), run.track(rid).radius(), fill=False, ec="black", lw=1.0, ls=":", zorder=6, gid=f"closest-{rid}"
+            )
+        )
     (xa, ya), (xb, yb) = c.positions
-    ax.plot([xa, xb], [ya, yb], color="black", lw=1.0, zorder=6, gid="closest-line",
-            label=f"closest approach ({c.source})")
-    ax.annotate(closest_label(c), ((xa + xb) / 2, (ya + yb) / 2), xytext=(12, 12), textcoords="offset points",
-                fontsize="small", zorder=7, gid="closest-label",
-                bbox=dict(boxstyle="round", fc="white", ec="black", alpha=0.85),
-                arrowprops=dict(arrowstyle="-", color="black", lw=0.8))
+    ax.plot(
+        [xa, xb], [ya, yb], color="black", lw=1.0, zorder=6, gid="closest-line", label=f"closest approach ({c.source})"
+    )
+    ax.annotate(
+        closest_label(c),
+        ((xa + xb) / 2, (ya + yb) / 2),
+        xytext=(12, 12),
+        textcoords="offset points",
+        fontsize="small",
+        zorder=7,
+        gid="closest-label",
+        bbox=dict(boxstyle="round", fc="white", ec="black", alpha=0.85),
+        arrowprops=dict(arrowstyle="-", color="black", lw=0.8),
+    )
 
 
 def closest_label(c: Closest) -> str:
@@ -278,8 +343,14 @@ def _extent(run):
 def _alpha(ax, run, colors, letter):
     for rid, track in sorted(run.tracks.items()):
         if track.alpha:
-            ax.step([a[0] for a in track.alpha], [a[1] for a in track.alpha], where="post", color=colors[rid],
-                    lw=1.2, label=f"robot {rid}")
+            ax.step(
+                [a[0] for a in track.alpha],
+                [a[1] for a in track.alpha],
+                where="post",
+                color=colors[rid],
+                lw=1.2,
+                label=f"robot {rid}",
+            )
     ax.set_xlabel("t [s]")
     ax.set_ylabel("alpha [rad]")
     ax.set_title(f"({letter}) heading error alpha")
@@ -293,8 +364,7 @@ def _h(ax, run, letter):
     t = [h[0] for h in run.H]
     ax.plot(t, [h[1] / total for h in run.H], color="black", lw=1.5, label="measured")
     if all(len(h) > 2 and h[2] is not None for h in run.H):
-        ax.step(t, [h[2] / total for h in run.H], where="post", color="tab:red", lw=1.2, ls="--",
-                label="planned")
+        ax.step(t, [h[2] / total for h in run.H], where="post", color="tab:red", lw=1.2, ls="--", label="planned")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("H / total client weight [s]" if run.clients else "H [s]")
     ax.set_title(f"({letter}) mean time to reach a client")

@@ -6,6 +6,7 @@ every signal inside its DBC range on encode *and* decode, exact DLCs, known mult
 pages. Refusals raise ProtoError naming the message and the signal, with the same reason
 names as the C codec (proto/tsc_codec.h): ID, FORMAT, DLC, NAN, RANGE, MUX, ARG.
 """
+
 import math
 import os
 from functools import lru_cache

@@ -9,6 +9,7 @@ Robots that hold the fleet key refuse a replayed recording (its freshness is old
 each sealed afresh as this program's, after a freshness exchange with every robot; the
 recorded authenticators, challenges and robot frames are left out.
 """
+
 import argparse
 import sys
 import threading
@@ -60,9 +61,15 @@ def host_command(msg) -> bool:
 
 def _fresh(msg):
     """A copy to transmit: same frame, no recorded channel or direction."""
-    return can.Message(arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
-                       is_remote_frame=msg.is_remote_frame, dlc=msg.dlc, data=msg.data,
-                       is_fd=msg.is_fd, bitrate_switch=msg.bitrate_switch)
+    return can.Message(
+        arbitration_id=msg.arbitration_id,
+        is_extended_id=msg.is_extended_id,
+        is_remote_frame=msg.is_remote_frame,
+        dlc=msg.dlc,
+        data=msg.data,
+        is_fd=msg.is_fd,
+        bitrate_switch=msg.bitrate_switch,
+    )
 
 
 def main(argv=None):
@@ -72,10 +79,24 @@ def main(argv=None):
     pace = parser.add_mutually_exclusive_group()
     pace.add_argument("--speed", type=cli.positive, default=1.0, metavar="X", help="time scale (default 1 = original)")
     pace.add_argument("--fast", action="store_true", help="as fast as possible")
-    parser.add_argument("--id", dest="ids", type=cli.id_filter, action="append", default=[],
-                        metavar="ID[:MASK]", help="only frames matching (hex; repeatable)")
-    parser.add_argument("--message", dest="names", type=cli.message_name, action="append", default=[],
-                        metavar="NAME", help="only this DBC message, every node (repeatable)")
+    parser.add_argument(
+        "--id",
+        dest="ids",
+        type=cli.id_filter,
+        action="append",
+        default=[],
+        metavar="ID[:MASK]",
+        help="only frames matching (hex; repeatable)",
+    )
+    parser.add_argument(
+        "--message",
+        dest="names",
+        type=cli.message_name,
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="only this DBC message, every node (repeatable)",
+    )
     parser.add_argument("--max-gap", type=cli.positive, metavar="S", help="shorten longer silences to S seconds")
     sec.add_key_arg(parser)
     ns = parser.parse_args(argv)

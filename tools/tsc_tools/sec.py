@@ -7,6 +7,7 @@ program, node 0, for tsc-send and tsc-replay; a passive verifier for the monitor
 and log export); SecureBus wraps a python-can bus so that send() seals and recv() returns
 only frames that are open or verified.
 """
+
 import hashlib
 import os
 import secrets
@@ -14,6 +15,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Dict, List, Optional, Set, Tuple
 
 import can
 
@@ -70,6 +72,7 @@ def _kdf(fleet: bytes, label: str, node=None) -> bytes:
 @dataclass
 class Keys:
     """What node needs (tsc_sec_derive): node 0 keeps the fleet key and derives K_cmd per frame."""
+
     node: int
     host: bytes
     robot: bytes
@@ -83,8 +86,13 @@ class Keys:
 def derive(fleet: bytes, node: int = HOST) -> Keys:
     if not 0 <= node <= 127:
         raise ValueError(f"node id {node} outside 0..127")
-    return Keys(node, _kdf(fleet, "tsc-host-v1"), _kdf(fleet, "tsc-robot-v1"),
-                _kdf(fleet, "tsc-cmd-v1", node) if node else b"", fleet if node == HOST else b"")
+    return Keys(
+        node,
+        _kdf(fleet, "tsc-host-v1"),
+        _kdf(fleet, "tsc-robot-v1"),
+        _kdf(fleet, "tsc-cmd-v1", node) if node else b"",
+        fleet if node == HOST else b"",
+    )
 
 
 def mac(key: bytes, frame_id: int, data: bytes, fresh: bytes) -> bytes:
@@ -127,8 +135,8 @@ def host_target(msg, frame_id: int, data: bytes) -> int:
 
 @dataclass
 class _Peer:
-    fresh: list = field(default_factory=list)   # [(session, counter)], most recently verified first
-    held: list = field(default_factory=list)    # [(frame_id, data, t, message)], newest first
+    fresh: list = field(default_factory=list)  # [(session, counter)], most recently verified first
+    held: list = field(default_factory=list)  # [(frame_id, data, t, message)], newest first
     challenge_due: bool = False
     challenged_t: float = -1e9
 
@@ -136,7 +144,8 @@ class _Peer:
 @dataclass
 class Verdict:
     """What rx() made of a frame: deliver (act on `frame`), refused (with `reason`) or nothing."""
-    deliver: can.Message = None
+
+    deliver: Optional[can.Message] = None
     refused: str = ""
     counter: int = 0
 
@@ -151,23 +160,40 @@ class Engine:
     challenges: whether it sends challenges (a live observer does, to learn the fleet; a log
     reader cannot)."""
 
-    def __init__(self, keys: Keys, hold_s: float = 0.25, resync_s: float = 1.0, observer: bool = False,
-                 challenges: bool = True, seed: bytes = None):
+    def __init__(
+        self,
+        keys: Keys,
+        hold_s: float = 0.25,
+        resync_s: float = 1.0,
+        observer: bool = False,
+        challenges: bool = True,
+        seed: Optional[bytes] = None,
+    ):
         self.keys, self.node = keys, keys.node
         self.hold_s, self.resync_s, self.passive = hold_s, resync_s, observer
         self.challenges = challenges
-        self.rng = (lambda n: hashlib.blake2b(b"TSC-PY" + seed + next(self._c).to_bytes(4, "little"),
-                                              digest_size=n).digest()) if seed else secrets.token_bytes
         self._c = iter(range(1 << 32))
+        self.rng = (
+            (lambda n: hashlib.blake2b(b"TSC-PY" + seed + next(self._c).to_bytes(4, "little"), digest_size=n).digest())
+            if seed
+            else secrets.token_bytes
+        )
         self.session = int.from_bytes(self.rng(4), "little")
         self.counter = 0
-        self.peers = {}
-        self.nonces = []            # [(nonce, target, t)]
-        self.answers = {}           # challenger -> nonce
+        self.peers: Dict[Any, Any] = {}
+        self.nonces: List[Tuple[Any, int, float]] = []  # [(nonce, target, t)]
+        self.answers: Dict[int, Any] = {}  # challenger -> nonce
         self.challenge_all = challenges
-        self.stats = dict(verified=0, refused_mac=0, refused_noauth=0, refused_unsynced=0, syncs_taken=0,
-                          syncs_sent=0, challenges_sent=0)
-        self.answered = set()       # challengers answered at least once
+        self.stats = dict(
+            verified=0,
+            refused_mac=0,
+            refused_noauth=0,
+            refused_unsynced=0,
+            syncs_taken=0,
+            syncs_sent=0,
+            challenges_sent=0,
+        )
+        self.answered: Set[int] = set()  # challengers answered at least once
         self.last_counter = 0
 
     # ---- keys
@@ -190,8 +216,9 @@ class Engine:
         return [msg, self._auth(self.counter, tag)]
 
     def _auth(self, counter, tag):
-        return can.Message(arbitration_id=AUTH_ID + self.node, data=counter.to_bytes(4, "little")[:2] + tag,
-                           is_extended_id=False)
+        return can.Message(
+            arbitration_id=AUTH_ID + self.node, data=counter.to_bytes(4, "little")[:2] + tag, is_extended_id=False
+        )
 
     def challenge(self, target: int = EVERYONE) -> None:
         """Ask target for its freshness at the next poll."""
@@ -204,12 +231,11 @@ class Engine:
         nonce = self.rng(NONCE_LEN)
         self.nonces = [n for n in self.nonces if now - n[2] <= NONCE_LIFE_S][-3:] + [(nonce, target, now)]
         self.stats["challenges_sent"] += 1
-        return can.Message(arbitration_id=CHALLENGE_ID + self.node, data=bytes([target]) + nonce,
-                           is_extended_id=False)
+        return can.Message(arbitration_id=CHALLENGE_ID + self.node, data=bytes([target]) + nonce, is_extended_id=False)
 
     def poll(self, now: float) -> list:
         """Challenges and sync answers due; refuses held frames whose authenticator is late."""
-        out = []
+        out: List[can.Message] = []
         for p in self.peers.values():
             late = [h for h in p.held if now - h[2] > self.hold_s]
             p.held = [h for h in p.held if now - h[2] <= self.hold_s]
@@ -267,8 +293,9 @@ class Engine:
             if p is None or not p.held:
                 return Verdict()
             return self._verify(sender, p, data, now)
-        if not covered(found, data) or (self.node == HOST and sender == HOST and found.name != "TSC_AUTH_SYNC"
-                                        and not self.passive):
+        if not covered(found, data) or (
+            self.node == HOST and sender == HOST and found.name != "TSC_AUTH_SYNC" and not self.passive
+        ):
             return Verdict(deliver=m)
         p = self.peers.setdefault(sender, _Peer())
         return self._hold(sender, p, m, data, now, found)
@@ -277,8 +304,11 @@ class Engine:
         v = Verdict()
         if len(p.held) == HELD:
             old, _ = _msg_info(p.held[-1][0])
-            if old is not None and old.name != "TSC_AUTH_SYNC" and self._relevant(sender, old, p.held[-1][0],
-                                                                                  p.held[-1][1]):
+            if (
+                old is not None
+                and old.name != "TSC_AUTH_SYNC"
+                and self._relevant(sender, old, p.held[-1][0], p.held[-1][1])
+            ):
                 self.stats["refused_noauth"] += 1
                 v = Verdict(refused="no authenticator")
             p.held.pop()
@@ -302,7 +332,7 @@ class Engine:
         for k, h in enumerate(p.held):
             v = self._verify_one(sender, p, h, auth, now)
             if v.refused == "":
-                del p.held[:k + 1]
+                del p.held[: k + 1]
                 if first is not None:
                     self._count(first)
                 return v
@@ -358,15 +388,19 @@ class Engine:
         if self.passive:
             ok = True  # a verifier of someone else's exchange: no nonce of its own to check
         else:
-            ok = any(now - t <= NONCE_LIFE_S and target in (sender, EVERYONE) and
-                     mac(key, fid, data, nonce + bytes([self.node])) == tag for nonce, target, t in self.nonces)
+            ok = any(
+                now - t <= NONCE_LIFE_S
+                and target in (sender, EVERYONE)
+                and mac(key, fid, data, nonce + bytes([self.node])) == tag
+                for nonce, target, t in self.nonces
+            )
         if not ok:
             return
         self.stats["syncs_taken"] += 1
         known = [f for f in p.fresh if f[0] == session]
         if known:
             counter = max(counter, known[0][1])
-        p.fresh = [(session, counter)] + [f for f in p.fresh if f[0] != session][:SESSIONS - 1]
+        p.fresh = [(session, counter)] + [f for f in p.fresh if f[0] != session][: SESSIONS - 1]
         p.challenge_due = False
 
 
@@ -374,14 +408,14 @@ class SecureBus(can.BusABC):
     """A python-can bus whose send() seals and whose recv() returns only open or verified
     frames, answering challenges on the way. With keys None it passes frames through."""
 
-    def __init__(self, bus: can.BusABC, keys: Keys = None, engine: Engine = None, **kwargs):
+    def __init__(self, bus: can.BusABC, keys: Optional[Keys] = None, engine: Optional[Engine] = None, **kwargs):
         self.inner = bus
         self.engine = engine or (Engine(keys) if keys is not None else None)
         self.lock = threading.RLock()
         self.refused = 0
-        self.last_sent_counter = None  # freshness counter of the last covered frame sent
+        self.last_sent_counter: Optional[int] = None  # freshness counter of the last covered frame sent
         self.channel_info = f"secure({getattr(bus, 'channel_info', '?')})"
-        super().__init__(channel=getattr(bus, "channel", None), **kwargs)
+        super().__init__(channel=getattr(bus, "channel", None), **kwargs)  # type: ignore[arg-type]
 
     def _now(self):
         return time.monotonic()
@@ -444,8 +478,11 @@ class SecureBus(can.BusABC):
 
 def add_key_arg(parser) -> None:
     """--key-file FILE for a tool's command line."""
-    parser.add_argument("--key-file", metavar="FILE",
-                        help="the fleet key (64 hex digits): send authenticated frames, verify what is received")
+    parser.add_argument(
+        "--key-file",
+        metavar="FILE",
+        help="the fleet key (64 hex digits): send authenticated frames, verify what is received",
+    )
 
 
 def keys_from_args(ns, node: int = HOST):
@@ -454,6 +491,7 @@ def keys_from_args(ns, node: int = HOST):
     if not path:
         return None
     from .cli import die
+
     try:
         return derive(load_key(path), node)
     except (OSError, KeyError_) as exc:
@@ -482,8 +520,10 @@ class Verifier:
 
     def summary(self) -> str:
         s = self.stats
-        return (f"authentication: {s['verified']} frames verified, refused {s['refused_mac']} bad MAC, "
-                f"{s['refused_noauth']} without authenticator, {s['refused_unsynced']} from unsynchronised senders")
+        return (
+            f"authentication: {s['verified']} frames verified, refused {s['refused_mac']} bad MAC, "
+            f"{s['refused_noauth']} without authenticator, {s['refused_unsynced']} from unsynchronised senders"
+        )
 
 
 def passive_bus(bus: can.BusABC, keys: Keys) -> "SecureBus":

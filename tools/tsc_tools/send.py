@@ -8,11 +8,13 @@ Values are encoded, and refused with the ProtoError text, before the bus is open
 Exit status: 0 sent (and, with --wait-ack, accepted), 1 the robot refused, 2 bad values or
 usage, 3 no answer within --wait-ack.
 """
+
 import argparse
 import math
 import sys
 import time
 from dataclasses import dataclass
+from typing import Optional
 
 import can
 
@@ -41,14 +43,16 @@ class Command:
     frame_id: int
     data: bytes
     values: dict
-    counter: int = None  # the freshness counter it went out with (authenticated), which TSC_ACK echoes
+    counter: Optional[int] = None  # the freshness counter it went out with (authenticated), which TSC_ACK echoes
 
     def frame(self):
         return can.Message(arbitration_id=self.frame_id, data=self.data, is_extended_id=False)
 
     def __str__(self):
-        return f"{self.name} -> {'every robot' if self.node == 0 else f'node {self.node}'}: " \
-               f"{self.frame_id:03X}#{self.data.hex().upper()}"
+        return (
+            f"{self.name} -> {'every robot' if self.node == 0 else f'node {self.node}'}: "
+            f"{self.frame_id:03X}#{self.data.hex().upper()}"
+        )
 
 
 @dataclass
@@ -66,8 +70,9 @@ class Answer:
         return self.result in ACCEPTED
 
     def __str__(self):
-        rest = " ".join(f"{s}={names.format_value(names.signal(self.name, s), v)}"
-                        for s, v in self.values.items() if s != "Result")
+        rest = " ".join(
+            f"{s}={names.format_value(names.signal(self.name, s), v)}" for s, v in self.values.items() if s != "Result"
+        )
         bad = bad_signal_name(self.answered, int(self.values.get("BadSignal", 0)))
         return f"node {self.node}: {self.name} {self.result} {rest}{f' ({bad})' if bad else ''}".rstrip()
 
@@ -99,7 +104,9 @@ def build(name, values, node):
     values = dict(values)
     if proto.is_per_node(msg):
         if node == 0 and name not in NODE0_MEANS_ALL:
-            raise proto.ProtoError("ARG", name, None, "node 0 (every robot) only on " + ", ".join(sorted(NODE0_MEANS_ALL)))
+            raise proto.ProtoError(
+                "ARG", name, None, "node 0 (every robot) only on " + ", ".join(sorted(NODE0_MEANS_ALL))
+            )
         fid, data = proto.encode(name, values, node)
     else:
         if any(s.name == TARGET for s in msg.signals):
@@ -152,6 +159,7 @@ def send(bus, cmd, wait_ack_s=None):
 
 # Command line: every HOST message of the DBC becomes a subcommand.
 
+
 def _signal_option(parser, sig):
     unit = f" {sig.unit}" if sig.unit else ""
     helptext = f"[{sig.minimum:g}, {sig.maximum:g}]{unit}"
@@ -161,15 +169,24 @@ def _signal_option(parser, sig):
         helptext += ". " + sig.comment.replace("%", "%%")
     flag = "--" + names.option_name(sig.name)
     if sig.length == 1 and not sig.choices:
-        parser.add_argument(flag, dest=sig.name, nargs="?", const="1", default="0", metavar="0|1",
-                            help=helptext + " (bare flag = 1, default 0)")
+        parser.add_argument(
+            flag,
+            dest=sig.name,
+            nargs="?",
+            const="1",
+            default="0",
+            metavar="0|1",
+            help=helptext + " (bare flag = 1, default 0)",
+        )
     else:
         parser.add_argument(flag, dest=sig.name, required=True, metavar="VALUE", help=helptext)
 
 
 def _node_option(p, msg):
     every = ", 0 = every robot" if msg.name in NODE0_MEANS_ALL else ""
-    p.add_argument("--node", type=int, default=argparse.SUPPRESS, metavar="N", help=f"robot node id 1..127{every} (required)")
+    p.add_argument(
+        "--node", type=int, default=argparse.SUPPRESS, metavar="N", help=f"robot node id 1..127{every} (required)"
+    )
 
 
 def _add_command(sub, common, cmd_name, msg, signals, fixed, help_text):
@@ -177,8 +194,13 @@ def _add_command(sub, common, cmd_name, msg, signals, fixed, help_text):
     if proto.is_per_node(msg):
         _node_option(p, msg)
     elif any(s.name == TARGET for s in msg.signals):
-        p.add_argument("--node", type=int, default=0, metavar="N",
-                       help=f"robot node id 1..127, 0 = every robot (default 0; sent as {TARGET})")
+        p.add_argument(
+            "--node",
+            type=int,
+            default=0,
+            metavar="N",
+            help=f"robot node id 1..127, 0 = every robot (default 0; sent as {TARGET})",
+        )
     else:
         p.set_defaults(node=0)
     for sig in signals:
@@ -189,11 +211,21 @@ def _add_command(sub, common, cmd_name, msg, signals, fixed, help_text):
 def parser():
     common = argparse.ArgumentParser(add_help=False)
     cli.add_bus_args(common)
-    common.add_argument("--wait-ack", type=cli.positive, default=argparse.SUPPRESS, metavar="S",
-                        help="wait up to S seconds for the robot's answer")
+    common.add_argument(
+        "--wait-ack",
+        type=cli.positive,
+        default=argparse.SUPPRESS,
+        metavar="S",
+        help="wait up to S seconds for the robot's answer",
+    )
     sec.add_key_arg(common)
-    common.add_argument("--handshake", type=cli.positive, default=3.0, metavar="S",
-                        help="with --key-file: wait up to S seconds for the freshness exchange (default 3)")
+    common.add_argument(
+        "--handshake",
+        type=cli.positive,
+        default=3.0,
+        metavar="S",
+        help="with --key-file: wait up to S seconds for the freshness exchange (default 3)",
+    )
     top = argparse.ArgumentParser(prog="tsc-send", description=__doc__.split("\n\n")[0])
     sub = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for msg in proto.database().messages:
@@ -206,16 +238,30 @@ def parser():
             cmd_sig = msg.get_signal_by_name("Command")
             for cmd_name, choice in ESTOP_COMMANDS.items():
                 rest = [s for s in plain if s is not cmd_sig]
-                _add_command(sub, common, cmd_name, msg, rest, {cmd_sig.name: names.choice_value(cmd_sig, choice)},
-                             f"{ESTOP} with Command {choice}. {doc}")
+                _add_command(
+                    sub,
+                    common,
+                    cmd_name,
+                    msg,
+                    rest,
+                    {cmd_sig.name: names.choice_value(cmd_sig, choice)},
+                    f"{ESTOP} with Command {choice}. {doc}",
+                )
         elif sel is not None:
             paged = sub.add_parser(names.command_name(msg.name), parents=[common], help=doc, description=msg.comment)
             _node_option(paged, msg)
             pages = paged.add_subparsers(dest="page", required=True, metavar="PAGE")
             for number, page_name in sel.choices.items():
                 sigs = plain + [s for s in msg.signals if s.multiplexer_ids and number in s.multiplexer_ids]
-                _add_command(pages, common, str(page_name).lower(), msg, sigs, {sel.name: number},
-                             f"{msg.name} page {number} {page_name}")
+                _add_command(
+                    pages,
+                    common,
+                    str(page_name).lower(),
+                    msg,
+                    sigs,
+                    {sel.name: number},
+                    f"{msg.name} page {number} {page_name}",
+                )
         else:
             _add_command(sub, common, names.command_name(msg.name), msg, plain, {}, doc)
     return top
@@ -245,8 +291,10 @@ def main(argv=None):
         is_stop = cmd.name == ESTOP and cmd.values.get("Command") == 1
         if not is_stop and not bus.handshake(cmd.node or sec.EVERYONE, ns.handshake):
             bus.shutdown()
-            print(f"tsc-send: no freshness handshake with node {cmd.node} within {ns.handshake:g} s; nothing sent",
-                  file=sys.stderr)
+            print(
+                f"tsc-send: no freshness handshake with node {cmd.node} within {ns.handshake:g} s; nothing sent",
+                file=sys.stderr,
+            )
             return EXIT_NO_ANSWER
     try:
         send(bus, cmd)

@@ -17,6 +17,7 @@ Sources of tracks, each on a single clock:
   robot's own `t` starts at its start and pauses while it runs late, so it cannot).
 Files that cannot be used raise SeparationError naming FILE:LINE and the field.
 """
+
 import csv
 import math
 from dataclasses import dataclass
@@ -119,7 +120,7 @@ def tightest(tracks: Mapping[int, Track], radii_m: Optional[Mapping[int, float]]
 
 def _number(path: Path, line: int, name: str, text: Optional[str]) -> float:
     try:
-        v = float(text)
+        v = float(text)  # type: ignore[arg-type]  # None is refused below (TypeError)
     except (TypeError, ValueError):
         raise SeparationError(f"{path}:{line}: field '{name}': not a number: {text!r}") from None
     if not math.isfinite(v):
@@ -137,8 +138,10 @@ def _rows(path: Path, need: Sequence[str]):
         reader = csv.DictReader(f)
         missing = [c for c in need if c not in (reader.fieldnames or [])]
         if missing:
-            raise SeparationError(f"{path}:1: no column {', '.join(repr(c) for c in missing)} "
-                                  f"(header {','.join(reader.fieldnames or [])!r})")
+            raise SeparationError(
+                f"{path}:1: no column {', '.join(repr(c) for c in missing)} "
+                f"(header {','.join(reader.fieldnames or [])!r})"
+            )
         for row in reader:
             yield reader.line_num, row
 
@@ -151,16 +154,23 @@ def read_run_tracks(path: "str | Path") -> Dict[int, Track]:
         rid = _number(path, line, "id", row["id"])
         if rid != int(rid) or rid < 0:
             raise SeparationError(f"{path}:{line}: field 'id': not a node id: {row['id']!r}")
-        samples.setdefault(int(rid), []).append(
-            tuple(_number(path, line, k, row[k]) for k in ("t", "x", "y")))
+        samples.setdefault(int(rid), []).append(tuple(_number(path, line, k, row[k]) for k in ("t", "x", "y")))
     return {rid: Track.of(s) for rid, s in samples.items()}
 
 
 def read_robot_traj(path: "str | Path") -> Track:
     """One tsc-robot-sil --traj file as a track on its wall_s clock (true poses)."""
     path = Path(path)
-    return Track.of([tuple(_number(path, line, k, row[k]) for k in ("wall_s", "x", "y"))
-                     for line, row in _rows(path, ("wall_s", "x", "y"))])
+    return Track.of(
+        [
+            (
+                _number(path, line, "wall_s", row["wall_s"]),
+                _number(path, line, "x", row["x"]),
+                _number(path, line, "y", row["y"]),
+            )
+            for line, row in _rows(path, ("wall_s", "x", "y"))
+        ]
+    )
 
 
 def read_robot_trajs(paths: Mapping[int, "str | Path"]) -> Dict[int, Track]:

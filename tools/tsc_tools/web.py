@@ -18,6 +18,7 @@ STOP ALL (the page's button, or `POST /api/stop-all`) sends TSC_ESTOP Command=ST
 TargetNode=0. A bus that cannot be opened is reported on the page (and retried every 2 s),
 never a blank page; a bad --clients file ends tsc-web before it serves, naming FILE:LINE.
 """
+
 import argparse
 import asyncio
 import json
@@ -26,7 +27,7 @@ import threading
 import time
 from collections import deque
 from pathlib import Path
-from typing import List, Optional
+from typing import Any, Deque, Dict, List, Optional, Set, Tuple
 
 import can
 import can.cli
@@ -62,18 +63,18 @@ class View:
         self.bus_error = ""
         self.bus_name = ""
         self.finished = False
-        self.trails = {}
-        self.events = deque(maxlen=EVENTS)
-        self.history = deque(maxlen=2400)
+        self.trails: Dict[int, Any] = {}
+        self.events: Deque[Any] = deque(maxlen=EVENTS)
+        self.history: Deque[Any] = deque(maxlen=2400)
         self.next_history = None
-        self.recent = deque()  # (t, bits) in the last second
-        self.lost = set()
+        self.recent: Deque[Tuple[float, int]] = deque()  # (t, bits) in the last second
+        self.lost: Set[int] = set()
         self.changed = asyncio.Event()
         self.loop = None
         # Replay: (log time of the last frame fed, time.monotonic() then, the next frame's log
         # time, speed). The clock runs on from a frame at the replay's speed but never past the
         # next frame, so a replay that falls behind (a busy machine) shows no false losses.
-        self.replay_clock = None
+        self.replay_clock: Optional[Tuple[float, float, float, float]] = None
 
     def now(self) -> float:
         """Bus time now: the wall clock live, the log's clock in a replay."""
@@ -142,8 +143,11 @@ class View:
         speeds = [self.fleet.robots[n].speed_m_s for n in nodes]
         served, _ = coverage.assign(self.clients, poses, speeds)
         H = coverage.cost(self.clients, poses, speeds)
-        return {"H_s": H, "mean_arrival_s": coverage.mean_arrival_s(H, self.clients),
-                "served": [nodes[int(i)] for i in served]}
+        return {
+            "H_s": H,
+            "mean_arrival_s": coverage.mean_arrival_s(H, self.clients),
+            "served": [nodes[int(i)] for i in served],
+        }
 
     def check_losses(self) -> None:
         with self.lock:
@@ -162,30 +166,51 @@ class View:
             for n in self._robots_with_pose():
                 r = fleet.robots[n]
                 wp = r.current_waypoint()
-                robots.append({
-                    "node": n, "state": r.state_name or "?", "x": r.pose["X_m"], "y": r.pose["Y_m"],
-                    "theta": r.pose["Theta_rad"], "speed_m_s": r.speed_m_s, "radius_m": r.radius_m,
-                    "epoch": int(r.heartbeat["PlanEpoch"]) if r.heartbeat else None,
-                    "age_s": None if r.last_t is None else max(0.0, now - r.last_t), "lost": n in self.lost,
-                    "trail": list(self.trails.get(n, [])),
-                    "waypoints": [[w["X_m"], w["Y_m"], int(w["Final"]), e] for (e, _), w in sorted(r.waypoints.items())
-                                  if e == max(k[0] for k in r.waypoints)],
-                    "target_seq": None if wp is None else wp[1], "flags": r.flags()})
+                robots.append(
+                    {
+                        "node": n,
+                        "state": r.state_name or "?",
+                        "x": r.pose["X_m"],
+                        "y": r.pose["Y_m"],
+                        "theta": r.pose["Theta_rad"],
+                        "speed_m_s": r.speed_m_s,
+                        "radius_m": r.radius_m,
+                        "epoch": int(r.heartbeat["PlanEpoch"]) if r.heartbeat else None,
+                        "age_s": None if r.last_t is None else max(0.0, now - r.last_t),
+                        "lost": n in self.lost,
+                        "trail": list(self.trails.get(n, [])),
+                        "waypoints": [
+                            [w["X_m"], w["Y_m"], int(w["Final"]), e]
+                            for (e, _), w in sorted(r.waypoints.items())
+                            if e == max(k[0] for k in r.waypoints)
+                        ],
+                        "target_seq": None if wp is None else wp[1],
+                        "flags": r.flags(),
+                    }
+                )
             cov = self._coverage()
             span = (self.recent[-1][0] - self.recent[0][0]) if len(self.recent) > 1 else 0
             bits = sum(b for _, b in self.recent)
             host = fleet.host.heartbeat
             return {
-                "mode": self.mode, "bus": {"name": self.bus_name, "error": self.bus_error, "finished": self.finished},
-                "t": now, "frames": fleet.frames, "robots": robots,
+                "mode": self.mode,
+                "bus": {"name": self.bus_name, "error": self.bus_error, "finished": self.finished},
+                "t": now,
+                "frames": fleet.frames,
+                "robots": robots,
                 "clients": [[x, y, w, cov["served"][i] if cov else None] for i, (x, y, w) in enumerate(self.clients)],
                 "coverage": None if cov is None else {"H_s": cov["H_s"], "mean_arrival_s": cov["mean_arrival_s"]},
                 "history": list(self.history)[-600:],
-                "load": {"frames_s": len(self.recent) / max(span, 1.0) if span else 0.0,
-                         "percent": 100.0 * bits / BITRATE / max(span, 1.0) if span else 0.0},
-                "host": None if host is None else {
+                "load": {
+                    "frames_s": len(self.recent) / max(span, 1.0) if span else 0.0,
+                    "percent": 100.0 * bits / BITRATE / max(span, 1.0) if span else 0.0,
+                },
+                "host": None
+                if host is None
+                else {
                     "state": names.choice_name("TSC_HOST_HEARTBEAT", "HostState", host["HostState"]),
-                    "epoch": int(host["PlanEpoch"])},
+                    "epoch": int(host["PlanEpoch"]),
+                },
                 "events": list(self.events)[-60:],
             }
 
@@ -194,9 +219,9 @@ class Server:
     def __init__(self, view: View, bus_ns=None, replay=None, speed=1.0, keys=None):
         self.view, self.bus_ns, self.replay, self.speed = view, bus_ns, replay, speed
         self.keys = keys  # sec.Keys: only open and verified frames are shown
-        self.bus = None
-        self.notifier = None
-        self.sockets = set()
+        self.bus: Optional[can.BusABC] = None
+        self.notifier: Optional[can.Notifier] = None
+        self.sockets: Set[Any] = set()
         self.stop = threading.Event()
         self.retry_at = time.monotonic() + 2.0
 
@@ -306,8 +331,9 @@ class Server:
                 t = time.monotonic()
                 text = await asyncio.to_thread(lambda: json.dumps(view.snapshot()))
                 gap_s = (time.monotonic() - t) / PUSH_SHARE
-                await asyncio.gather(*(s.send_str(text) for s in list(self.sockets) if not s.closed),
-                                     return_exceptions=True)
+                await asyncio.gather(
+                    *(s.send_str(text) for s in list(self.sockets) if not s.closed), return_exceptions=True
+                )
                 await asyncio.sleep(max(0.0, t + gap_s - time.monotonic()))
 
     async def on_startup(self, app):
@@ -362,8 +388,11 @@ def main(argv=None) -> int:
         cli.die(f"--replay: {ns.replay}: no such file", 2)
     view = View(clients, "replay" if ns.replay else "live")
     server = Server(view, bus_ns=ns, replay=ns.replay, speed=ns.speed, keys=keys)
-    print(f"tsc-web: http://{ns.host}:{ns.port}/ ({'replay of ' + ns.replay if ns.replay else _bus_text(ns)})",
-          file=sys.stderr, flush=True)
+    print(
+        f"tsc-web: http://{ns.host}:{ns.port}/ ({'replay of ' + ns.replay if ns.replay else _bus_text(ns)})",
+        file=sys.stderr,
+        flush=True,
+    )
     try:
         web.run_app(server.app(), host=ns.host, port=ns.port, print=None, handle_signals=True)
     except OSError as err:

@@ -40,8 +40,9 @@ def guest_part(what):
         guest_part("lateness")
     elif what == "parallel":
         t = time.monotonic()
-        procs = [subprocess.Popen([sys.executable, ME, "--guest", "cpu"], stdout=subprocess.DEVNULL)
-                 for _ in range(WORKERS)]
+        procs = [
+            subprocess.Popen([sys.executable, ME, "--guest", "cpu"], stdout=subprocess.DEVNULL) for _ in range(WORKERS)
+        ]
         for p in procs:
             p.wait()
         print("parallel %.4f" % (time.monotonic() - t))
@@ -56,8 +57,11 @@ def guest_part(what):
     elif what == "pycan":
         t0 = time.monotonic()
         import can  # timed: python-can's import is most of its start-up
-        with can.Bus(interface="socketcan", channel="vcan0", ignore_config=True) as a, \
-                can.Bus(interface="socketcan", channel="vcan0", ignore_config=True) as b:
+
+        with (
+            can.Bus(interface="socketcan", channel="vcan0", ignore_config=True) as a,
+            can.Bus(interface="socketcan", channel="vcan0", ignore_config=True) as b,
+        ):
             t1 = time.monotonic()
             rtts = []
             for i in range(200):
@@ -66,8 +70,7 @@ def guest_part(what):
                 got = b.recv(2.0)
                 rtts.append(time.perf_counter() - t)
                 assert got is not None and got.arbitration_id == 0x100 + (i & 0xFF)
-        print("import+open %.4f rtt_median %.6f rtt_max %.6f" % (
-            t1 - t0, statistics.median(rtts), max(rtts)))
+        print("import+open %.4f rtt_median %.6f rtt_max %.6f" % (t1 - t0, statistics.median(rtts), max(rtts)))
 
 
 def run(args):
@@ -92,6 +95,7 @@ def boot_to_command(stderr):
 def main():
     global BAR
     from tsc_tools.cli import progress  # host part only: the guest part stays light to import
+
     BAR = progress(desc="bench-vcan: guest runs", total=GUEST_RUNS, unit="run")
     load = os.getloadavg()[0]
     walls, boots = [], []
@@ -99,39 +103,46 @@ def main():
         wall, _, err = run(["-v", "--", "true"])
         walls.append(wall)
         boots.append(boot_to_command(err))
-    say("bench-vcan: mode %s, host cpus %d, load average %.1f, %d repeats (medians)"
-        % ("vm" if "vm (" in err else "native", os.cpu_count(), load, REPEAT))
-    say("trivial command: whole run %.2f s, boot to command %.2f s"
-        % (statistics.median(walls), statistics.median(boots)))
+    say(
+        "bench-vcan: mode %s, host cpus %d, load average %.1f, %d repeats (medians)"
+        % ("vm" if "vm (" in err else "native", os.cpu_count(), load, REPEAT)
+    )
+    say(
+        "trivial command: whole run %.2f s, boot to command %.2f s"
+        % (statistics.median(walls), statistics.median(boots))
+    )
 
     walls, lines = [], []
     for _ in range(REPEAT):
         wall, out, _ = run(["--", PY, ME, "--guest", "pycan"])
         walls.append(wall)
         lines.append(out.split())
-    med = lambda k: statistics.median(float(l[l.index(k) + 1]) for l in lines)  # noqa: E731
-    say("python-can: whole run %.2f s; in the guest import+open %.2f s, round trip median %.3f ms "
-        "(max %.3f ms over 200)" % (statistics.median(walls), med("import+open"),
-                                    1e3 * med("rtt_median"), 1e3 * med("rtt_max")))
+    med = lambda k: statistics.median(float(words[words.index(k) + 1]) for words in lines)  # noqa: E731
+    say(
+        "python-can: whole run %.2f s; in the guest import+open %.2f s, round trip median %.3f ms "
+        "(max %.3f ms over 200)"
+        % (statistics.median(walls), med("import+open"), 1e3 * med("rtt_median"), 1e3 * med("rtt_max"))
+    )
 
     native_cpu = statistics.median(cpu_loop() for _ in range(REPEAT))
     runs = [run(["--", PY, ME, "--guest", "cpu+lateness"])[1].split() for _ in range(REPEAT)]
     guest_cpu = statistics.median(float(r[r.index("cpu") + 1]) for r in runs)
     late = statistics.median(float(r[r.index("lateness") + 1]) for r in runs)
-    say("CPU-bound Python loop: guest %.3f s, native %.3f s: guest/native %.1fx"
-        % (guest_cpu, native_cpu, guest_cpu / native_cpu))
-    say("100 Hz sleep loop in an otherwise idle guest (Python): worst lateness %.2f ms over 3 s"
-        % (1e3 * late))
+    say(
+        "CPU-bound Python loop: guest %.3f s, native %.3f s: guest/native %.1fx"
+        % (guest_cpu, native_cpu, guest_cpu / native_cpu)
+    )
+    say("100 Hz sleep loop in an otherwise idle guest (Python): worst lateness %.2f ms over 3 s" % (1e3 * late))
 
     par = {1: [], 2: []}
     for _ in range(REPEAT):  # interleaved, so a load change on the machine hits both
         for smp in (1, 2):
             par[smp].append(float(run(["--smp", str(smp), "--", PY, ME, "--guest", "parallel"])[1].split()[1]))
     p1, p2 = statistics.median(par[1]), statistics.median(par[2])
-    say("%d CPU-bound processes in the guest: -smp 1 %.2f s, -smp 2 %.2f s: speed-up %.2fx"
-        % (WORKERS, p1, p2, p1 / p2))
-    say("bench-vcan: load average at the end %.1f (other work on this machine skews all of it)"
-        % os.getloadavg()[0])
+    say(
+        "%d CPU-bound processes in the guest: -smp 1 %.2f s, -smp 2 %.2f s: speed-up %.2fx" % (WORKERS, p1, p2, p1 / p2)
+    )
+    say("bench-vcan: load average at the end %.1f (other work on this machine skews all of it)" % os.getloadavg()[0])
     BAR.close()
 
 

@@ -32,10 +32,23 @@ META_PACKAGE = "linux-image-amd64"
 # Loaded in dependency order (closed over `depends=` below, so a kernel that splits a
 # module differently still loads). OPTIONAL ones are kept when the kernel has them.
 REQUIRED_MODULES = [
-    "virtio_ring", "virtio", "virtio_pci_modern_dev", "virtio_pci_legacy_dev", "virtio_pci",
-    "9pnet", "9pnet_virtio", "netfs", "fscache", "9p",
+    "virtio_ring",
+    "virtio",
+    "virtio_pci_modern_dev",
+    "virtio_pci_legacy_dev",
+    "virtio_pci",
+    "9pnet",
+    "9pnet_virtio",
+    "netfs",
+    "fscache",
+    "9p",
     "virtio_console",
-    "can", "can-dev", "can-raw", "vcan", "can-bcm", "slcan",
+    "can",
+    "can-dev",
+    "can-raw",
+    "vcan",
+    "can-bcm",
+    "slcan",
 ]
 OPTIONAL_MODULES = ["can-gw"]
 
@@ -58,8 +71,7 @@ class Image:
         """e.g. 'linux-image-6.1.0-58-amd64 6.1.194-1 (can-gw: yes)'."""
         deb = (_read(os.path.join(self.dir, "package")) or "?").split()[-1]
         version = deb.split("_")[1] if deb.count("_") == 2 else "?"
-        return "linux-image-%s %s (can-gw: %s)" % (self.abi, version,
-                                                  "yes" if "can-gw" in self.modules else "no")
+        return "linux-image-%s %s (can-gw: %s)" % (self.abi, version, "yes" if "can-gw" in self.modules else "no")
 
 
 def _log(quiet, msg):
@@ -70,14 +82,14 @@ def _log(quiet, msg):
 def resolve_kernel_package():
     """The linux-image-<abi> package the meta package depends on, via apt-cache."""
     try:
-        out = subprocess.run(["apt-cache", "depends", META_PACKAGE], capture_output=True,
-                             text=True, check=True).stdout
+        out = subprocess.run(["apt-cache", "depends", META_PACKAGE], capture_output=True, text=True, check=True).stdout
     except (OSError, subprocess.CalledProcessError) as e:
-        raise CacheError("apt-cache depends %s failed: %s" % (META_PACKAGE, e))
+        raise CacheError("apt-cache depends %s failed: %s" % (META_PACKAGE, e)) from e
     m = re.search(r"Depends:\s*(linux-image-(\d[^\s]*-amd64))\s*$", out, re.M)
     if not m:
-        raise CacheError("cannot find the kernel %s depends on (apt lists missing? try "
-                         "apt-get update) in:\n%s" % (META_PACKAGE, out))
+        raise CacheError(
+            "cannot find the kernel %s depends on (apt lists missing? try apt-get update) in:\n%s" % (META_PACKAGE, out)
+        )
     return m.group(1), m.group(2)
 
 
@@ -85,14 +97,14 @@ def has_pvh_entry(elf):
     """True for a 64-bit ELF with a Xen note XEN_ELFNOTE_PHYS32_ENTRY (18) in a PT_NOTE."""
     if elf[:5] != b"\x7fELF\x02":
         return False
-    phoff, = struct.unpack_from("<Q", elf, 0x20)
+    (phoff,) = struct.unpack_from("<Q", elf, 0x20)
     phentsize, phnum = struct.unpack_from("<HH", elf, 0x36)
     for i in range(phnum):
         p_type, _, p_offset, _, _, p_filesz = struct.unpack_from("<IIQQQQ", elf, phoff + i * phentsize)
         pos, end = p_offset, p_offset + p_filesz
         while p_type == 4 and pos + 12 <= end:
             namesz, descsz, ntype = struct.unpack_from("<III", elf, pos)
-            name = elf[pos + 12:pos + 12 + namesz]
+            name = elf[pos + 12 : pos + 12 + namesz]
             if name == b"Xen\x00" and ntype == 18:
                 return True
             pos += 12 + (namesz + 3) // 4 * 4 + (descsz + 3) // 4 * 4
@@ -111,7 +123,7 @@ def extract_vmlinux(vmlinuz, vmlinux):
     try:
         elf = lzma.LZMADecompressor(format=lzma.FORMAT_XZ).decompress(data[start:])
     except lzma.LZMAError as e:
-        raise CacheError("cannot decompress %s: %s" % (vmlinuz, e))
+        raise CacheError("cannot decompress %s: %s" % (vmlinuz, e)) from e
     if not has_pvh_entry(elf):
         raise CacheError("%s holds no ELF kernel with a PVH entry note" % vmlinuz)
     tmp = vmlinux + ".tmp.%d" % os.getpid()
@@ -214,8 +226,7 @@ def _initramfs_key(modules):
     with open(__file__, "rb") as f:
         me = f.read()
     h = hashlib.sha256()
-    for part in (init, me, ("%d:%d" % (st.st_size, st.st_mtime_ns)).encode(),
-                 " ".join(modules).encode()):
+    for part in (init, me, ("%d:%d" % (st.st_size, st.st_mtime_ns)).encode(), " ".join(modules).encode()):
         h.update(hashlib.sha256(part).digest())
     return h.hexdigest()
 
@@ -250,9 +261,10 @@ def _fetch_kernel(root, package, kdir, quiet):
             r = subprocess.run(cmd + [package], cwd=scratch, capture_output=True, text=True)
             debs = [f for f in os.listdir(scratch) if f.endswith(".deb")]
             if r.returncode != 0 or len(debs) != 1:
-                raise CacheError("apt-get download %s failed (if the pinned version has left the "
-                                 "archive: tools/vcan-run --prepare --refresh):\n%s%s"
-                                 % (package, r.stdout, r.stderr))
+                raise CacheError(
+                    "apt-get download %s failed (if the pinned version has left the "
+                    "archive: tools/vcan-run --prepare --refresh):\n%s%s" % (package, r.stdout, r.stderr)
+                )
             deb = os.path.join(scratch, debs[0])
         _log(quiet, "unpacking %s (dpkg -x)" % os.path.basename(deb))
         tree = os.path.join(scratch, "x")
@@ -262,7 +274,7 @@ def _fetch_kernel(root, package, kdir, quiet):
         vmlinuz = [f for f in os.listdir(os.path.join(tree, "boot")) if f.startswith("vmlinuz-")]
         if len(vmlinuz) != 1:
             raise CacheError("no single vmlinuz in %s" % deb)
-        abi = vmlinuz[0][len("vmlinuz-"):]
+        abi = vmlinuz[0][len("vmlinuz-") :]
         index = _module_index(os.path.join(tree, "lib", "modules", abi))
         modules = order_modules(index, REQUIRED_MODULES, OPTIONAL_MODULES)
         stage = os.path.join(scratch, "stage")
@@ -297,15 +309,18 @@ def ensure(root, quiet=False, refresh=False):
         pinned = _read(pin)
         if refresh or not pinned:
             package, abi = resolve_kernel_package()
-            _write(pin, "%s\n# the kernel %s depends on, pinned by tools/vcan/cache.py; "
-                        "delete this file (or run tools/vcan-run --prepare --refresh) to re-resolve"
-                   % (package, META_PACKAGE))
+            _write(
+                pin,
+                "%s\n# the kernel %s depends on, pinned by tools/vcan/cache.py; "
+                "delete this file (or run tools/vcan-run --prepare --refresh) to re-resolve" % (package, META_PACKAGE),
+            )
         else:
             package = pinned.splitlines()[0].strip()
-            abi = package[len("linux-image-"):]
+            abi = package[len("linux-image-") :]
         kdir = os.path.join(root, abi)
-        if not os.path.isfile(os.path.join(kdir, "vmlinux")) or \
-                not _has_required(_read(os.path.join(kdir, "modules.order"))):
+        if not os.path.isfile(os.path.join(kdir, "vmlinux")) or not _has_required(
+            _read(os.path.join(kdir, "modules.order"))
+        ):
             got = _fetch_kernel(root, package, kdir, quiet)
             if got != abi:
                 raise CacheError("%s unpacked kernel %s, expected %s" % (package, got, abi))
@@ -334,7 +349,7 @@ def _ready(root, pin):
     pinned = _read(pin)
     if not pinned:
         return None
-    abi = pinned.splitlines()[0].strip()[len("linux-image-"):]
+    abi = pinned.splitlines()[0].strip()[len("linux-image-") :]
     kdir = os.path.join(root, abi)
     order = _read(os.path.join(kdir, "modules.order"))
     if not _has_required(order) or not os.path.isfile(os.path.join(kdir, "vmlinux")):

@@ -29,8 +29,9 @@ EXIT_RUNNER = 125
 class Options:
     """What the caller chose (see tools/vcan-run --help)."""
 
-    def __init__(self, buses, rw_dirs, smp, mem_mb, timeout_s, verbose, forward_stdin, keep,
-                 txqueuelen, slcan_port=None):
+    def __init__(
+        self, buses, rw_dirs, smp, mem_mb, timeout_s, verbose, forward_stdin, keep, txqueuelen, slcan_port=None
+    ):
         self.buses = buses
         self.rw_dirs = rw_dirs
         self.smp = smp
@@ -66,13 +67,20 @@ def command_script(argv, cwd, env):
         run = b"exec /usr/bin/env -i " + assigns + b" /bin/sh -c 'exec \"$@\"' vcan-run "
     else:
         run = b"exec /usr/bin/env -i " + assigns + b" "
-    cd_fail = b"vcan-run: cannot enter " + _q(cwd).replace(b'"', b'\\"') + \
-        b" in the guest (host /tmp is not shared; use --rw)"
-    return b"\n".join([b"exec 3<&-",
-                       b"umask %04o" % umask,
-                       b"cd " + _q(cwd) + b' 2>/dev/null || { echo "' + cd_fail + b'" >&2; exit 125; }',
-                       run + b" ".join(_q(a) for a in argv),
-                       b""])
+    cd_fail = (
+        b"vcan-run: cannot enter "
+        + _q(cwd).replace(b'"', b'\\"')
+        + b" in the guest (host /tmp is not shared; use --rw)"
+    )
+    return b"\n".join(
+        [
+            b"exec 3<&-",
+            b"umask %04o" % umask,
+            b"cd " + _q(cwd) + b' 2>/dev/null || { echo "' + cd_fail + b'" >&2; exit 125; }',
+            run + b" ".join(_q(a) for a in argv),
+            b"",
+        ]
+    )
 
 
 def guest_env(rw_dirs):
@@ -110,30 +118,58 @@ def qemu_argv(image, rundir, opts):
     """The QEMU command line: TCG (a KVM boot hung on the build machines), no default
     devices, serial console to a file, 9p exports, one virtio-serial port per stream."""
     sm = "passthrough" if os.geteuid() == 0 else "none"  # passthrough needs root to chown
-    argv = ["qemu-system-x86_64", "-nodefaults", "-no-user-config", "-display", "none",
-            "-accel", "tcg,thread=multi" if opts.smp > 1 else "tcg", "-cpu", "max",
-            "-smp", str(opts.smp), "-m", str(opts.mem_mb), "-no-reboot",
-            "-kernel", image.kernel, "-initrd", _opt(image.initrd),
-            # tsc=reliable: TCG's TSC follows the host clock on every vCPU, but the
-            # clocksource watchdog calls it unstable with -smp 2 and falls back to HPET,
-            # whose every read is an emulated MMIO access (measured: up to 2x slower).
-            "-append", "console=ttyS0 quiet loglevel=3 panic=-1 mitigations=off tsc=reliable",
-            "-chardev", "file,id=con,path=%s" % _opt(os.path.join(rundir, "console.log")),
-            "-serial", "chardev:con",
-            "-virtfs", "local,path=/,mount_tag=hostroot,security_model=%s,readonly=on,"
-                       "multidevs=remap" % sm,
-            "-virtfs", "local,path=%s,mount_tag=vcanctl,security_model=%s" % (_opt(rundir), sm),
-            "-device", "virtio-serial-pci,id=vs"]
+    argv = [
+        "qemu-system-x86_64",
+        "-nodefaults",
+        "-no-user-config",
+        "-display",
+        "none",
+        "-accel",
+        "tcg,thread=multi" if opts.smp > 1 else "tcg",
+        "-cpu",
+        "max",
+        "-smp",
+        str(opts.smp),
+        "-m",
+        str(opts.mem_mb),
+        "-no-reboot",
+        "-kernel",
+        image.kernel,
+        "-initrd",
+        _opt(image.initrd),
+        # tsc=reliable: TCG's TSC follows the host clock on every vCPU, but the
+        # clocksource watchdog calls it unstable with -smp 2 and falls back to HPET,
+        # whose every read is an emulated MMIO access (measured: up to 2x slower).
+        "-append",
+        "console=ttyS0 quiet loglevel=3 panic=-1 mitigations=off tsc=reliable",
+        "-chardev",
+        "file,id=con,path=%s" % _opt(os.path.join(rundir, "console.log")),
+        "-serial",
+        "chardev:con",
+        "-virtfs",
+        "local,path=/,mount_tag=hostroot,security_model=%s,readonly=on,multidevs=remap" % sm,
+        "-virtfs",
+        "local,path=%s,mount_tag=vcanctl,security_model=%s" % (_opt(rundir), sm),
+        "-device",
+        "virtio-serial-pci,id=vs",
+    ]
     for i, d in enumerate(opts.rw_dirs):
-        argv += ["-virtfs", "local,path=%s,mount_tag=rw%d,security_model=%s,multidevs=remap"
-                 % (_opt(d), i, sm)]
+        argv += ["-virtfs", "local,path=%s,mount_tag=rw%d,security_model=%s,multidevs=remap" % (_opt(d), i, sm)]
     if opts.slcan_port is not None:
         # The guest's second UART (ttyS1) on a TCP server here; init.sh puts slcand on it.
-        argv += ["-chardev", "socket,id=slcan,host=127.0.0.1,port=%d,server=on,wait=off,nodelay=on"
-                 % opts.slcan_port, "-serial", "chardev:slcan"]
+        argv += [
+            "-chardev",
+            "socket,id=slcan,host=127.0.0.1,port=%d,server=on,wait=off,nodelay=on" % opts.slcan_port,
+            "-serial",
+            "chardev:slcan",
+        ]
     for name in PORTS:
-        argv += ["-chardev", "socket,id=c_%s,path=%s" % (name, _opt(os.path.join(rundir, name + ".sock"))),
-                 "-device", "virtserialport,bus=vs.0,chardev=c_%s,name=%s" % (name, name)]
+        argv += [
+            "-chardev",
+            "socket,id=c_%s,path=%s" % (name, _opt(os.path.join(rundir, name + ".sock"))),
+            "-device",
+            "virtserialport,bus=vs.0,chardev=c_%s,name=%s" % (name, name),
+        ]
     return argv
 
 
@@ -151,14 +187,14 @@ class _EndFilter:
         if buf.endswith(self.marker):
             self.done = True
             self.held = b""
-            return buf[:-len(self.marker)]
+            return buf[: -len(self.marker)]
         keep = 0
         for n in range(min(len(buf), len(self.marker) - 1), 0, -1):
             if self.marker.startswith(buf[-n:]):
                 keep = n
                 break
-        self.held = buf[len(buf) - keep:]
-        return buf[:len(buf) - keep]
+        self.held = buf[len(buf) - keep :]
+        return buf[: len(buf) - keep]
 
     def flush(self):
         data, self.held = self.held, b""
@@ -231,7 +267,7 @@ class _Relay:
                 self._read_stdin()
             else:
                 self._read(s)
-        for s in w:
+        if w:
             self._write_in()
 
     def drain(self):
@@ -345,7 +381,7 @@ def _console_tail(rundir, lines=15):
             text = f.read().splitlines()
     except OSError:
         return ""
-    return "\n".join("  | " + l for l in text[-lines:])
+    return "\n".join("  | " + line for line in text[-lines:])
 
 
 def _read(path):
@@ -362,24 +398,30 @@ def run(image, argv, opts):
     t0 = time.monotonic()
     rundir = _run_dir()
     marker = b"\x00vcan-run-end:" + secrets.token_hex(16).encode()
-    conf = ["BUSES=%s" % shlex.quote(" ".join(opts.buses)),
-            "TXQUEUELEN=%d" % opts.txqueuelen,
-            "ROOT_CACHE=cache=loose",  # read-only: page cache is safe, imports 2x faster
-            "FORWARD_STDIN=%d" % (1 if opts.forward_stdin else 0),
-            "SLCAN_TTY=%s" % ("/dev/ttyS1" if opts.slcan_port is not None else ""),
-            "GUEST_HOSTNAME=%s" % shlex.quote(socket.gethostname()),
-            "NONCE=%s" % shlex.quote(marker.decode()[1:])]
+    conf = [
+        "BUSES=%s" % shlex.quote(" ".join(opts.buses)),
+        "TXQUEUELEN=%d" % opts.txqueuelen,
+        "ROOT_CACHE=cache=loose",  # read-only: page cache is safe, imports 2x faster
+        "FORWARD_STDIN=%d" % (1 if opts.forward_stdin else 0),
+        "SLCAN_TTY=%s" % ("/dev/ttyS1" if opts.slcan_port is not None else ""),
+        "GUEST_HOSTNAME=%s" % shlex.quote(socket.gethostname()),
+        "NONCE=%s" % shlex.quote(marker.decode()[1:]),
+    ]
     _write(os.path.join(rundir, "guest.conf"), "\n".join(conf) + "\n")
-    _write(os.path.join(rundir, "rw.list"),
-           "".join("rw%d %s\n" % (i, d) for i, d in enumerate(opts.rw_dirs)))
+    _write(os.path.join(rundir, "rw.list"), "".join("rw%d %s\n" % (i, d) for i, d in enumerate(opts.rw_dirs)))
     _write(os.path.join(rundir, "cmd.sh"), command_script(argv, os.getcwd(), guest_env(opts.rw_dirs)))
     relay = _Relay(rundir, marker, opts.forward_stdin)
     qlog = open(os.path.join(rundir, "qemu.log"), "wb")
     proc = None
     try:
         try:  # own session: a terminal's ^C reaches only us, and we end QEMU
-            proc = subprocess.Popen(qemu_argv(image, rundir, opts), stdin=subprocess.DEVNULL,
-                                    stdout=qlog, stderr=qlog, start_new_session=True)
+            proc = subprocess.Popen(
+                qemu_argv(image, rundir, opts),
+                stdin=subprocess.DEVNULL,
+                stdout=qlog,
+                stderr=qlog,
+                start_new_session=True,
+            )
         except FileNotFoundError:
             _say("qemu-system-x86_64 not found (make deps installs qemu-system-x86)")
             return EXIT_RUNNER
@@ -421,17 +463,21 @@ def _outcome(relay, rundir, opts, timed_out, t0):
         status = int(s) if s and s.isdigit() else None
     if timed_out:
         if relay.started_at is None:
-            _say("timeout: the guest did not reach the command within %g s; guest killed\n%s"
-                 % (opts.timeout_s, _console_tail(rundir)))
+            _say(
+                "timeout: the guest did not reach the command within %g s; guest killed\n%s"
+                % (opts.timeout_s, _console_tail(rundir))
+            )
         else:
             _say("timeout: the command did not finish within %g s; guest killed" % opts.timeout_s)
         return EXIT_TIMEOUT
     if status is None:
-        why = _read(os.path.join(rundir, "error")) or _read(os.path.join(rundir, "qemu.log")) \
+        why = (
+            _read(os.path.join(rundir, "error"))
+            or _read(os.path.join(rundir, "qemu.log"))
             or "the guest stopped without reporting a status"
+        )
         _say("guest failed: %s\n%s" % (why, _console_tail(rundir)))
         return EXIT_RUNNER
     if opts.verbose and relay.started_at is not None:
-        _say("boot to command %.2f s, command %.2f s"
-             % (relay.started_at - t0, time.monotonic() - relay.started_at))
+        _say("boot to command %.2f s, command %.2f s" % (relay.started_at - t0, time.monotonic() - relay.started_at))
     return status

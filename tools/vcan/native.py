@@ -19,8 +19,12 @@ EXIT_RUNNER = 125
 
 def _quiet_run(argv):
     try:
-        return subprocess.run(argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL).returncode == 0
+        return (
+            subprocess.run(
+                argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+            ).returncode
+            == 0
+        )
     except OSError:
         return False
 
@@ -103,14 +107,15 @@ def _spawn(argv, env):
 def run(argv, buses, txqueuelen, timeout_s, use_netns):
     env = dict(os.environ, VCAN_RUN_MODE="native")
     if use_netns:
-        setup = ("ip link set lo up || exit 125\n"
-                 "for b in %s; do\n"
-                 "  ip link add dev \"$b\" type vcan && ip link set \"$b\" txqueuelen %d up"
-                 " || { echo \"vcan-run: cannot create $b\" >&2; exit 125; }\n"
-                 "done\n"
-                 "exec \"$@\"\n") % (" ".join(shlex.quote(b) for b in buses), txqueuelen)
-        proc, own_group = _spawn(["unshare", "--net", "--", "/bin/sh", "-c", setup, "vcan-run"]
-                                 + list(argv), env)
+        setup = (
+            "ip link set lo up || exit 125\n"
+            "for b in %s; do\n"
+            '  ip link add dev "$b" type vcan && ip link set "$b" txqueuelen %d up'
+            ' || { echo "vcan-run: cannot create $b" >&2; exit 125; }\n'
+            "done\n"
+            'exec "$@"\n'
+        ) % (" ".join(shlex.quote(b) for b in buses), txqueuelen)
+        proc, own_group = _spawn(["unshare", "--net", "--", "/bin/sh", "-c", setup, "vcan-run"] + list(argv), env)
         return EXIT_RUNNER if proc is None else _wait(proc, timeout_s, own_group)
     created = []
     try:
@@ -132,5 +137,3 @@ def run(argv, buses, txqueuelen, timeout_s, use_netns):
     finally:
         for b in created:
             _ip("link", "delete", "dev", b)
-
-

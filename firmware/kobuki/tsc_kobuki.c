@@ -587,21 +587,35 @@ static bool get_feedback_sub(uint8_t id, const uint8_t *d, size_t len, tsc_kobuk
     return true;
 }
 
-bool tsc_kobuki_parse_feedback(tsc_kobuki_parser_t *p, const uint8_t *bytes, size_t n,
-                               size_t *used, tsc_kobuki_feedback_t *out)
+/* One packet's sub-payloads, each through get (false: unknown, counted); *out cleared first. */
+typedef bool (*get_sub_fn)(uint8_t id, const uint8_t *d, size_t len, void *out);
+
+static bool parse_packet(tsc_kobuki_parser_t *p, const uint8_t *bytes, size_t n, size_t *used,
+                         get_sub_fn get, void *out, size_t out_size)
 {
     const uint8_t *pl;
     size_t len;
     if (!next_payload(p, bytes, n, used, &pl, &len)) {
         return false;
     }
-    memset(out, 0, sizeof *out);
+    memset(out, 0, out_size);
     for (size_t at = 0; at < len; at += 2u + pl[at + 1]) {
-        if (!get_feedback_sub(pl[at], pl + at + 2, pl[at + 1], out)) {
+        if (!get(pl[at], pl + at + 2, pl[at + 1], out)) {
             p->stats.unknown_subpayloads++;
         }
     }
     return true;
+}
+
+static bool get_feedback_any(uint8_t id, const uint8_t *d, size_t len, void *out)
+{
+    return get_feedback_sub(id, d, len, (tsc_kobuki_feedback_t *)out);
+}
+
+bool tsc_kobuki_parse_feedback(tsc_kobuki_parser_t *p, const uint8_t *bytes, size_t n,
+                               size_t *used, tsc_kobuki_feedback_t *out)
+{
+    return parse_packet(p, bytes, n, used, get_feedback_any, out, sizeof *out);
 }
 
 /* Decodes one command sub-payload; false if its id or length is not one this driver knows. */
@@ -622,19 +636,13 @@ static bool get_command_sub(uint8_t id, const uint8_t *d, size_t len, tsc_kobuki
     return true;
 }
 
+static bool get_command_any(uint8_t id, const uint8_t *d, size_t len, void *out)
+{
+    return get_command_sub(id, d, len, (tsc_kobuki_command_t *)out);
+}
+
 bool tsc_kobuki_parse_command(tsc_kobuki_parser_t *p, const uint8_t *bytes, size_t n,
                               size_t *used, tsc_kobuki_command_t *out)
 {
-    const uint8_t *pl;
-    size_t len;
-    if (!next_payload(p, bytes, n, used, &pl, &len)) {
-        return false;
-    }
-    memset(out, 0, sizeof *out);
-    for (size_t at = 0; at < len; at += 2u + pl[at + 1]) {
-        if (!get_command_sub(pl[at], pl + at + 2, pl[at + 1], out)) {
-            p->stats.unknown_subpayloads++;
-        }
-    }
-    return true;
+    return parse_packet(p, bytes, n, used, get_command_any, out, sizeof *out);
 }

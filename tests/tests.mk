@@ -39,7 +39,7 @@ lint-py: | $(PY)
 	@echo "lint-py: Python and shell sources parse"
 ## lint-layers: every #include follows the layer rule (the table in tests/lint/layers.py), transitively
 lint-layers: $(PROTO_GEN_H)
-	@python3 tests/lint/layers.py -I proto -I $(BUILD)/gen -I firmware -I host
+	@python3 tests/lint/layers.py -I proto -I $(BUILD)/gen -I firmware -I host -I $(MONOCYPHER_DIR)
 
 LINT_TARGETS += lint-c lint-proto lint-py lint-layers
 .PHONY: lint-c lint-proto lint-py lint-layers

@@ -178,7 +178,8 @@ typedef struct {
     uint8_t fw_major, fw_minor;
     double x_m, y_m, theta_rad;
     uint64_t pose_us;              /* when the latest pose was heard */
-    uint64_t status_us;            /* when the latest status was heard */
+    uint64_t status_us;            /* when the reported (state, seq) last changed: a pose heard since
+                                    * then is one measured in that state (arrived at its target) */
     double start_x_m, start_y_m, start_theta_rad;
     bool have_status;
     uint8_t st_state, st_seq, queue_depth;

@@ -290,8 +290,10 @@ static void on_status(tsc_dsp_t *d, tsc_dsp_robot_t *r, const tsc_status_msg_t *
                       tsc_dsp_out_t *out)
 {
     bool had = r->have_heartbeat || r->have_status;
+    if (!r->have_status || m->state != r->st_state || m->seq != r->st_seq) {
+        r->status_us = now_us; /* when the reported (state, seq) last changed */
+    }
     r->have_status = true;
-    r->status_us = now_us;
     r->st_state = m->state;
     r->st_seq = m->seq;
     r->st_final = m->final;

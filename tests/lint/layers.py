@@ -21,6 +21,7 @@ from typing import Dict, Iterable, List, Optional, Set, Tuple
 LAYERS: Dict[str, str] = {
     "proto/": "proto",
     "build/gen/": "proto",            # the codec tables generated from proto/tsc.dbc
+    "build/third_party/": "third-party",  # fetched by make deps (Monocypher)
     "firmware/core/tsc_types.h": "types",
     "firmware/core/": "core",
     "firmware/kobuki/": "kobuki",
@@ -38,7 +39,8 @@ LAYERS: Dict[str, str] = {
 # Who may include whom (a layer always includes itself). An entry is a layer name or one
 # file's path: host code may use the Linux SocketCAN edge, not the rest of the port.
 ALLOWED: Dict[str, Set[str]] = {
-    "proto": set(),
+    "third-party": set(),
+    "proto": {"third-party"},         # the MAC backend (proto/tsc_mac_monocypher.c)
     "types": set(),
     "core": {"proto", "types"},
     "kobuki": set(),

@@ -6,7 +6,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 LAYERS = ROOT / "tests" / "lint" / "layers.py"
-DIRS = ["-I", "proto", "-I", "build/gen", "-I", "firmware", "-I", "host"]
+DIRS = ["-I", "proto", "-I", "build/gen", "-I", "firmware", "-I", "host", "-I", "build/third_party/monocypher"]
 
 
 def run(root: Path) -> subprocess.CompletedProcess:

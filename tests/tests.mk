@@ -63,7 +63,7 @@ test-sil test-dispatch test-fault test-interop: $(TEST_KEY)
 test-sec: $(BUILD)/firmware/tsc-robot-sil $(BUILD)/host/tsc-dispatch $(TEST_KEY)
 	@mkdir -p $(OUT)/test-sec
 	tools/vcan-run --rw $(OUT)/test-sec -- $(PY) -m pytest -q -s -p no:cacheprovider tests/sil/test_sec_attack.py
-TEST_TARGETS += test-sec
+TEST_TARGETS += test-sec lint
 
 ## eval-sec: the full attack battery on vcan (TSC_ATTACK_SCALE 3: over 10,000 attempts on the bus)
 eval-sec: $(BUILD)/firmware/tsc-robot-sil $(BUILD)/host/tsc-dispatch $(TEST_KEY)

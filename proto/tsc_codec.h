@@ -54,30 +54,56 @@ typedef enum {
     TSC_CODEC_EMUX = -7     /* multiplexer value with no page in the DBC */
 } tsc_codec_err_t;
 
+/* Message and signal names in the generated tables. A build that never shows them (the MCU
+ * image: robots name a bad signal by its index, BadSignal) defines TSC_CODEC_NO_NAMES, which
+ * leaves the name members out of the descriptors (4 bytes each) together with their strings
+ * and the tsc_wire_*_name() functions. TSC_CODEC_NAME("X") is the initializer of a name
+ * member, comma included, or nothing. */
+#ifdef TSC_CODEC_NO_NAMES
+#define TSC_CODEC_NAME(s)
+#else
+#define TSC_CODEC_NAME(s) s,
+#endif
+
 /* One signal of a message (little-endian/Intel layout only). */
 typedef struct {
+#ifndef TSC_CODEC_NO_NAMES
     const char *name;  /* DBC signal name, e.g. "X_m" */
-    int16_t mux;       /* page this signal belongs to, -1 = always present */
+#endif
+    int8_t mux;        /* page this signal belongs to (0..127), -1 = always present */
     uint8_t start_bit; /* LSB position in the little-endian payload */
     uint8_t length;    /* bits, 1..32 */
     bool is_signed;    /* two's complement */
     float raw_per_unit; /* 1 / DBC factor; the generator admits only integers here */
     float offset;
-    float min;         /* physical range from the DBC */
+    float min;         /* physical range from the DBC (raw range: tsc_codec_raw_range) */
     float max;
-    int32_t raw_min;   /* the same range in raw units */
-    int32_t raw_max;
 } tsc_codec_signal_t;
+
+/* Whether a frame of a message is followed by its authenticator (TSC_AUTH, proto/tsc_auth.h):
+ * the DBC's TSC_Auth attribute. */
+#define TSC_CODEC_AUTH_OPEN 0u      /* never: anyone may send it */
+#define TSC_CODEC_AUTH_MAC 1u       /* always (when the sender holds the fleet key) */
+#define TSC_CODEC_AUTH_BUT_STOP 2u  /* TSC_ESTOP: a STOP is open to all, a CLEAR is authenticated */
+
+/* Who sends a message (the DBC's transmitters). */
+#define TSC_CODEC_SENDER_HOST 1u   /* the host */
+#define TSC_CODEC_SENDER_ROBOT 2u  /* robot n at id + n */
+#define TSC_CODEC_SENDER_ANY 3u    /* either: node n at id + n, the host at node 0 */
 
 /* One message. Per-node messages are described at node 0; node n uses id + n. */
 typedef struct {
+#ifndef TSC_CODEC_NO_NAMES
     const char *name;   /* DBC message name, e.g. "TSC_WAYPOINT" */
+#endif
     uint16_t id;        /* frame id (node 0 for per-node messages) */
     uint8_t dlc;
     bool per_node;
     int8_t mux_signal;  /* index of the multiplexer signal, -1 = none */
     uint8_t n_signals;
     const tsc_codec_signal_t *signals;
+    uint8_t auth;       /* TSC_CODEC_AUTH_* */
+    uint8_t sender;     /* TSC_CODEC_SENDER_* */
 } tsc_codec_msg_t;
 
 /* Where a refusal happened. signal is 1-based (as on the wire in BadSignal);
@@ -107,6 +133,10 @@ int tsc_codec_decode(const tsc_codec_msg_t *msg, const tsc_can_frame_t *in, floa
  * signal lies beyond the frame's DLC, TSC_CODEC_EARG for a bad index. Cost: O(1). */
 int tsc_codec_raw_signal(const tsc_codec_msg_t *msg, const tsc_can_frame_t *in, uint8_t index,
                          int32_t *raw);
+
+/* The signal's range in raw units: lrintf((min - offset) * raw_per_unit) and the same of max,
+ * exact (the generator checks that binary32 gives the DBC's raw values). Cost: O(1). */
+void tsc_codec_raw_range(const tsc_codec_signal_t *sig, int32_t *raw_min, int32_t *raw_max);
 
 /* True if id (with flags) is a frame of msg: the exact id for broadcast messages,
  * id - node for per-node ones. */

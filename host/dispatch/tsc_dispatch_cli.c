@@ -51,6 +51,9 @@ static const char USAGE[] =
     "  --progress S            plain progress line every S s when stdout is not a terminal\n"
     "                          (default 5; 0: none)\n"
     "  --quiet                 no progress output (events still go to stderr)\n"
+    "  --key-file FILE         the fleet key (64 hex digits): frames are authenticated\n"
+    "  --insecure              no key: send and accept unauthenticated frames (announced in the\n"
+    "                          heartbeat); one of --key-file and --insecure is required\n"
     "stdin: 'add X Y [W]', 'remove INDEX', 'remove X Y' edit the clients and re-plan; 'gone N':\n"
     "robot N was taken off the floor (it leaves the plan; the robots stop avoiding it).\n"
     "SIGINT/SIGTERM: broadcast TSC_ESTOP STOP, exit 0 once every robot confirmed it (1 if not).\n"
@@ -74,7 +77,7 @@ static int parse_ms(const char *opt, const char *s, double lo_s, double hi_s, ui
     return 0;
 }
 
-static int parse_gains(const char *s, tsc_dsp_config_t *c)
+static int parse_gains(const char *s, tsc_dispatch_config_t *c)
 {
     char extra;
     if (sscanf(s, "%lf,%lf,%lf%c", &c->p, &c->q, &c->k_1_s, &extra) != 3) {
@@ -84,7 +87,7 @@ static int parse_gains(const char *s, tsc_dsp_config_t *c)
     return 0;
 }
 
-static int parse_rto(const char *s, tsc_dsp_config_t *c)
+static int parse_rto(const char *s, tsc_dispatch_config_t *c)
 {
     unsigned lo = 0, hi = 0;
     char extra;
@@ -105,12 +108,12 @@ enum {
     O_CAN = 1, O_CLIENTS, O_ROBOTS, O_ROBOTS_FILE, O_DISCOVER, O_MODE, O_METHOD, O_RESTARTS, O_SEED,
     O_MAX_ITER, O_TOL, O_SPEEDUP, O_PROFILE, O_OMEGA, O_LOOP, O_GAINS, O_ETA, O_ARRIVAL, O_WATCHDOG,
     O_LOST, O_RTO, O_CLEAR, O_UNTIL, O_TIMEOUT, O_LOG, O_SCENARIO, O_PROGRESS, O_QUIET, O_SEPARATION, O_MARGIN,
-    O_CERTIFY, O_THREADS, O_HELP
+    O_CERTIFY, O_THREADS, O_HELP, O_KEY_FILE, O_INSECURE
 };
 
 static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
 {
-    tsc_dsp_config_t *cfg = &o->cfg;
+    tsc_dispatch_config_t *cfg = &o->cfg;
     uint32_t u = 0;
     switch (c) {
     case O_CAN: o->can = v; return 0;
@@ -128,7 +131,7 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
         return 0;
     case O_DISCOVER: return parse_ms("--discover-timeout", v, 0.001, 3600.0, &cfg->discover_timeout_ms);
     case O_MODE:
-        if (tsc_dsp_mode_parse(v, &cfg->mode) != 0) return usage_error("--mode: '%s' is not direct or paper", v);
+        if (tsc_dispatch_mode_parse(v, &cfg->mode) != 0) return usage_error("--mode: '%s' is not direct or paper", v);
         return 0;
     case O_METHOD:
         o->method_given = true;
@@ -176,6 +179,8 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
     case O_TIMEOUT: return tsc_cli_option_number(PROG, "--timeout", v, 0.001, 1e7, NULL, &o->timeout_s);
     case O_PROGRESS: return tsc_cli_option_number(PROG, "--progress", v, 0.0, 1e6, NULL, &o->progress_s);
     case O_QUIET: o->quiet = true; return 0;
+    case O_KEY_FILE: o->key_file = v; return 0;
+    case O_INSECURE: o->insecure = true; return 0;
     default:
         return -1;
     }
@@ -201,11 +206,12 @@ int tsc_dispatch_parse(int argc, char **argv, tsc_dispatch_opts_t *o)
         {"progress", required_argument, NULL, O_PROGRESS}, {"quiet", no_argument, NULL, O_QUIET},
         {"certify-seconds", required_argument, NULL, O_CERTIFY},
         {"threads", required_argument, NULL, O_THREADS},
+        {"key-file", required_argument, NULL, O_KEY_FILE}, {"insecure", no_argument, NULL, O_INSECURE},
         {"help", no_argument, NULL, O_HELP},               {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
     o->speedup = 1.0;
     o->progress_s = 5.0;
-    tsc_dsp_config_default(&o->cfg);
+    tsc_dispatch_config_default(&o->cfg);
     opterr = 0;
     int c;
     while ((c = getopt_long(argc, argv, "h", longs, NULL)) != -1) {
@@ -227,10 +233,16 @@ int tsc_dispatch_parse(int argc, char **argv, tsc_dispatch_opts_t *o)
     if (o->can == NULL || o->clients == NULL) {
         return usage_error("%s", "--can IFACE and --clients FILE are required");
     }
-    if (!o->method_given && o->cfg.mode == TSC_DSP_MODE_PAPER) {
+    if ((o->key_file == NULL) == !o->insecure) {
+        return usage_error("%s", o->insecure ? "--key-file and --insecure exclude each other"
+                                             : "no fleet key: give --key-file FILE, or --insecure to run "
+                                               "without authentication");
+    }
+    o->cfg.authenticated = o->key_file != NULL;
+    if (!o->method_given && o->cfg.mode == TSC_DISPATCH_MODE_PAPER) {
         o->cfg.opt.method = TSC_OPT_PAPER;
     }
-    const char *why = tsc_dsp_config_check(&o->cfg);
+    const char *why = tsc_dispatch_config_check(&o->cfg);
     if (why != NULL) {
         return usage_error("%s", why);
     }

@@ -6,6 +6,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "core/tsc_types.h"
 #include "opt/tsc_opt_internal.h"
 #include "opt/tsc_opt_par.h"
 
@@ -110,15 +111,6 @@ size_t tsc_opt_global_work_size(const tsc_opt_config_t *cfg, size_t n, size_t m)
     return layout(cfg, n, m, NULL, NULL);
 }
 
-/* splitmix64: small, fast, and good enough to drive a search. */
-static uint64_t rng_next(uint64_t *s)
-{
-    uint64_t z = (*s += 0x9E3779B97F4A7C15u);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9u;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBu;
-    return z ^ (z >> 31);
-}
-
 /* Euclidean norm; plain sqrt (the coordinates are bounded, hypot's care is not needed). */
 static inline double norm2(double dx, double dy)
 {
@@ -127,7 +119,7 @@ static inline double norm2(double dx, double dy)
 
 static double rng_unit(uint64_t *s)
 {
-    return (double)(rng_next(s) >> 11) * 0x1p-53;
+    return (double)(tsc_splitmix64(s) >> 11) * 0x1p-53;
 }
 
 /* k of n indices in increasing order, uniformly (Knuth's selection sampling). */
@@ -432,7 +424,8 @@ static void run_start(void *ctx, size_t task, unsigned worker)
     gwork_t *w = &b->g->w[worker];
     const size_t m = b->r->m;
     tsc_opt_config_t cfg = *b->cfg;
-    cfg.threads = 1u; /* the starts are what runs in parallel */
+    cfg.threads = 1u;       /* the starts are what runs in parallel */
+    cfg.progress = NULL;    /* reported per batch, from the calling thread */
     if (b->first + task == 0u) {
         memcpy(w->px, b->r->x_m, m * sizeof *w->px);
         memcpy(w->py, b->r->y_m, m * sizeof *w->py);
@@ -461,8 +454,16 @@ void tsc_opt_global(const tsc_opt_config_t *cfg, const tsc_opt_clients_t *c,
     double bestH = HUGE_VAL;
     double *bx = g.w[0].qx, *by = g.w[0].qy; /* the best, once the batches are done */
     double *best_x = res->final_x_m, *best_y = res->final_y_m;
-    for (uint32_t first = 0; first < cfg->restarts; first += BATCH) {
-        const uint32_t len = cfg->restarts - first < BATCH ? cfg->restarts - first : BATCH;
+    tsc_opt_progress_t pg = {TSC_OPT_STAGE_STARTS, 0u, cfg->restarts, res->H_start_s};
+    if (cfg->progress != NULL) {
+        cfg->progress(cfg->progress_ctx, &pg);
+    }
+    /* With a progress hook, smaller batches so that it hears more often; the seeds are drawn
+     * in the same order either way, so the result does not change. */
+    const uint32_t batch = cfg->progress != NULL && 2u * cfg->threads < BATCH ? 2u * cfg->threads
+                                                                              : BATCH;
+    for (uint32_t first = 0; first < cfg->restarts; first += batch) {
+        const uint32_t len = cfg->restarts - first < batch ? cfg->restarts - first : batch;
         /* Seeds drawn in start order from the one stream: the same whatever the threads. */
         for (uint32_t t = 0; t < len; t++) {
             if (first + t > 0u) {
@@ -481,6 +482,11 @@ void tsc_opt_global(const tsc_opt_config_t *cfg, const tsc_opt_clients_t *c,
             if (res->trace_s != NULL) {
                 res->trace_s[first + t] = bestH;
             }
+        }
+        if (cfg->progress != NULL) {
+            pg.done = first + len;
+            pg.H_s = bestH;
+            cfg->progress(cfg->progress_ctx, &pg);
         }
     }
     memcpy(bx, best_x, m * sizeof *bx);

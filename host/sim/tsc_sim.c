@@ -1,6 +1,9 @@
 /* The in-process fleet simulator (see tsc_sim.h). */
 #include "sim/tsc_sim.h"
 
+#include "core/tsc_types.h"
+#include "dispatch/tsc_dispatch_sec.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -12,18 +15,21 @@
 
 struct tsc_sim {
     tsc_sim_config_t cfg;
-    tsc_dsp_clients_t clients;
-    tsc_dsp_t *dsp;               /* NULL in scripted mode */
+    tsc_dispatch_clients_t clients;
+    tsc_dispatch_t *dsp;               /* NULL in scripted mode */
+    tsc_dispatch_sec_t *sec;           /* the host's authentication, NULL without cfg.authenticate */
     uint8_t script_hb_counter;
     bool script_sent;
     uint64_t loss_rng;
-    tsc_dsp_out_t out;
+    tsc_dispatch_out_t out;
     size_t m;
     tsc_sim_robot_t robots[TSC_SIM_ROBOTS_MAX];
     double speed_m_s[TSC_SIM_ROBOTS_MAX];
     tsc_sim_rig_t *rigs;
+    uint64_t lag_us[TSC_SIM_ROBOTS_MAX]; /* robot i ticks at rigs[i].now_us + lag_us[i] */
+    uint64_t rng;                 /* scheduling delays */
     uint64_t host_due_us, last_tick_us;
-    tsc_dsp_job_t *job;
+    tsc_dispatch_job_t *job;
     uint64_t job_due_us;
     bool deployed, stopping, done, oom;
     uint64_t settle_until_us;
@@ -33,7 +39,7 @@ struct tsc_sim {
     tsc_plant_pose_t *poses;      /* [sample * m + robot] */
     uint8_t *states;
     size_t n_samples, cap_samples;
-    tsc_dsp_row_t *rows;
+    tsc_dispatch_row_t *rows;
     size_t n_rows, cap_rows;
     uint8_t bumper[TSC_SIM_ROBOTS_MAX];
     uint32_t bumps[TSC_SIM_ROBOTS_MAX];
@@ -43,7 +49,7 @@ struct tsc_sim {
 void tsc_sim_config_default(tsc_sim_config_t *cfg)
 {
     memset(cfg, 0, sizeof *cfg);
-    tsc_dsp_config_default(&cfg->dsp);
+    tsc_dispatch_config_default(&cfg->dsp);
     cfg->dsp.expected_robots = 0u;
     cfg->profile = TSC_PROFILE_KOBUKI;
     cfg->unicycle_omega_max_rad_s = 3.14159265358979;
@@ -75,6 +81,11 @@ static const char *check(const tsc_sim_config_t *cfg, const tsc_sim_robot_t *rob
     if (cfg->profile != TSC_PROFILE_KOBUKI && cfg->profile != TSC_PROFILE_UNICYCLE) {
         return "profile must be kobuki or unicycle";
     }
+    if (!(cfg->plan_jitter_s >= 0.0 && cfg->plan_jitter_s <= 3600.0) ||
+        !(cfg->stall_max_s >= 0.0 && cfg->stall_max_s <= 3600.0) ||
+        !(cfg->stall_rate_hz >= 0.0 && cfg->stall_rate_hz <= 1000.0)) {
+        return "scheduling delays must be finite: plan jitter and stall 0..3600 s, stall rate 0..1000 Hz";
+    }
     if (!(cfg->pose_loss >= 0.0 && cfg->pose_loss <= 1.0)) {
         return "the pose loss must be a fraction in [0, 1]";
     }
@@ -86,6 +97,14 @@ static const char *check(const tsc_sim_config_t *cfg, const tsc_sim_robot_t *rob
                "max time > 0";
     }
     return NULL;
+}
+
+/* A deterministic authentication seed for station node (0: the host) of a run. */
+static void sim_seed(uint32_t run_seed, uint8_t node, uint8_t seed[TSC_SEC_SEED_LEN])
+{
+    for (size_t k = 0; k < TSC_SEC_SEED_LEN; k++) {
+        seed[k] = (uint8_t)((run_seed >> (8u * (k % 4u))) ^ (uint32_t)(node * 131u) ^ (uint32_t)k);
+    }
 }
 
 static int init_rig(tsc_sim_t *s, size_t i)
@@ -110,10 +129,18 @@ static int init_rig(tsc_sim_t *s, size_t i)
     pc.wheel_noise_frac = s->cfg.wheel_noise_frac;
     pc.slip_max = s->cfg.slip_max;
     pc.gyro_noise_rad = s->cfg.gyro_noise_rad;
+    tsc_sec_keys_t keys;
+    if (s->cfg.authenticate) {
+        if (tsc_sec_derive(s->cfg.fleet_key, r->node_id, &keys) != TSC_SEC_OK) {
+            return -1;
+        }
+        sim_seed(s->cfg.plant_seed, r->node_id, nc.sec_seed);
+        nc.keys = &keys;
+    }
     return tsc_sim_rig_init(&s->rigs[i], &nc, &pc, 0u);
 }
 
-tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *clients,
+tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dispatch_clients_t *clients,
                        const tsc_sim_robot_t *robots, size_t m, char *err, size_t err_size)
 {
     const char *why = check(cfg, robots, m);
@@ -130,6 +157,7 @@ tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *cli
         return NULL;
     }
     s->cfg = *cfg;
+    s->rng = cfg->delay_seed;
     s->loss_rng = 0x9E3779B97F4A7C15ull ^ cfg->plant_seed;
     s->m = m;
     s->rigs = rigs;
@@ -150,13 +178,26 @@ tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *cli
     if (s->cfg.dsp.expected_robots == 0u) {
         s->cfg.dsp.expected_robots = (uint32_t)m;
     }
-    if (clients->n == 0u || tsc_dsp_clients_copy(&s->clients, clients) != 0) {
+    if (clients->n == 0u || tsc_dispatch_clients_copy(&s->clients, clients) != 0) {
         snprintf(err, err_size, clients->n == 0u ? "no clients" : "out of memory");
         tsc_sim_free(s);
         return NULL;
     }
+    if (s->cfg.authenticate) {
+        tsc_sec_keys_t keys;
+        uint8_t seed[TSC_SEC_SEED_LEN];
+        sim_seed(s->cfg.plant_seed, TSC_SEC_HOST, seed);
+        s->sec = calloc(1u, sizeof *s->sec);
+        if (s->sec == NULL || tsc_sec_derive(s->cfg.fleet_key, TSC_SEC_HOST, &keys) != TSC_SEC_OK ||
+            tsc_dispatch_sec_init(s->sec, &keys, seed) != TSC_SEC_OK) {
+            snprintf(err, err_size, "cannot start the host's authentication");
+            tsc_sim_free(s);
+            return NULL;
+        }
+        s->cfg.dsp.authenticated = true;
+    }
     if (!s->cfg.scripted) {
-        s->dsp = tsc_dsp_new(&s->cfg.dsp, clients, err, err_size);
+        s->dsp = tsc_dispatch_new(&s->cfg.dsp, clients, err, err_size);
         if (s->dsp == NULL) {
             tsc_sim_free(s);
             return NULL;
@@ -173,10 +214,11 @@ void tsc_sim_free(tsc_sim_t *s)
         return;
     }
     if (s->job != NULL) {
-        tsc_dsp_job_free(s->job);
+        tsc_dispatch_job_free(s->job);
     }
-    tsc_dsp_free(s->dsp);
-    tsc_dsp_clients_free(&s->clients);
+    tsc_dispatch_free(s->dsp);
+    free(s->sec);
+    tsc_dispatch_clients_free(&s->clients);
     free(s->rigs);
     free(s->samples);
     free(s->poses);
@@ -202,18 +244,57 @@ static bool grow(void **p, size_t *cap, size_t need, size_t elem)
     return true;
 }
 
+/* A uniform draw in [0, 1) (splitmix64). */
+static double uniform(tsc_sim_t *s)
+{
+    return (double)(tsc_splitmix64(&s->rng) >> 11) * 0x1.0p-53;
+}
+
+/* A frame of the host as it goes on the bus (already sealed): to every robot. */
+static void host_wire(tsc_sim_t *s, uint64_t now_us, const tsc_can_frame_t *f)
+{
+    s->stats.host_frames++;
+    if (s->cfg.tap != NULL) {
+        s->cfg.tap(s->cfg.tap_ctx, now_us, f, true);
+    }
+    for (size_t i = 0; i < s->m; i++) {
+        (void)tsc_sim_rig_deliver(&s->rigs[i], f);
+    }
+}
+
+/* A frame the host sends: sealed with its authenticator when authenticating. */
+static void host_send(tsc_sim_t *s, uint64_t now_us, const tsc_can_frame_t *f)
+{
+    tsc_can_frame_t w[TSC_SEC_SEAL_MAX];
+    int k = 1;
+    w[0] = *f;
+    if (s->sec != NULL) {
+        k = tsc_dispatch_sec_seal(s->sec, f, w);
+    }
+    for (int i = 0; i < k; i++) {
+        host_wire(s, now_us, &w[i]);
+    }
+}
+
+/* The host's challenges and sync answers due. */
+static void host_sec_poll(tsc_sim_t *s, uint64_t now_us)
+{
+    if (s->sec == NULL) {
+        return;
+    }
+    tsc_can_frame_t f[32];
+    size_t n = tsc_dispatch_sec_poll(s->sec, now_us, f, 32);
+    for (size_t i = 0; i < n; i++) {
+        host_wire(s, now_us, &f[i]);
+    }
+}
+
 /* Whatever the core produced in one call: frames onto the bus, rows, end conditions, a job. */
 static void handle(tsc_sim_t *s, uint64_t now_us)
 {
-    tsc_dsp_out_t *o = &s->out;
+    tsc_dispatch_out_t *o = &s->out;
     for (size_t k = 0; k < o->n_tx; k++) {
-        s->stats.host_frames++;
-        if (s->cfg.tap != NULL) {
-            s->cfg.tap(s->cfg.tap_ctx, now_us, &o->tx[k], true);
-        }
-        for (size_t i = 0; i < s->m; i++) {
-            (void)tsc_sim_rig_deliver(&s->rigs[i], &o->tx[k]);
-        }
+        host_send(s, now_us, &o->tx[k]);
     }
     for (size_t k = 0; k < o->n_rows; k++) {
         if (!grow((void **)&s->rows, &s->cap_rows, s->n_rows + 1u, sizeof s->rows[0])) {
@@ -233,10 +314,10 @@ static void handle(tsc_sim_t *s, uint64_t now_us)
     const uint64_t beat = s->last_tick_us + HOST_PERIOD_US;
     s->host_due_us = o->next_due_us < beat ? o->next_due_us : beat;
     if (o->job != NULL) {
-        (void)tsc_dsp_job_run(o->job);
+        (void)tsc_dispatch_job_run(o->job);
         s->stats.jobs++;
         s->job = o->job;
-        s->job_due_us = now_us + (uint64_t)(s->cfg.plan_latency_s * 1e6);
+        s->job_due_us = now_us + (uint64_t)((s->cfg.plan_latency_s + s->cfg.plan_jitter_s * uniform(s)) * 1e6);
     }
 }
 
@@ -247,13 +328,7 @@ static void script_send(tsc_sim_t *s, uint64_t now_us, int rc, const tsc_can_fra
     if (rc != TSC_CODEC_OK) {
         return;
     }
-    s->stats.host_frames++;
-    if (s->cfg.tap != NULL) {
-        s->cfg.tap(s->cfg.tap_ctx, now_us, f, true);
-    }
-    for (size_t i = 0; i < s->m; i++) {
-        (void)tsc_sim_rig_deliver(&s->rigs[i], f);
-    }
+    host_send(s, now_us, f);
 }
 
 static bool alive(const tsc_sim_t *s, size_t i, uint64_t now_us)
@@ -300,19 +375,20 @@ static void script_tick(tsc_sim_t *s, uint64_t now_us)
 static void host_tick(tsc_sim_t *s, uint64_t now_us)
 {
     s->last_tick_us = now_us;
+    host_sec_poll(s, now_us);
     if (s->cfg.scripted) {
         script_tick(s, now_us);
         return;
     }
-    tsc_dsp_tick(s->dsp, now_us, &s->out);
+    tsc_dispatch_tick(s->dsp, now_us, &s->out);
     handle(s, now_us);
 }
 
 static void job_done(tsc_sim_t *s, uint64_t now_us)
 {
-    tsc_dsp_job_t *job = s->job;
+    tsc_dispatch_job_t *job = s->job;
     s->job = NULL;
-    tsc_dsp_on_plan(s->dsp, now_us, job, &s->out);
+    tsc_dispatch_on_plan(s->dsp, now_us, job, &s->out);
     handle(s, now_us);
 }
 
@@ -326,6 +402,7 @@ static double lost_draw(tsc_sim_t *s)
 static void robot_tick(tsc_sim_t *s, size_t i, uint64_t now_us)
 {
     tsc_sim_rig_t *rig = &s->rigs[i];
+    const uint64_t period_us = tsc_node_loop_period_us(&rig->robot.node);
     const tsc_sim_robot_t *r = &s->robots[i];
     if (!alive(s, i, now_us)) {
         tsc_sim_rig_idle(rig); /* a dead controller: the base runs on, to its command timeout */
@@ -333,6 +410,12 @@ static void robot_tick(tsc_sim_t *s, size_t i, uint64_t now_us)
     }
     tsc_sim_rig_tick(rig);
     s->stats.robot_ticks++;
+    if (s->cfg.stall_max_s > 0.0 && uniform(s) < s->cfg.stall_rate_hz * (double)period_us * 1e-6) {
+        const double pause_s = s->cfg.stall_max_s * uniform(s);
+        s->lag_us[i] += (uint64_t)(pause_s * 1e6);
+        s->stats.stalls++;
+        s->stats.stalled_s += pause_s;
+    }
     tsc_can_frame_t f[TSC_SIM_OUTBOX_MAX];
     const size_t n = tsc_sim_rig_take(rig, f, TSC_SIM_OUTBOX_MAX);
     const double t_s = (double)now_us * 1e-6;
@@ -351,8 +434,12 @@ static void robot_tick(tsc_sim_t *s, size_t i, uint64_t now_us)
                 (void)tsc_sim_rig_deliver(&s->rigs[j], &f[k]);
             }
         }
+        tsc_can_frame_t heard = f[k];
+        if (s->sec != NULL && tsc_dispatch_sec_rx(s->sec, now_us, &f[k], &heard) != 1) {
+            continue; /* held for its authenticator, a sync answer, or refused */
+        }
         if (s->dsp != NULL) {
-            tsc_dsp_on_frame(s->dsp, now_us, &f[k], &s->out);
+            tsc_dispatch_on_frame(s->dsp, now_us, &heard, &s->out);
             handle(s, now_us);
         }
     }
@@ -363,7 +450,7 @@ static void robot_tick(tsc_sim_t *s, size_t i, uint64_t now_us)
 static double true_H(const tsc_sim_t *s, const double *px, const double *py, uint32_t *assign,
                      size_t *count)
 {
-    const tsc_dsp_clients_t *c = &s->clients;
+    const tsc_dispatch_clients_t *c = &s->clients;
     const tsc_opt_clients_t oc = {c->n, c->x_m, c->y_m, c->w};
     const tsc_opt_robots_t r = {s->m, px, py, s->speed_m_s};
     return tsc_opt_cost(&oc, &r, px, py, assign, count);
@@ -407,6 +494,12 @@ static void sample(tsc_sim_t *s, uint64_t now_us)
     s->samples[k] = (tsc_sim_sample_t){(double)now_us * 1e-6, true_H(s, px, py, NULL, NULL)};
     s->n_samples++;
     s->next_sample_us = now_us + (uint64_t)(s->cfg.sample_period_s * 1e6);
+    if (s->cfg.progress != NULL) {
+        const uint8_t host_state = s->dsp != NULL ? s->dsp->host_state : TSC_WIRE_HOST_STATE_DEPLOYING;
+        const tsc_sim_progress_t p = {s->samples[k].t_s, s->cfg.max_time_s, host_state,
+                                      s->deployed, s->stats.jobs, s->samples[k].H_s};
+        s->cfg.progress(s->cfg.progress_ctx, &p);
+    }
 }
 
 /* ---- the floor ------------------------------------------------------------------------ */
@@ -436,7 +529,7 @@ static void floor_step(tsc_sim_t *s, uint64_t now_us)
             const double d = hypot(dx, dy);
             const double contact = s->robots[i].radius_m + s->robots[j].radius_m;
             const uint8_t na = s->robots[i].node_id, nb = s->robots[j].node_id;
-            tsc_dsp_closest_update(&s->stats.closest, d, now_us, na < nb ? na : nb, na < nb ? nb : na, contact);
+            tsc_dispatch_closest_update(&s->stats.closest, d, now_us, na < nb ? na : nb, na < nb ? nb : na, contact);
             const bool touch = d < contact;
             s->stats.contacts += touch && !s->touching[i][j] ? 1u : 0u;
             s->touching[i][j] = touch;
@@ -465,7 +558,8 @@ static uint64_t robots_due(const tsc_sim_t *s)
 {
     uint64_t t = UINT64_MAX;
     for (size_t i = 0; i < s->m; i++) {
-        t = s->rigs[i].now_us < t ? s->rigs[i].now_us : t;
+        const uint64_t due = s->rigs[i].now_us + s->lag_us[i];
+        t = due < t ? due : t;
     }
     return t;
 }
@@ -481,7 +575,7 @@ static void settle_check(tsc_sim_t *s, uint64_t now_us)
         return;
     }
     s->stopping = true;
-    tsc_dsp_stop(s->dsp, now_us, &s->out);
+    tsc_dispatch_stop(s->dsp, now_us, &s->out);
     handle(s, now_us);
 }
 
@@ -508,7 +602,7 @@ int tsc_sim_run(tsc_sim_t *s)
                 sample(s, t);
             }
             for (size_t i = 0; i < s->m && !s->done; i++) {
-                if (s->rigs[i].now_us == t) {
+                if (s->rigs[i].now_us + s->lag_us[i] == t) {
                     robot_tick(s, i, t);
                 }
             }
@@ -519,7 +613,7 @@ int tsc_sim_run(tsc_sim_t *s)
     if (!s->oom && (s->n_samples == 0u || s->samples[s->n_samples - 1u].t_s < (double)now_us * 1e-6)) {
         sample(s, now_us); /* the end state */
     }
-    const tsc_dsp_t *d = s->dsp;
+    const tsc_dispatch_t *d = s->dsp;
     s->stats.deployed = s->deployed;
     s->stats.end_s = (double)now_us * 1e-6;
     if (d != NULL) {
@@ -535,7 +629,7 @@ int tsc_sim_run(tsc_sim_t *s)
     if (s->oom) {
         return -1;
     }
-    const bool stopped = !s->cfg.stop || d == NULL || (d->finished && d->exit_code == TSC_DSP_EXIT_OK);
+    const bool stopped = !s->cfg.stop || d == NULL || (d->finished && d->exit_code == TSC_DISPATCH_EXIT_OK);
     return s->deployed && stopped ? 0 : 1;
 }
 
@@ -546,7 +640,7 @@ tsc_sim_stats_t tsc_sim_stats(const tsc_sim_t *s)
     return s->stats;
 }
 
-const tsc_dsp_t *tsc_sim_dsp(const tsc_sim_t *s)
+const tsc_dispatch_t *tsc_sim_dsp(const tsc_sim_t *s)
 {
     return s->dsp;
 }
@@ -596,7 +690,7 @@ size_t tsc_sim_rows(const tsc_sim_t *s)
     return s->n_rows;
 }
 
-const tsc_dsp_row_t *tsc_sim_row(const tsc_sim_t *s, size_t k)
+const tsc_dispatch_row_t *tsc_sim_row(const tsc_sim_t *s, size_t k)
 {
     return &s->rows[k];
 }

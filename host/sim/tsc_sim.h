@@ -1,4 +1,4 @@
-/* In-process closed-loop fleet simulator: the dispatcher core (dispatch/tsc_dsp.h) and N
+/* In-process closed-loop fleet simulator: the dispatcher core (dispatch/tsc_dispatch.h) and N
  * robots (tsc_sim_rig.h: the firmware's robot loop on the simulated base) on an in-memory
  * CAN bus, in simulated time. No sockets, no threads, no wall clock: a deployment of the
  * paper's 4 robots runs in milliseconds and is deterministic.
@@ -8,9 +8,9 @@
  * planning jobs. What is simulated:
  *  - The bus: a frame sent by anyone reaches every other station at once (no arbitration
  *    delay, no loss, no error frames). The host takes a frame when it is sent; a robot at its
- *    next loop tick (TSC_NODE_RX_MAX per tick; the rest waits in its inbox).
+ *    next loop tick (tsc_node_rx_max per tick; the rest waits in its inbox).
  *  - The clock: one simulated microsecond counter. The robots tick every loop period from
- *    t = 0, in node order; the host runs at every frame, whenever the core is due
+ *    t = 0, in node order (later by the pauses a stall setting draws); the host runs at every frame, whenever the core is due
  *    (out.next_due_us, at least every TSC_HOST_HEARTBEAT_PERIOD_MS) and when a planning job
  *    completes. Jobs run to completion in the calling thread and are handed back
  *    plan_latency_s of simulated time later (default 0: at once).
@@ -34,13 +34,25 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "dispatch/tsc_dsp.h"
+#include "dispatch/tsc_dispatch.h"
 #include "sim/tsc_sim_rig.h"
 
 #define TSC_SIM_ROBOTS_MAX 127u
 
 /* Sees every frame put on the bus, at its simulated time (from_host: sent by the dispatcher). */
 typedef void (*tsc_sim_tap_fn)(void *ctx, uint64_t t_us, const tsc_can_frame_t *f, bool from_host);
+
+/* Where a run is, for a progress display: given to cfg->progress after every ground-truth
+ * sample (every sample_period_s of simulated time). */
+typedef struct {
+    double t_s, max_time_s;         /* simulated time now, and where the run gives up */
+    uint8_t host_state;             /* TSC_WIRE_HOST_STATE_*: the dispatcher's (scripted: DEPLOYING) */
+    bool deployed;                  /* deployment reported (then settle_s and the stop follow) */
+    uint32_t jobs;                  /* planning jobs run so far */
+    double H_s;                     /* H at the true positions of this sample */
+} tsc_sim_progress_t;
+
+typedef void (*tsc_sim_progress_fn)(void *ctx, const tsc_sim_progress_t *p);
 
 /* A robot as it is switched on: node id, true start pose, configured speed, footprint. The
  * node's odometry starts at the true pose. */
@@ -59,18 +71,29 @@ typedef struct {
 } tsc_sim_robot_t;
 
 typedef struct {
-    tsc_dsp_config_t dsp;           /* the dispatcher's settings (expected_robots: see new) */
+    tsc_dispatch_config_t dsp;           /* the dispatcher's settings (expected_robots: see new) */
     tsc_profile_t profile;          /* every robot's node and base */
     double unicycle_omega_max_rad_s;/* the nodes' start-up limit and the unicycle base's */
     uint32_t plant_seed;            /* base disturbances (robot k's base: seed + node id) */
     double wheel_noise_frac, slip_max, gyro_noise_rad;
     double plan_latency_s;          /* simulated time a planning job takes (>= 0) */
+    /* Scheduling delays, as a loaded host gives tsc-dispatch and tsc-robot-sil: each job takes
+     * up to plan_jitter_s more; each robot, at a rate of stall_rate_hz, pauses for up to
+     * stall_max_s (its node and base stand still, its clock falls behind the host's, as
+     * tsc-robot-sil's simulated time pauses when it is scheduled late). Uniform draws from
+     * delay_seed; all 0: none. */
+    double plan_jitter_s;
+    double stall_max_s;
+    double stall_rate_hz;
+    uint32_t delay_seed;
     double sample_period_s;         /* ground-truth samples, >= one loop period */
     double settle_s;                /* after deployment, run on this long */
     bool stop;                      /* then stop the fleet (TSC_ESTOP) and run until confirmed */
     double max_time_s;              /* give up when not finished by then */
     tsc_sim_tap_fn tap;             /* NULL: none */
     void *tap_ctx;
+    tsc_sim_progress_fn progress;   /* NULL: none; the caller decides what to show, and when */
+    void *progress_ctx;
     /* scripted mode, instead of the dispatcher: a host that sends heartbeats every
      * TSC_HOST_HEARTBEAT_PERIOD_MS (until host_lost_s, if host_lost) and at script_start_s
      * each robot its target as one final waypoint (and, with dsp.separation_m 0, the
@@ -82,6 +105,11 @@ typedef struct {
     /* the fraction of TSC_POSE frames that reach no other robot (seeded by plant_seed), as a
      * lossy bridge between them would drop them */
     double pose_loss;
+    /* authentication (tsc_sec.h): every frame sealed and verified as on a real bus, with the
+     * keys derived from fleet_key; seeds are fixed by plant_seed and the node id, so a run
+     * stays deterministic */
+    bool authenticate;
+    uint8_t fleet_key[32];
 } tsc_sim_config_t;
 
 /* One ground-truth sample. */
@@ -101,23 +129,25 @@ typedef struct {
     uint64_t host_frames, robot_frames; /* frames on the bus */
     uint64_t robot_ticks;
     uint32_t jobs;                  /* planning jobs run */
+    uint32_t stalls;                /* robot pauses drawn */
+    double stalled_s;               /* their total, over all robots */
     uint32_t inbox_dropped, outbox_dropped, host_out_dropped; /* all 0 unless a bug */
-    tsc_dsp_closest_t closest;      /* true closest approach of two centres, at loop ticks */
+    tsc_dispatch_closest_t closest;      /* true closest approach of two centres, at loop ticks */
     uint32_t contacts;              /* pairs coming into contact (footprints overlapping) */
 } tsc_sim_stats_t;
 
 typedef struct tsc_sim tsc_sim_t;
 
-/* Defaults: tsc_dsp_config_default (direct mode, global), Kobuki, unicycle omega_max pi,
+/* Defaults: tsc_dispatch_config_default (direct mode, global), Kobuki, unicycle omega_max pi,
  * no disturbances, no planning latency, samples every 0.1 s, settle 1 s, stop at the end,
- * max 600 s, no tap. */
+ * max 600 s, no tap, no progress. */
 void tsc_sim_config_default(tsc_sim_config_t *cfg);
 
 /* A simulator for the clients (n >= 1; copied; H is measured with them) and m robots
  * (1..TSC_SIM_ROBOTS_MAX; copied).
  * When cfg->dsp.expected_robots is 0 it is set to m. NULL with the reason in err when a
  * setting, a robot or the dispatcher refuses, or memory is short. */
-tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dsp_clients_t *clients,
+tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dispatch_clients_t *clients,
                        const tsc_sim_robot_t *robots, size_t m, char *err, size_t err_size);
 void tsc_sim_free(tsc_sim_t *s);
 
@@ -133,7 +163,7 @@ tsc_sim_stats_t tsc_sim_stats(const tsc_sim_t *s);
 
 /* The dispatcher core, for its record (events, H samples, waypoints, summary logs); NULL in
  * scripted mode. */
-const tsc_dsp_t *tsc_sim_dsp(const tsc_sim_t *s);
+const tsc_dispatch_t *tsc_sim_dsp(const tsc_sim_t *s);
 
 size_t tsc_sim_robots(const tsc_sim_t *s);
 const tsc_sim_robot_t *tsc_sim_robot(const tsc_sim_t *s, size_t i);
@@ -151,7 +181,7 @@ uint8_t tsc_sim_sample_state(const tsc_sim_t *s, size_t k, size_t i);
 
 /* The TSC_POSE rows the dispatcher received (its view of the trajectories), in order. */
 size_t tsc_sim_rows(const tsc_sim_t *s);
-const tsc_dsp_row_t *tsc_sim_row(const tsc_sim_t *s, size_t k);
+const tsc_dispatch_row_t *tsc_sim_row(const tsc_sim_t *s, size_t k);
 
 /* The true final positions (px_m, py_m: [m]) and H there; assign [n] (robot index per
  * client) and count [m] may be NULL. */

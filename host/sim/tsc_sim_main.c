@@ -6,11 +6,15 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
 
-#include "dispatch/tsc_dsp_log.h"
+#include "dispatch/tsc_dispatch_log.h"
 #include "port/linux/tsc_cli.h"
 #include "plan/tsc_csv.h"
 #include "sim/tsc_sim.h"
+#include "tsc_keyfile.h"
+#include "tsc_proto.h"
 
 #define PROG "tsc-sim"
 #define EXIT_USAGE 2
@@ -35,6 +39,10 @@ static const char USAGE[] =
     "  --noise W,S,G           base disturbances: wheel-speed noise fraction, slip fraction, gyro\n"
     "                          noise rad (default 0,0,0); --plant-seed N seeds them (default 0)\n"
     "  --plan-latency S        simulated time a planning job takes (default 0)\n"
+    "  --plan-jitter S         each job takes up to S more (uniform; default 0)\n"
+    "  --stall S[,RATE]        each robot pauses for up to S at RATE pauses per second (default 1):\n"
+    "                          its clock falls behind the host's, as a loaded host does to\n"
+    "                          tsc-robot-sil (default 0: never); --delay-seed N seeds both (0)\n"
     "  --sample S              ground-truth sample period (default 0.1)\n"
     "  --settle S              run on S s after deployment (default 1)\n"
     "  --no-stop               do not stop the fleet (TSC_ESTOP) at the end\n"
@@ -44,10 +52,11 @@ static const char USAGE[] =
     "                          (t,id,x,y,theta,state: true poses) and H.csv (t,H_true_s)\n"
     "  --scenario NAME         name in summary.json (default: the clients file's base name)\n"
     "  --quiet                 no summary line\n"
+    "  --key-file FILE         authenticate every frame with this fleet key, as on a real bus\n"
     "Exit: 0 deployed (and stopped), 1 not, 2 bad usage or input.\n";
 
 typedef struct {
-    const char *clients, *robots, *out, *scenario;
+    const char *clients, *robots, *out, *scenario, *key_file;
     bool method_given, quiet;
     tsc_sim_config_t cfg;
 } options_t;
@@ -62,24 +71,26 @@ static int usage_error(const char *what, const char *value)
 enum {
     O_CLIENTS = 1, O_ROBOTS, O_MODE, O_METHOD, O_RESTARTS, O_SEED, O_MAX_ITER, O_TOL, O_PROFILE,
     O_OMEGA, O_ARRIVAL, O_NOISE, O_PLANT_SEED, O_LATENCY, O_SAMPLE, O_SETTLE, O_NO_STOP,
-    O_MAX_TIME, O_OUT, O_SCENARIO, O_QUIET, O_SEPARATION, O_MARGIN, O_HELP
+    O_MAX_TIME, O_OUT, O_SCENARIO, O_QUIET, O_SEPARATION, O_MARGIN, O_JITTER, O_STALL, O_DELAY_SEED, O_HELP,
+    O_KEY_FILE
 };
 
 static int option(int c, const char *v, options_t *o)
 {
     tsc_sim_config_t *s = &o->cfg;
-    tsc_dsp_config_t *d = &o->cfg.dsp;
+    tsc_dispatch_config_t *d = &o->cfg.dsp;
     uint32_t u = 0;
     char extra;
     switch (c) {
     case O_CLIENTS: o->clients = v; return 0;
+    case O_KEY_FILE: o->key_file = v; return 0;
     case O_ROBOTS: o->robots = v; return 0;
     case O_OUT: o->out = v; return 0;
     case O_SCENARIO: o->scenario = v; return 0;
     case O_QUIET: o->quiet = true; return 0;
     case O_NO_STOP: s->stop = false; return 0;
     case O_MODE:
-        return tsc_dsp_mode_parse(v, &d->mode) == 0 ? 0 : usage_error("--mode: not direct or paper", v);
+        return tsc_dispatch_mode_parse(v, &d->mode) == 0 ? 0 : usage_error("--mode: not direct or paper", v);
     case O_METHOD:
         o->method_given = true;
         return tsc_opt_method_parse(v, &d->opt.method) == 0
@@ -113,6 +124,15 @@ static int option(int c, const char *v, options_t *o)
         return 0;
     case O_PLANT_SEED: return tsc_cli_option_u32(PROG, "--plant-seed", v, 0, 4294967295u, &s->plant_seed);
     case O_LATENCY: return tsc_cli_option_number(PROG, "--plan-latency", v, 0.0, 3600.0, NULL, &s->plan_latency_s);
+    case O_JITTER: return tsc_cli_option_number(PROG, "--plan-jitter", v, 0.0, 3600.0, NULL, &s->plan_jitter_s);
+    case O_STALL:
+        s->stall_rate_hz = 1.0;
+        if (sscanf(v, "%lf%c", &s->stall_max_s, &extra) != 1 &&
+            sscanf(v, "%lf,%lf%c", &s->stall_max_s, &s->stall_rate_hz, &extra) != 2) {
+            return usage_error("--stall: not S or S,RATE", v);
+        }
+        return 0;
+    case O_DELAY_SEED: return tsc_cli_option_u32(PROG, "--delay-seed", v, 0, 4294967295u, &s->delay_seed);
     case O_SAMPLE: return tsc_cli_option_number(PROG, "--sample", v, 0.001, 3600.0, NULL, &s->sample_period_s);
     case O_SETTLE: return tsc_cli_option_number(PROG, "--settle", v, 0.0, 3600.0, NULL, &s->settle_s);
     case O_MAX_TIME: return tsc_cli_option_number(PROG, "--max-time", v, 0.001, 1e6, NULL, &s->max_time_s);
@@ -132,11 +152,14 @@ static int parse(int argc, char **argv, options_t *o)
         {"arrival", required_argument, NULL, O_ARRIVAL}, {"noise", required_argument, NULL, O_NOISE},
         {"plant-seed", required_argument, NULL, O_PLANT_SEED},
         {"plan-latency", required_argument, NULL, O_LATENCY},
+        {"plan-jitter", required_argument, NULL, O_JITTER}, {"stall", required_argument, NULL, O_STALL},
+        {"delay-seed", required_argument, NULL, O_DELAY_SEED},
         {"sample", required_argument, NULL, O_SAMPLE}, {"settle", required_argument, NULL, O_SETTLE},
         {"no-stop", no_argument, NULL, O_NO_STOP}, {"max-time", required_argument, NULL, O_MAX_TIME},
         {"out", required_argument, NULL, O_OUT}, {"scenario", required_argument, NULL, O_SCENARIO},
         {"quiet", no_argument, NULL, O_QUIET}, {"separation-m", required_argument, NULL, O_SEPARATION},
         {"margin-m", required_argument, NULL, O_MARGIN}, {"help", no_argument, NULL, O_HELP},
+        {"key-file", required_argument, NULL, O_KEY_FILE},
         {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
     tsc_sim_config_default(&o->cfg);
@@ -161,12 +184,12 @@ static int parse(int argc, char **argv, options_t *o)
     if (o->clients == NULL || o->robots == NULL) {
         return usage_error("--clients FILE and --robots FILE are required", NULL);
     }
-    if (!o->method_given && o->cfg.dsp.mode == TSC_DSP_MODE_PAPER) {
+    if (!o->method_given && o->cfg.dsp.mode == TSC_DISPATCH_MODE_PAPER) {
         o->cfg.dsp.opt.method = TSC_OPT_PAPER;
     }
-    tsc_dsp_config_t d = o->cfg.dsp;
+    tsc_dispatch_config_t d = o->cfg.dsp;
     d.expected_robots = 1u; /* set from the robots file by tsc_sim_new */
-    const char *why = tsc_dsp_config_check(&d);
+    const char *why = tsc_dispatch_config_check(&d);
     return why == NULL ? 0 : usage_error(why, NULL);
 }
 
@@ -200,7 +223,7 @@ static char *slurp(const char *path, size_t *len)
     return buf;
 }
 
-static int load(const options_t *o, tsc_dsp_clients_t *clients, tsc_sim_robot_t *robots,
+static int load(const options_t *o, tsc_dispatch_clients_t *clients, tsc_sim_robot_t *robots,
                 size_t *m)
 {
     char err[TSC_CSV_ERR_MAX];
@@ -209,7 +232,7 @@ static int load(const options_t *o, tsc_dsp_clients_t *clients, tsc_sim_robot_t 
     if (buf == NULL) {
         return -1;
     }
-    int rc = tsc_dsp_clients_parse(buf, len, o->clients, clients, err, sizeof err);
+    int rc = tsc_dispatch_clients_parse(buf, len, o->clients, clients, err, sizeof err);
     free(buf);
     if (rc != 0) {
         fprintf(stderr, PROG ": %s\n", err);
@@ -254,7 +277,7 @@ static void tap(void *ctx, uint64_t t_us, const tsc_can_frame_t *f, bool from_ho
     (void)from_host;
     tap_t *t = ctx;
     char line[96];
-    tsc_dsp_log_candump(line, sizeof line, (double)t_us * 1e-6, "sim", f);
+    tsc_dispatch_log_candump(line, sizeof line, (double)t_us * 1e-6, "sim", f);
     fputs(line, t->bus);
 }
 
@@ -304,20 +327,54 @@ static int write_logs(const tsc_sim_t *s, const options_t *o)
     FILE *sum = open_in(o->out, "summary.json");
     int rc = traj != NULL && sum != NULL ? 0 : -1;
     if (traj != NULL) {
-        tsc_dsp_log_traj_header(traj);
+        tsc_dispatch_log_traj_header(traj);
         for (size_t k = 0; k < tsc_sim_rows(s); k++) {
-            tsc_dsp_log_traj_row(traj, tsc_sim_row(s, k));
+            tsc_dispatch_log_traj_row(traj, tsc_sim_row(s, k));
         }
         rc |= close_ok(traj);
     }
     if (sum != NULL) {
         const tsc_sim_stats_t st = tsc_sim_stats(s);
-        const tsc_dsp_log_meta_t meta = {o->scenario, "sim", (double)NAN, (uint64_t)(st.end_s * 1e6 + 0.5),
+        const tsc_dispatch_log_meta_t meta = {o->scenario, "sim", (double)NAN, (uint64_t)(st.end_s * 1e6 + 0.5),
                                          &st.closest, (long)st.contacts};
-        rc |= tsc_dsp_log_summary(sum, tsc_sim_dsp(s), &meta);
+        rc |= tsc_dispatch_log_summary(sum, tsc_sim_dsp(s), &meta);
         rc |= close_ok(sum);
     }
     return rc | write_truth(s, o->out);
+}
+
+/* ---- progress ------------------------------------------------------------------------- */
+
+/* A progress line on stderr, only when stderr is a terminal (pipes and logs stay clean):
+ * simulated time against --max-time and the dispatcher's state, redrawn in place at most
+ * every PROGRESS_PERIOD_S of wall time, erased at the end. */
+#define PROGRESS_PERIOD_S 0.25
+
+typedef struct {
+    double start_s, last_s;
+    bool drawn;
+} progress_t;
+
+static double wall_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static void progress(void *ctx, const tsc_sim_progress_t *p)
+{
+    progress_t *pr = ctx;
+    const double now = wall_s();
+    if (pr->drawn && now - pr->last_s < PROGRESS_PERIOD_S) {
+        return;
+    }
+    pr->drawn = true;
+    pr->last_s = now;
+    fprintf(stderr, "\r" PROG ": %.1f of at most %.0f s simulated, %s%s, %u plans, H %.3f s, %.1f s\033[K",
+            p->t_s, p->max_time_s, tsc_wire_host_state_name(p->host_state),
+            p->deployed ? " (deployed, settling)" : "", p->jobs, p->H_s, now - pr->start_s);
+    fflush(stderr);
 }
 
 static const char *base_name(const char *path)
@@ -334,33 +391,53 @@ int main(int argc, char **argv)
         return prc == 3 ? 0 : prc;
     }
     static tsc_sim_robot_t robots[TSC_SIM_ROBOTS_MAX];
-    tsc_dsp_clients_t clients = {0};
+    tsc_dispatch_clients_t clients = {0};
     size_t m = 0u;
     if (load(&o, &clients, robots, &m) != 0) {
-        tsc_dsp_clients_free(&clients);
+        tsc_dispatch_clients_free(&clients);
         return EXIT_USAGE;
     }
     o.scenario = o.scenario != NULL ? o.scenario : base_name(o.clients);
+    if (o.key_file != NULL) {
+        tsc_sec_keys_t keys;
+        char kerr[512];
+        if (tsc_keyfile_load(o.key_file, TSC_SEC_HOST, &keys, kerr, sizeof kerr) != TSC_KEYFILE_OK) {
+            fprintf(stderr, PROG ": --key-file: %s\n", kerr);
+            tsc_dispatch_clients_free(&clients);
+            return EXIT_USAGE;
+        }
+        o.cfg.authenticate = true;
+        memcpy(o.cfg.fleet_key, keys.fleet, sizeof o.cfg.fleet_key);
+    }
     tap_t t = {NULL};
     if (o.out != NULL) {
         if (mkdir(o.out, 0777) != 0 && errno != EEXIST) {
             fprintf(stderr, PROG ": --out %s: %s\n", o.out, strerror(errno));
-            tsc_dsp_clients_free(&clients);
+            tsc_dispatch_clients_free(&clients);
             return 1;
         }
         t.bus = open_in(o.out, "bus.log");
         o.cfg.tap = t.bus != NULL ? tap : NULL;
         o.cfg.tap_ctx = &t;
     }
+    progress_t pr = {wall_s(), 0.0, false};
+    if (isatty(STDERR_FILENO)) {
+        o.cfg.progress = progress;
+        o.cfg.progress_ctx = &pr;
+    }
     char err[256];
     tsc_sim_t *s = tsc_sim_new(&o.cfg, &clients, robots, m, err, sizeof err);
-    tsc_dsp_clients_free(&clients);
+    tsc_dispatch_clients_free(&clients);
     if (s == NULL) {
         fprintf(stderr, PROG ": %s\n", err);
         if (t.bus != NULL) fclose(t.bus);
         return EXIT_USAGE;
     }
     int rc = tsc_sim_run(s);
+    if (pr.drawn) {
+        fputs("\r\033[K", stderr);
+        fflush(stderr);
+    }
     if (rc < 0) {
         fprintf(stderr, PROG ": out of memory\n");
     }
@@ -376,21 +453,17 @@ int main(int argc, char **argv)
     if (!o.quiet) {
         double px[TSC_SIM_ROBOTS_MAX], py[TSC_SIM_ROBOTS_MAX];
         const double H = tsc_sim_final(s, px, py, NULL, NULL);
-        const tsc_dsp_clients_t *c = &tsc_sim_dsp(s)->clients;
-        double w = 0.0;
-        for (size_t j = 0; j < c->n; j++) {
-            w += c->w[j];
-        }
+        const tsc_dispatch_clients_t *c = &tsc_sim_dsp(s)->clients;
         printf("%s: %s mode, %zu robots, %zu clients: %s at %.2f s (first waypoint at %.2f s), "
                "H %.3f s (mean arrival %.3f s) at the true final poses; end %.2f s, %u plans, "
                "%llu + %llu frames (host + robots); closest approach %.3f m (robots %u and %u at "
-               "%.2f s), %u contacts\n",
-               o.scenario, tsc_dsp_mode_name(o.cfg.dsp.mode), m, c->n,
+               "%.2f s), %u contacts; %u robot pauses (%.1f s)\n",
+               o.scenario, tsc_dispatch_mode_name(o.cfg.dsp.mode), m, c->n,
                st.deployed ? "deployed" : "NOT deployed", st.deployed_s, st.first_wp_s, H,
-               H / w, st.end_s, st.jobs,
+               tsc_dispatch_mean_arrival_s(c, H), st.end_s, st.jobs,
                (unsigned long long)st.host_frames, (unsigned long long)st.robot_frames,
                st.closest.have ? st.closest.distance_m : (double)NAN, st.closest.a, st.closest.b,
-               (double)st.closest.t_us * 1e-6, st.contacts);
+               (double)st.closest.t_us * 1e-6, st.contacts, st.stalls, st.stalled_s);
     }
     tsc_sim_free(s);
     return rc == 0 ? 0 : 1;

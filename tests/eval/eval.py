@@ -181,7 +181,7 @@ def scenarios(r):
 
 def fig5(r, n, note):
     d = read_csv(r.raw / "fig5.csv")
-    t = Table("fig5", f"Fig. 5 comparison: mean arrival time H/n (s), {n['fig5']} instances",
+    t = Table("fig5", f"Fig. 5 comparison: mean arrival time H / total weight (s; unit weights), {n['fig5']} instances",
               ["method", "mean", "std", "median", "min", "max", "best in", "vs paper (mean ratio)"], note)
     best = np.argmin(np.vstack([d[m] for m in METHODS]), axis=0)
     for i, m in enumerate(METHODS):
@@ -196,7 +196,7 @@ def fig5(r, n, note):
                meanprops=dict(color="red", linewidth=1.5), medianprops=dict(color="gray"))
     ax.set_xticks(range(1, len(METHODS) + 1), ["gradient\n(ref. 28 style)", "k-means\n(ref. 30 style)",
                                                "paper\n(mean, eq. 6)", "exact\n(median)", "global"])
-    ax.set_ylabel("mean arrival time H/n [s]")
+    ax.set_ylabel("mean arrival time H / total weight [s]")
     ax.set_title(f"Fig. 5 setting: 50 clients, 4 robots, {n['fig5']} instances (red: mean)")
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -401,7 +401,7 @@ def scenario_tables(r, runs, note):
             axes2[k].set_xticks(np.arange(len(speeds)), [f"robot {x['id']}\n{x['speed']:g} m/s" for x in robots])
         axes[k].set_title(f"{name}: true H over time (mean arrival time)")
         axes[k].set_xlabel("t [s]")
-        axes[k].set_ylabel("H/n [s]")
+        axes[k].set_ylabel("H / total weight [s]")
         axes[k].grid(alpha=0.3)
         axes[k].legend()
         axes2[k].set_title(f"{name}: clients per robot against speed")
@@ -706,8 +706,10 @@ min(pi, 2 (0.7 - v)/0.23) rad/s, unicycle pi rad/s; 100 Hz loop; p 0.75, q 2, k 
 Ideal unicycle: arrived = within 0.02 m on a loop tick; path/bound over the runs that pass
 within 1 mm (a target just inside the turning circle can be passed within 1 mm on a path
 shorter than the exact-hit bound). Plant: the whole robot from rest, one final waypoint over
-CAN; arrived = the node reports HOLD; path/bound = (true path to HOLD + the distance left
-then) / bound. The bound assumes the cruise speed all along, but the Kobuki base accelerates
+CAN, the robot loop driving the Kobuki as kobuki_core does (base commands at most 50 Hz,
+acceleration limiter 0.5 m/s^2 and 3.5 rad/s^2 speeding up, 0.6 and 4.2 braking;
+firmware/robot/tsc_robot.h); arrived = the node reports HOLD; path/bound = (true path to HOLD
++ the distance left then) / bound. The bound assumes the cruise speed all along, but the Kobuki base accelerates
 from rest at 0.3 m/s^2 and turns tighter than r_min while slow, so on the plant a ratio can be
 well below 1 (short targets at the higher speeds). "at rest": where the base comes to a standstill
 after HOLD (it coasts when HOLD comes while it still moves).

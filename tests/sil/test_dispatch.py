@@ -29,6 +29,8 @@ PLAN = BUILD / "host" / "tsc-plan"
 SCEN = ROOT / "tests" / "demo" / "scenarios"
 OUT = Path(os.environ.get("TSC_DISPATCH_OUT", ROOT / "out" / "test-dispatch"))
 CHANNEL = os.environ.get("TSC_CAN", "vcan0")
+# The throwaway fleet key of the vcan tests (make: build/test-fleet.key, git-ignored).
+KEY = Path(os.environ.get("TSC_KEY_FILE", ROOT / "build" / "test-fleet.key"))
 SPEEDUP = 4.0  # with 25 Hz loops: about 100 wake-ups/s per robot, what the QEMU guest keeps up with
 LOOP_HZ = 25
 # Simulated seconds. The guest pauses now and then when the machine is busy (other builds share
@@ -36,9 +38,9 @@ LOOP_HZ = 25
 # watchdog or losing a robot. A false loss would only cost a re-plan, which the tests tolerate.
 WATCHDOG_S = 2.0
 LOST_S = 3.0
-STATUS_PERIOD_S = 0.2
+TRAJ_PERIOD_S = 0.1  # the robots' trajectory files, simulated s
 CLEARANCE_M = 0.025  # half the default 0.05 m margin: the least gap between two footprints
-COMMON = ["--speedup", str(SPEEDUP), "--loop-hz", str(LOOP_HZ), "--profile", "unicycle",
+COMMON = ["--key-file", str(KEY), "--speedup", str(SPEEDUP), "--loop-hz", str(LOOP_HZ), "--profile", "unicycle",
           "--watchdog-ms", str(int(WATCHDOG_S * 1000)), "--lost-timeout", str(LOST_S), "--progress", "0"]
 SUMMARY_KEYS = {"scenario", "mode", "method", "speedup", "clients", "assignment", "robots", "H",
                 "deployment_time_s", "events"}
@@ -72,10 +74,10 @@ class Fleet:
         self.procs = {}
         for r in self.robots:
             self.procs[r["id"]] = subprocess.Popen(
-                [str(ROBOT), "--can", CHANNEL, "--node", str(r["id"]),
+                [str(ROBOT), "--can", CHANNEL, "--node", str(r["id"]), "--key-file", str(KEY),
                  "--pose", "%g,%g,%g" % (r["x"], r["y"], r["theta"]), "--speed", str(r["speed"]),
                  "--profile", "unicycle", "--omega-max", "3.14159", "--speedup", str(SPEEDUP),
-                 "--loop-hz", str(LOOP_HZ), "--traj", str(self.dir / f"robot{r['id']}.csv"), "--traj-period", "0.1"],
+                 "--loop-hz", str(LOOP_HZ), "--traj", str(self.dir / f"robot{r['id']}.csv"), "--traj-period", str(TRAJ_PERIOD_S)],
                 stderr=subprocess.PIPE, text=True)
         self.exits = {}
 
@@ -96,8 +98,8 @@ class Fleet:
 
     def traj(self, node):
         with open(self.dir / f"robot{node}.csv") as f:
-            return [dict(t=float(r["t"]), x=float(r["x"]), y=float(r["y"]), state=r["state"])
-                    for r in csv.DictReader(f)]
+            return [dict(t=float(r["t"]), x=float(r["x"]), y=float(r["y"]), state=r["state"],
+                         wall_s=float(r["wall_s"])) for r in csv.DictReader(f)]
 
     def true_tracks(self, nodes=None):
         """The true poses of `nodes` (default all), from the robots' files on their wall_s clock."""
@@ -194,6 +196,20 @@ def read_bus_log(path):
             continue
         frames.append((float(stamp.strip("()")), name, node, values))
     return frames, refused
+
+
+def all_reported(path, state, nodes):
+    """Whether a candump -L file being written holds a TSC_STATUS in `state` from every node."""
+    seen = set()
+    for line in Path(path).read_text().splitlines()[:-1]:  # the last line may be partial
+        fid, _, data = line.split()[-1].partition("#")
+        try:
+            name, node, values = proto.decode(int(fid, 16), bytes.fromhex(data), len(fid) > 3)
+        except (proto.ProtoError, ValueError):
+            continue
+        if name == "TSC_STATUS" and values["State"] == state:
+            seen.add(node)
+    return seen >= set(nodes)
 
 
 # ---- the Fig. 4 scenario, direct mode ------------------------------------------------------
@@ -331,9 +347,15 @@ def test_killed_dispatcher_every_robot_stops_then_a_new_one_takes_over():
         first = Dispatch(args)
         assert first.wait_line("] plan ", 30), first.stderr()
         time.sleep(1.0 / SPEEDUP)
+        killed_s = time.monotonic()  # the robots' wall_s clock
         first.p.kill()
         first.wait(10)
         time.sleep(6.0 / SPEEDUP)  # 6 s of simulated time without a host
+        # candump may lag on a loaded guest (it drops what it has not read when stopped):
+        # stop it only once it has written every robot's SAFE_STOP, 30 s at most
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and not all_reported(dump_path, 5, (1, 2, 3, 4)):
+            time.sleep(0.25)
         dump.send_signal(signal.SIGINT)
         dump.wait(5)
         second = Dispatch(args + ["--until-deployed", "--timeout", "120"], tag / "second")
@@ -351,8 +373,13 @@ def test_killed_dispatcher_every_robot_stops_then_a_new_one_takes_over():
         moving += any(st == 2 for t, st in states if t < last_beat)  # TRACKING
         stopped = [t for t, st in states if st == 5 and t > last_beat]  # SAFE_STOP
         assert stopped, f"robot {node} never reported SAFE_STOP"
-        # within its watchdog timeout, seen through its next status report (wall time = sim / S)
-        assert stopped[0] - last_beat <= (WATCHDOG_S + STATUS_PERIOD_S) / SPEEDUP + 0.15, (node, stopped[0] - last_beat)
+        # within its watchdog timeout of the host's death, in the robot's own simulated time (on
+        # a loaded guest its clock pauses, so wall time says nothing): from the first row of its
+        # record after the kill (on the shared monotonic clock) to its first SAFE_STOP row
+        rows = fleet.traj(node)
+        t_kill = next(r["t"] for r in rows if r["wall_s"] >= killed_s)
+        t_stop = next(r["t"] for r in rows if r["state"] == "SAFE_STOP")
+        assert t_stop - t_kill <= WATCHDOG_S + TRAJ_PERIOD_S + 1.0 / LOOP_HZ + 1e-6, (node, t_stop - t_kill)
         poses = [(v["X_m"], v["Y_m"]) for t, name, nd, v in frames
                  if nd == node and name == "TSC_POSE" and t > stopped[0]]
         assert len(poses) > 10
@@ -382,18 +409,44 @@ def test_killed_dispatcher_every_robot_stops_then_a_new_one_takes_over():
 # ---- paper mode, clients changing, SIGINT -------------------------------------------------------
 
 def test_paper_mode_sends_one_waypoint_per_iteration():
+    """Paper mode iterates to where tsc-plan --method paper ends under deliberate CPU load: two
+    busy loops (`yes`, at the fleet's priority) on the guest's two CPUs for the whole run, and
+    the host stopping the whole fleet and the dispatcher for 1.5 s of wall time (6 s
+    simulated, past the 3 s lost timeout) in the middle: every clock pauses, no robot is lost,
+    the plan is the same."""
     log = OUT / "paper"
-    fleet = Fleet("fig4-small", "paper")
-    d = Dispatch(["--clients", str(SCEN / "fig4-small-clients.csv"), "--robots-file",
-                  str(SCEN / "fig4-small-robots.csv"), "--robots", "4", "--mode", "paper", "--until-deployed",
-                  "--timeout", "200"], log)
-    rc = d.wait(120)
-    fleet.stop()
+    load = [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range(2)]
+    try:
+        fleet = Fleet("fig4-small", "paper")
+        d = Dispatch(["--clients", str(SCEN / "fig4-small-clients.csv"), "--robots-file",
+                      str(SCEN / "fig4-small-robots.csv"), "--robots", "4", "--mode", "paper", "--until-deployed",
+                      "--timeout", "200"], log)
+        stalled = d.wait_line("iteration 2:", 60.0) > 0
+        if stalled:
+            procs = [d.p] + list(fleet.procs.values())
+            for p in procs:
+                p.send_signal(signal.SIGSTOP)
+            time.sleep(1.5)
+            for p in procs:
+                p.send_signal(signal.SIGCONT)
+        rc = d.wait(150)
+        fleet.stop()
+        busy = [p.poll() is None for p in load]
+    finally:
+        for p in load:
+            p.kill()
+            p.wait()
+    assert busy == [True, True], "the load did not last the run"
     assert rc == 0, d.stderr()
+    assert stalled, d.stderr()
     s = load_summary(log)
     assert s["mode"] == "paper" and s["method"] == "paper"
-    epoch = s["epoch"]  # the last plan's; an earlier one only if a pause forced a re-plan
-    iterations = [e for e in s["events"] if e["type"] == "iteration" and e["detail"].startswith(f"epoch {epoch} ")]
+    assert not [e for e in s["events"] if e["type"] == "lost"], "a stalled host lost a robot"
+    assert "simulated time paused" in d.out and float(d.out.split("time paused ")[1].split(" s")[0]) >= 1.0, d.out
+    epoch = s["epoch"]
+    assert epoch == 1, "a re-plan restarted the iteration"
+    iterations = [e for e in s["events"] if e["type"] == "iteration" and e["detail"].startswith(f"epoch {epoch} ")
+                  and "moved" in e["detail"]]
     assert iterations and "final" in iterations[-1]["detail"]
     for r in s["robots"]:
         w = [x for x in r["waypoints"] if x["epoch"] == epoch]
@@ -401,17 +454,12 @@ def test_paper_mode_sends_one_waypoint_per_iteration():
         assert [x["seq"] for x in w] == list(range(len(w)))
         assert [x["final"] for x in w] == [False] * (len(w) - 1) + [True]
         assert all(a["t"] <= b["t"] for a, b in zip(w, w[1:]))
-    # converged (the final iterate moved less than the tolerance, 0.05 m), or stalled (no
-    # better planned H for 5 iterations: the best iterate was sent as the final one)
-    last = iterations[-1]["detail"]
-    moved = float(last.split("moved ")[1].split(" m")[0])
-    assert moved < 0.05 or "no better than iteration" in last, last
-    # Iterating from measured poses (within the arrival radius of the iterates) may settle in
-    # another fixed point of the mean than tsc-plan's exact iterates: bounds, not equality.
+    # Step 3 iterates from the iterates the robots reached (within the arrival radius), so the
+    # epoch is tsc-plan's own iteration: the same final H, to within the arrival radius.
     assert_separated(fleet.true_tracks(), "true poses")
     H_paper = tsc_plan_H(SCEN / "fig4-small-clients.csv", SCEN / "fig4-small-robots.csv", "paper")
-    H_global = tsc_plan_H(SCEN / "fig4-small-clients.csv", SCEN / "fig4-small-robots.csv", "global")
-    assert 0.99 * H_global <= s["H_final_s"] <= 1.15 * H_paper, (s["H_final_s"], H_paper, H_global)
+    assert abs(s["H_final_s"] - H_paper) <= 0.01 * H_paper, (s["H_final_s"], H_paper)
+    assert abs(s["H_planned_s"] - H_paper) <= 0.01 * H_paper, (s["H_planned_s"], H_paper)
 
 
 def test_clients_change_while_running_then_sigint_stops_the_fleet():
@@ -454,7 +502,8 @@ def test_clients_change_while_running_then_sigint_stops_the_fleet():
 # ---- refusals -------------------------------------------------------------------------------------
 
 def run_dispatch(args, timeout=30):
-    return subprocess.run([str(DISPATCH)] + args, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([str(DISPATCH)] + args + ["--key-file", str(KEY)], capture_output=True, text=True,
+                          timeout=timeout)
 
 
 def test_bad_clients_file_is_refused():

@@ -6,6 +6,7 @@ every signal inside its DBC range on encode *and* decode, exact DLCs, known mult
 pages. Refusals raise ProtoError naming the message and the signal, with the same reason
 names as the C codec (proto/tsc_codec.h): ID, FORMAT, DLC, NAN, RANGE, MUX, ARG.
 """
+
 import math
 import os
 from functools import lru_cache
@@ -42,6 +43,7 @@ def message(name):
     return database().get_message_by_name(name)
 
 
+@lru_cache(maxsize=4096)  # every 11-bit id, standard or not: decoding is on every tool's hot path
 def find(frame_id, is_extended=False, is_remote=False):
     """(message, node) for a received frame id, or (None, None) if no message matches."""
     if is_extended or is_remote or frame_id > 0x7FF:

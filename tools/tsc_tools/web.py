@@ -6,7 +6,9 @@
 An aiohttp server on python-can: frames (from the bus, or a recorded log played at its own
 timing times --speed) feed tsc_tools.fleet.Fleet; every 100 ms, and at once when a robot
 changes state, the page gets a JSON snapshot over a websocket (`/ws`; the same snapshot is
-`GET /api/state`). The snapshot has the field (robots with footprint, heading, trail and
+`GET /api/state`). Snapshots are built in a worker thread, so a STOP ALL never waits for
+one, and never more than a quarter of the time: on a machine too slow for one every 100 ms
+they come less often. The snapshot has the field (robots with footprint, heading, trail and
 waypoints; clients with the robot serving them), each robot's state, speed, plan epoch and
 last-heard age, H(t) and the mean arrival time (tsc_tools.coverage, from the poses and
 speeds heard), the bus load and the event stream (nacks, losses, estops, refused frames).
@@ -16,6 +18,7 @@ STOP ALL (the page's button, or `POST /api/stop-all`) sends TSC_ESTOP Command=ST
 TargetNode=0. A bus that cannot be opened is reported on the page (and retried every 2 s),
 never a blank page; a bad --clients file ends tsc-web before it serves, naming FILE:LINE.
 """
+
 import argparse
 import asyncio
 import json
@@ -24,17 +27,18 @@ import threading
 import time
 from collections import deque
 from pathlib import Path
-from typing import List, Optional
+from typing import Any, Deque, Dict, List, Optional, Set, Tuple
 
 import can
 import can.cli
 from aiohttp import web
 
-from . import cli, coverage, log, names, proto
+from . import cli, coverage, log, names, proto, sec
 from .fleet import Fleet
 
 STATIC = Path(__file__).resolve().parent / "web"
 PUSH_PERIOD_S = 0.1
+PUSH_SHARE = 0.25  # on a machine too slow for a snapshot every 100 ms, push less often instead
 TRAIL_POINTS = 400
 TRAIL_STEP_M = 0.02  # a trail point per 2 cm moved
 LOST_AFTER_S = 1.5  # no frame from a robot for this long: an event, and shown as lost
@@ -59,22 +63,26 @@ class View:
         self.bus_error = ""
         self.bus_name = ""
         self.finished = False
-        self.trails = {}
-        self.events = deque(maxlen=EVENTS)
-        self.history = deque(maxlen=2400)
+        self.trails: Dict[int, Any] = {}
+        self.events: Deque[Any] = deque(maxlen=EVENTS)
+        self.history: Deque[Any] = deque(maxlen=2400)
         self.next_history = None
-        self.recent = deque()  # (t, bits) in the last second
-        self.lost = set()
+        self.recent: Deque[Tuple[float, int]] = deque()  # (t, bits) in the last second
+        self.lost: Set[int] = set()
         self.changed = asyncio.Event()
         self.loop = None
-        self.now_offset = None  # replay: wall - log time
+        # Replay: (log time of the last frame fed, time.monotonic() then, the next frame's log
+        # time, speed). The clock runs on from a frame at the replay's speed but never past the
+        # next frame, so a replay that falls behind (a busy machine) shows no false losses.
+        self.replay_clock: Optional[Tuple[float, float, float, float]] = None
 
     def now(self) -> float:
         """Bus time now: the wall clock live, the log's clock in a replay."""
         if self.mode == "replay":
-            if self.now_offset is None:
+            if self.replay_clock is None or self.finished:
                 return self.fleet.last_t or 0.0
-            return self.fleet.last_t if self.finished else time.time() - self.now_offset
+            t, fed, next_t, speed = self.replay_clock
+            return min(t + (time.monotonic() - fed) * speed, next_t)
         return time.time()
 
     def event(self, t, kind, text):
@@ -135,8 +143,11 @@ class View:
         speeds = [self.fleet.robots[n].speed_m_s for n in nodes]
         served, _ = coverage.assign(self.clients, poses, speeds)
         H = coverage.cost(self.clients, poses, speeds)
-        return {"H_s": H, "mean_arrival_s": coverage.mean_arrival_s(H, self.clients),
-                "served": [nodes[int(i)] for i in served]}
+        return {
+            "H_s": H,
+            "mean_arrival_s": coverage.mean_arrival_s(H, self.clients),
+            "served": [nodes[int(i)] for i in served],
+        }
 
     def check_losses(self) -> None:
         with self.lock:
@@ -155,40 +166,62 @@ class View:
             for n in self._robots_with_pose():
                 r = fleet.robots[n]
                 wp = r.current_waypoint()
-                robots.append({
-                    "node": n, "state": r.state_name or "?", "x": r.pose["X_m"], "y": r.pose["Y_m"],
-                    "theta": r.pose["Theta_rad"], "speed_m_s": r.speed_m_s, "radius_m": r.radius_m,
-                    "epoch": int(r.heartbeat["PlanEpoch"]) if r.heartbeat else None,
-                    "age_s": None if r.last_t is None else max(0.0, now - r.last_t), "lost": n in self.lost,
-                    "trail": list(self.trails.get(n, [])),
-                    "waypoints": [[w["X_m"], w["Y_m"], int(w["Final"]), e] for (e, _), w in sorted(r.waypoints.items())
-                                  if e == max(k[0] for k in r.waypoints)],
-                    "target_seq": None if wp is None else wp[1], "flags": r.flags()})
+                robots.append(
+                    {
+                        "node": n,
+                        "state": r.state_name or "?",
+                        "x": r.pose["X_m"],
+                        "y": r.pose["Y_m"],
+                        "theta": r.pose["Theta_rad"],
+                        "speed_m_s": r.speed_m_s,
+                        "radius_m": r.radius_m,
+                        "epoch": int(r.heartbeat["PlanEpoch"]) if r.heartbeat else None,
+                        "age_s": None if r.last_t is None else max(0.0, now - r.last_t),
+                        "lost": n in self.lost,
+                        "trail": list(self.trails.get(n, [])),
+                        "waypoints": [
+                            [w["X_m"], w["Y_m"], int(w["Final"]), e]
+                            for (e, _), w in sorted(r.waypoints.items())
+                            if e == max(k[0] for k in r.waypoints)
+                        ],
+                        "target_seq": None if wp is None else wp[1],
+                        "flags": r.flags(),
+                    }
+                )
             cov = self._coverage()
             span = (self.recent[-1][0] - self.recent[0][0]) if len(self.recent) > 1 else 0
             bits = sum(b for _, b in self.recent)
             host = fleet.host.heartbeat
             return {
-                "mode": self.mode, "bus": {"name": self.bus_name, "error": self.bus_error, "finished": self.finished},
-                "t": now, "frames": fleet.frames, "robots": robots,
+                "mode": self.mode,
+                "bus": {"name": self.bus_name, "error": self.bus_error, "finished": self.finished},
+                "t": now,
+                "frames": fleet.frames,
+                "robots": robots,
                 "clients": [[x, y, w, cov["served"][i] if cov else None] for i, (x, y, w) in enumerate(self.clients)],
                 "coverage": None if cov is None else {"H_s": cov["H_s"], "mean_arrival_s": cov["mean_arrival_s"]},
                 "history": list(self.history)[-600:],
-                "load": {"frames_s": len(self.recent) / max(span, 1.0) if span else 0.0,
-                         "percent": 100.0 * bits / BITRATE / max(span, 1.0) if span else 0.0},
-                "host": None if host is None else {
+                "load": {
+                    "frames_s": len(self.recent) / max(span, 1.0) if span else 0.0,
+                    "percent": 100.0 * bits / BITRATE / max(span, 1.0) if span else 0.0,
+                },
+                "host": None
+                if host is None
+                else {
                     "state": names.choice_name("TSC_HOST_HEARTBEAT", "HostState", host["HostState"]),
-                    "epoch": int(host["PlanEpoch"])},
+                    "epoch": int(host["PlanEpoch"]),
+                },
                 "events": list(self.events)[-60:],
             }
 
 
 class Server:
-    def __init__(self, view: View, bus_ns=None, replay=None, speed=1.0):
+    def __init__(self, view: View, bus_ns=None, replay=None, speed=1.0, keys=None):
         self.view, self.bus_ns, self.replay, self.speed = view, bus_ns, replay, speed
-        self.bus = None
-        self.notifier = None
-        self.sockets = set()
+        self.keys = keys  # sec.Keys: only open and verified frames are shown
+        self.bus: Optional[can.BusABC] = None
+        self.notifier: Optional[can.Notifier] = None
+        self.sockets: Set[Any] = set()
         self.stop = threading.Event()
         self.retry_at = time.monotonic() + 2.0
 
@@ -201,9 +234,12 @@ class Server:
             with self.view.lock:
                 self.view.bus_error = f"cannot open the bus ({_bus_text(self.bus_ns)}): {cause}"
             return False
+        if self.keys is not None:
+            bus = sec.passive_bus(bus, self.keys)  # shows open and verified frames only
         self.bus = bus
+        known = bus.channel_info not in ("", "unknown")  # slcan, for one, leaves it "unknown"
         with self.view.lock:
-            self.view.bus_error, self.view.bus_name = "", bus.channel_info
+            self.view.bus_error, self.view.bus_name = "", bus.channel_info if known else _bus_text(self.bus_ns)
         self.notifier = can.Notifier(bus, [self.view.feed], timeout=0.2)
         return True
 
@@ -211,6 +247,8 @@ class Server:
         """Replay thread: every frame at start + (t - t0) / speed."""
         try:
             frames = list(log.read(self.replay))
+            if self.keys is not None:
+                frames = list(sec.Verifier(self.keys).verified(frames))
         except log.LogError as err:
             with self.view.lock:
                 self.view.bus_error = str(err)
@@ -220,14 +258,13 @@ class Server:
                 self.view.bus_error = f"{self.replay}: no frames"
             return
         t0, start = frames[0].timestamp, time.monotonic()
-        with self.view.lock:
-            self.view.now_offset = time.time() - t0
-        for msg in frames:
+        for k, msg in enumerate(frames):
             wait = start + (msg.timestamp - t0) / self.speed - time.monotonic()
             if wait > 0 and self.stop.wait(wait):
                 return
-            with self.view.lock:  # the log clock, scaled: now() follows the replay
-                self.view.now_offset = time.time() - (t0 + (time.monotonic() - start) * self.speed)
+            next_t = frames[k + 1].timestamp if k + 1 < len(frames) else msg.timestamp
+            with self.view.lock:
+                self.view.replay_clock = (msg.timestamp, time.monotonic(), next_t, self.speed)
             self.view.feed(msg)
         with self.view.lock:
             self.view.finished = True
@@ -275,9 +312,10 @@ class Server:
     async def pusher(self):
         view = self.view
         last_check = 0.0
+        gap_s = 0.0  # least time between two pushes: PUSH_SHARE of it goes into building one
         while True:
             try:
-                await asyncio.wait_for(view.changed.wait(), PUSH_PERIOD_S)
+                await asyncio.wait_for(view.changed.wait(), max(PUSH_PERIOD_S, gap_s))
             except asyncio.TimeoutError:
                 pass
             view.changed.clear()
@@ -288,9 +326,15 @@ class Server:
                     self.retry_at = time.monotonic() + 2.0
                     self.open_bus()
             if self.sockets:
-                text = json.dumps(view.snapshot())
-                await asyncio.gather(*(s.send_str(text) for s in list(self.sockets) if not s.closed),
-                                     return_exceptions=True)
+                # Built in a worker thread: a STOP ALL arriving meanwhile is handled at once
+                # rather than after the snapshot (which takes a while on a slow machine).
+                t = time.monotonic()
+                text = await asyncio.to_thread(lambda: json.dumps(view.snapshot()))
+                gap_s = (time.monotonic() - t) / PUSH_SHARE
+                await asyncio.gather(
+                    *(s.send_str(text) for s in list(self.sockets) if not s.closed), return_exceptions=True
+                )
+                await asyncio.sleep(max(0.0, t + gap_s - time.monotonic()))
 
     async def on_startup(self, app):
         self.view.loop = asyncio.get_running_loop()
@@ -333,7 +377,9 @@ def main(argv=None) -> int:
     parser.add_argument("--port", type=int, default=8080, help="port to serve on (default 8080)")
     parser.add_argument("--replay", metavar="LOG", help="play a recorded run into the page instead of a bus")
     parser.add_argument("--speed", type=cli.positive, default=1.0, metavar="N", help="replay N times faster")
+    sec.add_key_arg(parser)
     ns = parser.parse_args(argv)
+    keys = sec.keys_from_args(ns)
     try:
         clients = coverage.read_clients(ns.clients) if ns.clients else None
     except coverage.ClientsError as err:
@@ -341,9 +387,12 @@ def main(argv=None) -> int:
     if ns.replay and not Path(ns.replay).exists():
         cli.die(f"--replay: {ns.replay}: no such file", 2)
     view = View(clients, "replay" if ns.replay else "live")
-    server = Server(view, bus_ns=ns, replay=ns.replay, speed=ns.speed)
-    print(f"tsc-web: http://{ns.host}:{ns.port}/ ({'replay of ' + ns.replay if ns.replay else _bus_text(ns)})",
-          file=sys.stderr, flush=True)
+    server = Server(view, bus_ns=ns, replay=ns.replay, speed=ns.speed, keys=keys)
+    print(
+        f"tsc-web: http://{ns.host}:{ns.port}/ ({'replay of ' + ns.replay if ns.replay else _bus_text(ns)})",
+        file=sys.stderr,
+        flush=True,
+    )
     try:
         web.run_app(server.app(), host=ns.host, port=ns.port, print=None, handle_signals=True)
     except OSError as err:

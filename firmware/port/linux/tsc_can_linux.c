@@ -21,23 +21,29 @@
 #ifndef SCM_TIMESTAMP
 #define SCM_TIMESTAMP SO_TIMESTAMP /* same value; glibc hides the alias without _DEFAULT_SOURCE */
 #endif
+#ifndef SO_RXQ_OVFL
+#define SO_RXQ_OVFL 40 /* Linux >= 2.6.33: asm-generic/socket.h */
+#endif
 #ifndef MSG_CONFIRM
 #define MSG_CONFIRM 0x800 /* Linux: set on frames this socket sent itself */
 #endif
 
-static void add_filter(struct can_filter *f, size_t *n, uint32_t id)
+static void add_filter_mask(struct can_filter *f, size_t *n, uint32_t id, uint32_t id_mask)
 {
     f[*n].can_id = id;
-    f[*n].can_mask = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG; /* exact id, data frames only */
+    f[*n].can_mask = id_mask | CAN_EFF_FLAG | CAN_RTR_FLAG; /* data frames only */
     (*n)++;
+}
+
+static void add_filter(struct can_filter *f, size_t *n, uint32_t id)
+{
+    add_filter_mask(f, n, id, CAN_SFF_MASK); /* exact id */
 }
 
 /* One message from every node: ids base..base+127 (bits 10..7 name the message). */
 static void add_range(struct can_filter *f, size_t *n, uint32_t base)
 {
-    f[*n].can_id = base;
-    f[*n].can_mask = 0x780u | CAN_EFF_FLAG | CAN_RTR_FLAG;
-    (*n)++;
+    add_filter_mask(f, n, base, CAN_SFF_MASK & ~(uint32_t)TSC_CAN_NODE_MASK);
 }
 
 int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
@@ -72,10 +78,14 @@ int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
         add_filter(filters, &n, TSC_CONFIG_ID + node_id);
         add_filter(filters, &n, TSC_CONFIG_ID + TSC_NODE_BROADCAST);
         /* the peers' telemetry, for the safety filter's neighbour table (and a robot with
-         * our id among the heartbeats) */
+         * our id among the heartbeats), and every node's authenticators, challenges and sync
+         * answers (tsc_sec.h) */
         add_range(filters, &n, TSC_ROBOT_HEARTBEAT_ID);
         add_range(filters, &n, TSC_POSE_ID);
         add_range(filters, &n, TSC_STATUS_ID);
+        add_range(filters, &n, TSC_AUTH_ID);
+        add_range(filters, &n, TSC_AUTH_CHALLENGE_ID);
+        add_range(filters, &n, TSC_AUTH_SYNC_ID);
         if (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters, (socklen_t)(n * sizeof filters[0])) < 0) {
             snprintf(err, err_len, "CAN interface '%s': filters: %s", ifname, strerror(errno));
             close(fd);
@@ -86,6 +96,11 @@ int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
                               CAN_ERR_BUSERROR;
     (void)setsockopt(fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &err_mask, sizeof err_mask);
     int one = 1;
+    if (setsockopt(fd, SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one) < 0) {
+        snprintf(err, err_len, "CAN interface '%s': SO_RXQ_OVFL: %s", ifname, strerror(errno));
+        close(fd);
+        return -1;
+    }
     if (filter == TSC_CAN_LINUX_MONITOR &&
         (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_RECV_OWN_MSGS, &one, sizeof one) < 0 ||
          setsockopt(fd, SOL_SOCKET, SO_TIMESTAMP, &one, sizeof one) < 0)) {
@@ -157,17 +172,23 @@ static double realtime_s(void)
     return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
 }
 
-/* The kernel's receive stamp (SO_TIMESTAMP), or -1 if the message carries none. */
-static double stamp_s(struct msghdr *msg)
+/* The kernel's receive stamp (SO_TIMESTAMP), or -1 if the message carries none; the socket's
+ * drop count (SO_RXQ_OVFL, cumulative) into c->rx_dropped. */
+static double read_cmsgs(tsc_can_linux_t *c, struct msghdr *msg)
 {
+    double t = -1.0;
     for (struct cmsghdr *cm = CMSG_FIRSTHDR(msg); cm != NULL; cm = CMSG_NXTHDR(msg, cm)) {
         if (cm->cmsg_level == SOL_SOCKET && cm->cmsg_type == SCM_TIMESTAMP) {
             struct timeval tv;
             memcpy(&tv, CMSG_DATA(cm), sizeof tv);
-            return (double)tv.tv_sec + (double)tv.tv_usec * 1e-6;
+            t = (double)tv.tv_sec + (double)tv.tv_usec * 1e-6;
+        } else if (cm->cmsg_level == SOL_SOCKET && cm->cmsg_type == SO_RXQ_OVFL) {
+            uint32_t dropped;
+            memcpy(&dropped, CMSG_DATA(cm), sizeof dropped);
+            c->rx_dropped = dropped;
         }
     }
-    return -1.0;
+    return t;
 }
 
 int tsc_can_linux_recv_meta(tsc_can_linux_t *c, tsc_can_frame_t *f, tsc_can_linux_meta_t *meta)
@@ -177,7 +198,7 @@ int tsc_can_linux_recv_meta(tsc_can_linux_t *c, tsc_can_frame_t *f, tsc_can_linu
         struct can_frame cf;
         struct iovec iov = {&cf, sizeof cf};
         union {
-            char buf[CMSG_SPACE(sizeof(struct timeval))];
+            char buf[CMSG_SPACE(sizeof(struct timeval)) + CMSG_SPACE(sizeof(uint32_t))];
             struct cmsghdr align;
         } ctl;
         struct msghdr msg;
@@ -190,6 +211,7 @@ int tsc_can_linux_recv_meta(tsc_can_linux_t *c, tsc_can_frame_t *f, tsc_can_linu
         if (n < 0) {
             return (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) ? 0 : TSC_PORT_EIO;
         }
+        const double t = read_cmsgs(c, &msg);
         if ((size_t)n != sizeof cf) {
             continue;
         }
@@ -204,7 +226,6 @@ int tsc_can_linux_recv_meta(tsc_can_linux_t *c, tsc_can_frame_t *f, tsc_can_linu
         f->dlc = cf.len > TSC_CAN_MAX_DLC ? TSC_CAN_MAX_DLC : cf.len;
         memcpy(f->data, cf.data, TSC_CAN_MAX_DLC);
         if (meta != NULL) {
-            double t = stamp_s(&msg);
             meta->wall_s = t >= 0.0 ? t : realtime_s();
             meta->own = (msg.msg_flags & MSG_CONFIRM) != 0;
         }
@@ -245,6 +266,7 @@ void tsc_can_linux_health(void *ctx, tsc_health_t *h)
     h->can_rx_errors = c->rx_errors;
     h->can_state = c->state;
     h->bus_off_count = c->bus_off_count;
+    h->can_rx_overruns = c->rx_dropped;
 }
 
 int tsc_can_linux_wait(tsc_can_linux_t *c, int timeout_ms)

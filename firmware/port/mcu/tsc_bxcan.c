@@ -21,7 +21,7 @@
 #define MAILBOXES 3u
 #define FILTER_IDS 7u
 #define FILTER_BANKS 2u      /* identifier list: four 16-bit ids per bank */
-#define RANGE_BANKS 2u       /* mask mode: two 16-bit id/mask pairs per bank, after the list */
+#define RANGE_BANKS 3u       /* mask mode: two 16-bit id/mask pairs per bank, after the list */
 /* One message from every node: every message id is a multiple of 128 plus the node id, so
  * id bits 10..7 name the message; RTR and IDE must be 0 (standard data frames). */
 #define RANGE_MASK16 (TSC_F4_CAN_FILTER16_STD(0x780u) | 0x18u)
@@ -69,11 +69,12 @@ static void filter_ids(uint8_t node_id, uint32_t *ids)
     ids[6] = TSC_ROBOT_HEARTBEAT_ID + node_id;  /* another robot with this id: see the MCU main */
 }
 
-/* The peers' telemetry the safety filter needs (core/tsc_peers.h), from every node. */
-static const uint32_t peer_ranges[RANGE_BANKS * 2u] = {TSC_POSE_ID, TSC_STATUS_ID, TSC_ROBOT_HEARTBEAT_ID,
-                                                       TSC_ROBOT_HEARTBEAT_ID};
-typedef char tsc_bxcan_ranges_are_messages[((TSC_POSE_ID | TSC_STATUS_ID | TSC_ROBOT_HEARTBEAT_ID) & 0x7Fu) == 0u
-                                           ? 1 : -1];
+/* From every node: the peers' telemetry the safety filter needs (core/tsc_peers.h), and the
+ * authenticators, challenges and sync answers (tsc_sec.h). */
+static const uint32_t ranges[RANGE_BANKS * 2u] = {TSC_POSE_ID, TSC_STATUS_ID,         TSC_ROBOT_HEARTBEAT_ID,
+                                                  TSC_AUTH_ID, TSC_AUTH_CHALLENGE_ID, TSC_AUTH_SYNC_ID};
+typedef char tsc_bxcan_ranges_are_messages[((TSC_POSE_ID | TSC_STATUS_ID | TSC_ROBOT_HEARTBEAT_ID | TSC_AUTH_ID |
+                                             TSC_AUTH_CHALLENGE_ID | TSC_AUTH_SYNC_ID) & 0x7Fu) == 0u ? 1 : -1];
 
 static void filters_init(uint8_t node_id)
 {
@@ -96,8 +97,8 @@ static void filters_init(uint8_t node_id)
         can->FB[b].FR2 = TSC_F4_CAN_FILTER16_STD(id[2]) | (TSC_F4_CAN_FILTER16_STD(id[3]) << 16);
     }
     for (uint32_t b = 0u; b < RANGE_BANKS; b++) {
-        can->FB[FILTER_BANKS + b].FR1 = TSC_F4_CAN_FILTER16_STD(peer_ranges[2u * b]) | (RANGE_MASK16 << 16);
-        can->FB[FILTER_BANKS + b].FR2 = TSC_F4_CAN_FILTER16_STD(peer_ranges[2u * b + 1u]) | (RANGE_MASK16 << 16);
+        can->FB[FILTER_BANKS + b].FR1 = TSC_F4_CAN_FILTER16_STD(ranges[2u * b]) | (RANGE_MASK16 << 16);
+        can->FB[FILTER_BANKS + b].FR2 = TSC_F4_CAN_FILTER16_STD(ranges[2u * b + 1u]) | (RANGE_MASK16 << 16);
     }
     can->FA1R |= banks;
     can->FMR &= ~TSC_F4_CAN_FMR_FINIT;
@@ -275,4 +276,5 @@ void tsc_bxcan_health(void *ctx, tsc_health_t *h)
                    : (esr & TSC_F4_CAN_ESR_EWGF) ? TSC_WIRE_CAN_STATE_ERROR_WARNING
                                                  : TSC_WIRE_CAN_STATE_ERROR_ACTIVE;
     h->bus_off_count = c->bus_off_count;
+    h->can_rx_overruns = c->rx_overruns + c->rx_dropped;
 }

@@ -18,6 +18,7 @@
 #include "core/tsc_safety.h"
 #include "robot/tsc_robot.h"
 #include "sil/tsc_plant.h"
+#include "tsc_keyfile.h"
 #include "tsc_proto.h"
 
 #define PROG "tsc-robot-sil"
@@ -44,6 +45,8 @@ typedef struct {
     double gyro_noise;
     double radius_m;
     int quiet;
+    const char *key_file;
+    int insecure;
 } options_t;
 
 static volatile sig_atomic_t stop_requested;
@@ -65,9 +68,10 @@ static void usage(FILE *out)
             "  --radius-m R         footprint radius in m, 0.05..2.5, that the peers and the\n"
             "                       dispatcher keep clear of (TSC_STATUS.Radius_m; default 0.177,\n"
             "                       a Kobuki)\n"
-            "  --profile P          kobuki | unicycle (default kobuki)\n"
+            "  --profile P          kobuki | unicycle (default kobuki; unicycle: simulated bases only)\n"
             "  --omega-max W        unicycle turn-rate limit in rad/s (default pi)\n"
-            "  --loop-hz N          control loop rate, 10..1000 (default 100)\n"
+            "  --loop-hz N          control loop rate, 10..1000 (default 100); a Kobuki gets at most\n"
+            "                       50 base commands a second whatever the loop rate\n"
             "  --speedup S          simulated time runs S times faster than wall time (default 1;\n"
             "                       every timeout is in simulated time)\n"
             "  --traj FILE          write t,x,y,theta,state,alpha,rho,omega,wall_s (true pose;\n"
@@ -79,6 +83,9 @@ static void usage(FILE *out)
             "  --duration S         stop after S seconds of simulated time (default: run until\n"
             "                       SIGINT or SIGTERM)\n"
             "  --seed N --noise F --slip F --gyro-noise RAD   plant disturbances (default none)\n"
+            "  --key-file FILE      the fleet key (64 hex digits): commands are authenticated\n"
+            "  --insecure           run without a key: obey unauthenticated commands (announced\n"
+            "                       on the bus); one of --key-file and --insecure is required\n"
             "  --quiet              no start-up line on stderr\n");
 }
 
@@ -126,11 +133,12 @@ static int parse_options(int argc, char **argv, options_t *o)
         {"seed", required_argument, NULL, 'S'},      {"noise", required_argument, NULL, 'N'},
         {"slip", required_argument, NULL, 'L'},      {"gyro-noise", required_argument, NULL, 'G'},
         {"quiet", no_argument, NULL, 'q'},           {"help", no_argument, NULL, 'h'},
+        {"key-file", required_argument, NULL, 'K'},  {"insecure", no_argument, NULL, 'I'},
         {"radius-m", required_argument, NULL, 'r'},
         {NULL, 0, NULL, 0}};
     memset(o, 0, sizeof *o);
     o->speed = 0.2;
-    o->radius_m = TSC_SAFETY_DEFAULT_RADIUS_M;
+    o->radius_m = (double)TSC_SAFETY_DEFAULT_RADIUS_M;
     o->profile = TSC_PROFILE_KOBUKI;
     o->omega_max = 3.14159265358979;
     o->loop_hz = 100u;
@@ -149,7 +157,8 @@ static int parse_options(int argc, char **argv, options_t *o)
         case 'p': if (parse_pose(optarg, o)) return 2; break;
         case 'v': if (tsc_cli_option_number(PROG, "--speed", optarg, 0.001, 2.0, NULL, &o->speed)) return 2; break;
         case 'r':
-            if (tsc_cli_option_number(PROG, "--radius-m", optarg, TSC_SAFETY_RADIUS_MIN_M, TSC_SAFETY_RADIUS_MAX_M, NULL, &o->radius_m)) {
+            if (tsc_cli_option_number(PROG, "--radius-m", optarg, (double)TSC_SAFETY_RADIUS_MIN_M,
+                                      (double)TSC_SAFETY_RADIUS_MAX_M, NULL, &o->radius_m)) {
                 return 2;
             }
             break;
@@ -187,6 +196,8 @@ static int parse_options(int argc, char **argv, options_t *o)
         case 'L': if (tsc_cli_option_number(PROG, "--slip", optarg, 0.0, 0.5, NULL, &o->slip)) return 2; break;
         case 'G': if (tsc_cli_option_number(PROG, "--gyro-noise", optarg, 0.0, 1.0, NULL, &o->gyro_noise)) return 2; break;
         case 'q': o->quiet = 1; break;
+        case 'K': o->key_file = optarg; break;
+        case 'I': o->insecure = 1; break;
         case 'h': usage(stdout); exit(0);
         default:
             if (optopt != 0) {
@@ -204,8 +215,18 @@ static int parse_options(int argc, char **argv, options_t *o)
     if (o->node_id == 0u) {
         return fail("%s", "--node N is required (see --help)");
     }
+    if (o->key_file == NULL && !o->insecure) {
+        return fail("%s", "no fleet key: give --key-file FILE, or --insecure to obey unauthenticated commands");
+    }
+    if (o->key_file != NULL && o->insecure) {
+        return fail("%s", "--key-file and --insecure exclude each other");
+    }
     if (o->base == BASE_SERIAL && o->speedup != 1.0) {
         return fail("--speedup must be 1 with a real base on %s", o->serial_path);
+    }
+    if (o->base == BASE_SERIAL && o->profile == TSC_PROFILE_UNICYCLE) {
+        return fail("--profile unicycle is the ideal simulated base (2 m/s, any turn rate): a real Kobuki on %s "
+                    "does about 0.7 m/s and pi rad/s; use --profile kobuki", o->serial_path);
     }
     return 0;
 }
@@ -224,14 +245,64 @@ static int pipe_write(void *ctx, const uint8_t *buf, size_t n)
     return (int)n;
 }
 
+/* A tty: its fd and the driver's error counts when it was opened (they count since boot). */
+typedef struct {
+    int fd;
+    tsc_serial_counts_t at_open;
+} serial_link_t;
+
 static int serial_read(void *ctx, uint8_t *buf, size_t cap)
 {
-    return (int)tsc_serial_read(*(const int *)ctx, buf, cap);
+    return (int)tsc_serial_read(((const serial_link_t *)ctx)->fd, buf, cap);
 }
 
 static int serial_write(void *ctx, const uint8_t *buf, size_t n)
 {
-    return (int)tsc_serial_write(*(const int *)ctx, buf, n);
+    return (int)tsc_serial_write(((const serial_link_t *)ctx)->fd, buf, n);
+}
+
+/* The tty's overruns and line errors since it was opened (0 where it keeps none: a pty). */
+static void serial_health(void *ctx, tsc_health_t *h)
+{
+    const serial_link_t *link = ctx;
+    tsc_serial_counts_t now;
+    if (tsc_serial_counts(link->fd, &now) == 0) {
+        h->base_rx_overruns = now.overruns - link->at_open.overruns;
+        h->base_rx_errors = now.errors - link->at_open.errors;
+    }
+}
+
+/* The base's identity as the robot loop learnt it, once, when it changes. */
+static void report_base(const tsc_robot_t *r, uint8_t *reported)
+{
+    const tsc_robot_base_id_t *id = &r->base_id;
+    if (id->info == *reported) {
+        return;
+    }
+    *reported = id->info;
+    if (id->info == TSC_WIRE_BASE_INFO_IDENTIFIED) {
+        uint32_t hw = id->hardware_version, fw = id->firmware_version;
+        fprintf(stderr, PROG ": base: hardware %u.%u.%u, firmware %u.%u.%u, unique id %08X-%08X-%08X",
+                TSC_KOBUKI_VERSION_MAJOR(hw), TSC_KOBUKI_VERSION_MINOR(hw), TSC_KOBUKI_VERSION_PATCH(hw),
+                TSC_KOBUKI_VERSION_MAJOR(fw), TSC_KOBUKI_VERSION_MINOR(fw), TSC_KOBUKI_VERSION_PATCH(fw),
+                (unsigned)id->unique_id[0], (unsigned)id->unique_id[1], (unsigned)id->unique_id[2]);
+        if (id->have_controller) {
+            fprintf(stderr, ", wheel controller %s P %.3f I %.3f D %.3f", id->controller.type == 0u ? "factory" : "user",
+                    (double)id->controller.p_gain / 1000.0, (double)id->controller.i_gain / 1000.0,
+                    (double)id->controller.d_gain / 1000.0);
+        }
+        fprintf(stderr, "\n");
+        if (TSC_KOBUKI_VERSION_MAJOR(fw) != 1u) { /* kobuki_core refuses any firmware major but 1 */
+            fprintf(stderr, PROG ": base: firmware major %u is not the protocol this driver speaks (1.x)\n",
+                    TSC_KOBUKI_VERSION_MAJOR(fw));
+        }
+    } else if (id->info == TSC_WIRE_BASE_INFO_SILENT) {
+        fprintf(stderr, PROG ": base: no answer to the version request within %.0f s (%s); running on, asking "
+                        "again every %.0f s\n", TSC_ROBOT_IDENTIFY_TIMEOUT_US * 1e-6,
+                r->parser.stats.packets_ok == 0u ? "no feedback at all: is the base on and the cable in?"
+                                                 : "it streams feedback but does not answer",
+                TSC_ROBOT_IDENTIFY_RETRY_US * 1e-6);
+    }
 }
 
 /* pty mode: shuttle bytes between the plant and the pty master. */
@@ -333,6 +404,7 @@ static int plant_setup(const options_t *o, tsc_plant_t *plant)
         pc.omega_max_rad_s = o->omega_max;
     }
     pc.seed = o->seed;
+    pc.unique_id[2] = o->node_id; /* each simulated base its own id */
     pc.wheel_noise_frac = o->noise;
     pc.slip_max = o->slip;
     pc.gyro_noise_rad = o->gyro_noise;
@@ -354,6 +426,16 @@ int main(int argc, char **argv)
     static tsc_robot_t robot;
     tsc_node_config_t cfg;
     node_config(&o, &cfg);
+    static tsc_sec_keys_t keys;
+    char kerr[512];
+    if (o.key_file != NULL) {
+        if (tsc_keyfile_load(o.key_file, (uint8_t)o.node_id, &keys, kerr, sizeof kerr) != TSC_KEYFILE_OK ||
+            tsc_keyfile_random(cfg.sec_seed, sizeof cfg.sec_seed, kerr, sizeof kerr) != TSC_KEYFILE_OK) {
+            fprintf(stderr, PROG ": --key-file: %s\n", kerr);
+            return 2;
+        }
+        cfg.keys = &keys;
+    }
     uint8_t reason = tsc_robot_init(&robot, &cfg);
     if (reason != TSC_WIRE_RESULT_OK) {
         fprintf(stderr, PROG ": configuration refused: %s (check --speed, --profile, --omega-max, --loop-hz)\n",
@@ -367,7 +449,7 @@ int main(int argc, char **argv)
         return 2;
     }
     char err[256];
-    static int serial_fd = -1;
+    static serial_link_t serial = {-1, {0u, 0u}};
     tsc_serial_pty_t pty;
     int pty_master = -1;
     tsc_port_t port = {.can_recv = tsc_can_linux_recv, .can_send = tsc_can_linux_send,
@@ -386,14 +468,22 @@ int main(int argc, char **argv)
             pty_master = pty.master_fd;
             path = pty.slave_path;
         }
-        serial_fd = tsc_serial_open(path, err, sizeof err);
-        if (serial_fd < 0) {
+        serial.fd = tsc_serial_open(path, err, sizeof err);
+        if (serial.fd < 0) {
             fprintf(stderr, PROG ": %s\n", err);
             return 1;
         }
-        port.base_ctx = &serial_fd;
+        (void)tsc_serial_counts(serial.fd, &serial.at_open);
+        port.base_ctx = &serial;
         port.base_read = serial_read;
         port.base_write = serial_write;
+        port.base_health = serial_health;
+    }
+    if (o.base == BASE_SERIAL) { /* a real Kobuki: rate, limiter, whatever the profile */
+        tsc_robot_base_config_t bc;
+        tsc_robot_base_config_default(&bc);
+        bc.real_base = true;
+        (void)tsc_robot_set_base(&robot, &bc);
     }
 
     tsc_can_linux_t can;
@@ -423,17 +513,22 @@ int main(int argc, char **argv)
         fprintf(traj, "t,x,y,theta,state,alpha,rho,omega,wall_s\n");
     }
     if (!o.quiet) {
-        fprintf(stderr, PROG ": node %u on %s, %s at %.3f m/s, %u Hz, speed-up %g, base %s\n", o.node_id, o.can,
+        fprintf(stderr, PROG ": node %u on %s, %s at %.3f m/s, %u Hz, speed-up %g, base %s, %s\n", o.node_id, o.can,
                 o.profile == TSC_PROFILE_KOBUKI ? "kobuki" : "unicycle", o.speed, o.loop_hz, o.speedup,
-                o.base == BASE_PIPE ? "pipe" : (o.base == BASE_PTY ? "pty" : o.serial_path));
+                o.base == BASE_PIPE ? "pipe" : (o.base == BASE_PTY ? "pty" : o.serial_path),
+                o.insecure ? "INSECURE (no key: unauthenticated commands are obeyed)" : "authenticated");
     }
 
     double wall0 = mono_s();
     uint64_t sim_us = 0u;
     double next_traj_s = 0.0;
+    uint8_t base_reported = TSC_WIRE_BASE_INFO_ASKING;
     while (!stop_requested && (o.duration_s <= 0.0 || (double)sim_us * 1e-6 < o.duration_s)) {
         uint32_t period_us = tsc_node_loop_period_us(&robot.node);
         tsc_robot_step(&robot, &port, sim_us);
+        if (!o.quiet) {
+            report_base(&robot, &base_reported);
+        }
         if (pty_master >= 0) {
             pump_pty(&plant, pty_master);
         }
@@ -472,10 +567,18 @@ int main(int argc, char **argv)
     }
     if (!o.quiet) {
         tsc_node_view_t v = tsc_node_view(&robot.node);
+        double t_end_s = (double)sim_us * 1e-6;
         fprintf(stderr, PROG ": node %u stopped at t=%.2f s in %s; rx %u tx %u frames, %u refused, "
-                        "%u tx dropped, %u loop overruns\n",
-                o.node_id, (double)sim_us * 1e-6, tsc_wire_state_name((unsigned)v.state), can.rx_frames,
-                can.tx_frames, v.frames_refused, robot.can_tx_dropped, robot.loop_overruns);
+                        "%u tx dropped, %u loop overruns; %u base commands (%.1f/s), %u frames lost on receive\n",
+                o.node_id, t_end_s, tsc_wire_state_name((unsigned)v.state), can.rx_frames, can.tx_frames,
+                v.frames_refused, robot.can_tx_dropped, robot.loop_overruns, robot.base_cmds,
+                t_end_s > 0.0 ? robot.base_cmds / t_end_s : 0.0, can.rx_dropped);
+        if (v.secure) {
+            fprintf(stderr, PROG ": node %u authentication: %u verified; refused %u bad MAC, %u no authenticator, "
+                            "%u unsynchronised, %u no room; %u challenges sent, %u syncs taken, %u sent\n",
+                    o.node_id, v.sec.verified, v.sec.refused_mac, v.sec.refused_noauth, v.sec.refused_unsynced,
+                    v.sec.refused_full, v.sec.challenges_sent, v.sec.syncs_taken, v.sec.syncs_sent);
+        }
     }
     tsc_can_linux_close(&can);
     return 0;

@@ -21,7 +21,7 @@ import can
 import pytest
 
 import faultlib as fl
-from tsc_tools import proto
+from tsc_tools import proto, sec
 
 FAULTS = ["--dup", "0.3", "--dup-gap-ms", "20", "--reorder", "0.3", "--reorder-frames", "3",
           "--reorder-max-ms", "60"]
@@ -151,10 +151,15 @@ def burst():
         capture = fl.Capture(fl.OUT / f"{tag}-robot-bus.log", fl.ROBOT_BUS)
         fleet = fl.start_fleet(tag)
         robots = {r["id"]: r for r in fleet.robots}
-        bus = can.Bus(interface="socketcan", channel=fl.HOST_BUS, ignore_config=True,
-                      can_filters=[{"can_id": ACK_BASE, "can_mask": 0x780, "extended": False},
-                                   {"can_id": STATUS_BASE, "can_mask": 0x780, "extended": False}])
+        # The scripted host authenticates like tsc-dispatch (tsc_tools.sec): it seals what it
+        # sends, verifies what it reads and answers the robots' challenges.
+        raw = can.Bus(interface="socketcan", channel=fl.HOST_BUS, ignore_config=True,
+                      can_filters=[{"can_id": base, "can_mask": 0x780, "extended": False}
+                                   for base in (ACK_BASE, STATUS_BASE, sec.AUTH_ID, sec.CHALLENGE_ID, sec.SYNC_ID)])
+        bus = sec.SecureBus(raw, keys=sec.derive(sec.load_key(fl.td.KEY)))
         time.sleep(1.0)  # the robots are up (their start-up check takes 0.25 s)
+        for n in robots:
+            assert bus.handshake(n, timeout=10.0), f"robot {n} never synchronised with the scripted host"
         first = {n: plan(r, 1, 8, +1) for n, r in robots.items()}
         answers = deliver(bus, first)
         time.sleep(1.0)  # 4 s simulated: about half of the first plan driven

@@ -4,6 +4,7 @@ import subprocess
 import faultlib as fl
 
 FAST = ["--speedup", str(fl.td.SPEEDUP)]
+KEY = ["--key-file", str(fl.td.KEY)]
 
 
 def run(cmd, timeout=30):
@@ -11,13 +12,13 @@ def run(cmd, timeout=30):
 
 
 def test_robot_sil_names_an_unwritable_trajectory_file():
-    r = run([fl.td.ROBOT, "--can", fl.ROBOT_BUS, "--node", "9", "--traj", "/proc/nope/traj.csv"] + FAST)
+    r = run([fl.td.ROBOT, "--can", fl.ROBOT_BUS, "--node", "9", "--traj", "/proc/nope/traj.csv"] + FAST + KEY)
     assert r.returncode == 1, r.stderr
     assert "--traj /proc/nope/traj.csv" in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
 def test_dispatch_names_an_unwritable_log_folder():
-    r = run([fl.td.DISPATCH, "--can", fl.HOST_BUS, "--clients", fl.CLIENTS, "--log", "/proc/nope/run"] + FAST)
+    r = run([fl.td.DISPATCH, "--can", fl.HOST_BUS, "--clients", fl.CLIENTS, "--log", "/proc/nope/run"] + FAST + KEY)
     assert r.returncode == 2, r.stderr
     assert "--log /proc/nope/run: cannot create it" in r.stderr, r.stderr
 

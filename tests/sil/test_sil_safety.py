@@ -131,7 +131,7 @@ def run_scenario(tag: str, robots: List[Robot], host_bus: str = HOST_BUS, timeou
             procs[r.node] = subprocess.Popen(
                 [str(ROBOT), "--can", r.bus, "--node", str(r.node), "--pose", "%g,%g,%g" % r.pose,
                  "--speed", str(r.speed_m_s), "--speedup", str(SPEEDUP), "--traj", str(traj[r.node]),
-                 "--traj-period", "0.05", "--quiet"], stderr=subprocess.PIPE, text=True)
+                 "--traj-period", "0.05", "--quiet", "--insecure"], stderr=subprocess.PIPE, text=True)
         nodes = [r.node for r in robots]
         up = host.wait_for(lambda: all(any(v["State"] == 1 for _, v in host.seen("TSC_ROBOT_HEARTBEAT", n))
                                        for n in nodes), 10.0)

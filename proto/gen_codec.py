@@ -9,6 +9,7 @@ little-endian signals, factors of the form 10^-n, ranges on the raw grid, per-no
 messages at node 0 with distinct functions, and signal names ending in their unit.
 """
 import re
+import struct
 import sys
 from pathlib import Path
 
@@ -34,6 +35,26 @@ def per_node(msg):
     return bool(attr.value) if attr is not None else False
 
 
+def frames_per_cycle(msg):
+    """Frames a periodic message sends per cycle (TSC_FramesPerCycle, default 1)."""
+    attr = msg.dbc.attributes.get("TSC_FramesPerCycle") if msg.dbc else None
+    return int(attr.value) if attr is not None else 1
+
+
+def auth_policy(msg):
+    """TSC_Auth: 0 open, 1 followed by an authenticator, 2 TSC_ESTOP (STOP open, CLEAR authenticated)."""
+    attr = msg.dbc.attributes.get("TSC_Auth") if msg.dbc else None
+    return int(attr.value) if attr is not None else 0
+
+
+def sender_code(msg):
+    """1 HOST, 2 ROBOT, 3 both (the host at node 0)."""
+    senders = set(msg.senders)
+    if not senders or not senders <= {"HOST", "ROBOT"}:
+        raise DbcError(f"{msg.name}: senders {sorted(senders)} are not HOST and/or ROBOT")
+    return (1 if "HOST" in senders else 0) | (2 if "ROBOT" in senders else 0)
+
+
 def raw_per_unit(sig):
     inv = 1.0 / sig.scale
     if abs(inv - round(inv)) > 1e-9 * inv or round(inv) < 1:
@@ -46,6 +67,16 @@ def raw_of(sig, phys):
     if abs(raw - round(raw)) > 1e-6:
         raise DbcError(f"{sig.name}: range end {phys} is not on the raw grid")
     return int(round(raw))
+
+
+def f32(x):
+    """x rounded to binary32, as the C codec holds it."""
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+def raw_in_c(sig, phys):
+    """What tsc_codec_raw_range computes: lrintf((min - offset) * raw_per_unit) in binary32."""
+    return round(f32(f32(f32(phys) - f32(sig.offset)) * f32(raw_per_unit(sig))))
 
 
 def c_float(x):
@@ -98,6 +129,14 @@ def check(db):
             span_hi = (1 << (sig.length - 1)) - 1 if sig.is_signed else (1 << sig.length) - 1
             if not span_lo <= lo <= hi <= span_hi:
                 raise DbcError(f"{swhere}: range [{sig.minimum}|{sig.maximum}] does not fit {sig.length} bits")
+            # The codec computes in binary32: up to 2^19 it resolves 1/32 of a raw step, finer
+            # than the 0.05 step the codec agreement test keeps from rounding ties.
+            if raw_in_c(sig, sig.minimum) != lo or raw_in_c(sig, sig.maximum) != hi:
+                raise DbcError(f"{swhere}: binary32 does not give the raw range [{lo}|{hi}] back")
+            if max(abs(lo), abs(hi)) > 1 << 19:
+                raise DbcError(f"{swhere}: raw range beyond +-2^19 (binary32 would round off-grid values)")
+            if sig.multiplexer_ids and not 0 <= sig.multiplexer_ids[0] <= 127:
+                raise DbcError(f"{swhere}: multiplexer page {sig.multiplexer_ids[0]} outside 0..127")
             if sig.unit and not sig.name.endswith("_" + unit_suffix(sig.unit)):
                 raise DbcError(f"{swhere}: unit {sig.unit!r} must end the name (_{unit_suffix(sig.unit)})")
     # A nack names the refused signal by its 1-based index (BadSignal): its range must reach
@@ -139,11 +178,13 @@ def generate(db, dbc_name):
     for table in sorted(tables):
         for name, value in sorted(tables[table].items(), key=lambda kv: kv[1]):
             h.append(f"#define TSC_WIRE_{table}_{name} {value}u")
+    h.append("#ifndef TSC_CODEC_NO_NAMES")
     for table in sorted(tables):
         h.append(f"/* Name of a {table} value, or \"?\" if it has none. */")
         h.append(f"const char *tsc_wire_{table.lower()}_name(unsigned value);")
+    h.append("#endif")
     h.append("")
-    c += [banner, '#include "tsc_proto.h"', ""]
+    c += [banner, '#include "tsc_proto.h"', "", "#ifndef TSC_CODEC_NO_NAMES"]
     for table in sorted(tables):
         c.append(f"const char *tsc_wire_{table.lower()}_name(unsigned value)")
         c.append("{")
@@ -153,6 +194,7 @@ def generate(db, dbc_name):
         c.append('    default: return "?";')
         c.append("    }")
         c.append("}")
+    c.append("#endif")
     c.append("")
     for msg in msgs:
         base = msg.name.lower()
@@ -164,6 +206,7 @@ def generate(db, dbc_name):
         h.append(f"#define {up}_DLC {msg.length}u")
         if msg.cycle_time:
             h.append(f"#define {up}_PERIOD_MS {msg.cycle_time}u")
+            h.append(f"#define {up}_FRAMES_PER_PERIOD {frames_per_cycle(msg)}u")
         for i, sig in enumerate(msg.signals):
             h.append(f"#define {up}_SIG_{snake(sig.name).upper()} {i + 1}u")
         h.append("typedef struct {")
@@ -183,14 +226,13 @@ def generate(db, dbc_name):
         for sig in msg.signals:
             mux = sig.multiplexer_ids[0] if sig.multiplexer_ids else -1
             c.append(
-                f'    {{"{sig.name}", {mux}, {sig.start}u, {sig.length}u, {"true" if sig.is_signed else "false"}, '
-                f"{c_float(raw_per_unit(sig))}, {c_float(sig.offset)}, {c_float(sig.minimum)}, {c_float(sig.maximum)}, "
-                f"{raw_of(sig, sig.minimum)}, {raw_of(sig, sig.maximum)}}},"
+                f'    {{TSC_CODEC_NAME("{sig.name}") {mux}, {sig.start}u, {sig.length}u, {"true" if sig.is_signed else "false"}, '
+                f"{c_float(raw_per_unit(sig))}, {c_float(sig.offset)}, {c_float(sig.minimum)}, {c_float(sig.maximum)}}},"
             )
         c.append("};")
         c.append(f"const tsc_codec_msg_t {base}_desc = {{")
-        c.append(f'    "{msg.name}", 0x{msg.frame_id:03X}u, {msg.length}u, {"true" if per_node(msg) else "false"}, '
-                 f"{mux_index}, {len(msg.signals)}u, {base}_signals")
+        c.append(f'    TSC_CODEC_NAME("{msg.name}") 0x{msg.frame_id:03X}u, {msg.length}u, {"true" if per_node(msg) else "false"}, '
+                 f"{mux_index}, {len(msg.signals)}u, {base}_signals, {auth_policy(msg)}u, {sender_code(msg)}u")
         c.append("};")
         n = len(msg.signals)
         c.append(f"int {base}_pack(const {base}_msg_t *msg, {node_arg}tsc_can_frame_t *out, tsc_codec_fault_t *fault)")

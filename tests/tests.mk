@@ -23,7 +23,7 @@ LONG_TARGETS += test-sil-tools
 # Product C code (not tests, not the MCU port, which `make cross` compiles with its own
 # toolchain) through clang as well, with the project's warnings plus prototype discipline.
 LINT_C_SRCS := $(sort $(wildcard proto/*.c firmware/core/*.c firmware/kobuki/*.c firmware/robot/*.c \
-                                 firmware/sil/*.c firmware/port/linux/*.c host/*/*.c))
+                                 firmware/sil/*.c firmware/main/tsc_robot_linux.c firmware/port/linux/*.c host/*/*.c))
 LINT_CLANG_FLAGS := $(CSTD) $(WARN) -Wmissing-prototypes -Wstrict-prototypes -Wcast-qual -fsyntax-only
 
 ## lint-c: clang -fsyntax-only over the product C code
@@ -44,7 +44,35 @@ lint-py: | $(PY)
 	@echo "lint-py: Python and shell sources parse"
 ## lint-layers: every #include follows the layer rule (the table in tests/lint/layers.py), transitively
 lint-layers: $(PROTO_GEN_H)
-	@python3 tests/lint/layers.py -I proto -I $(BUILD)/gen -I firmware -I host
+	@python3 tests/lint/layers.py -I proto -I $(BUILD)/gen -I firmware -I host -I $(MONOCYPHER_DIR)
 
-LINT_TARGETS += lint-c lint-proto lint-py lint-layers
-.PHONY: lint-c lint-proto lint-py lint-layers
+## lint-py-style: ruff (lint and format check) and mypy over tools/, configured in tools/pyproject.toml
+lint-py-style: | $(PY)
+	@$(VENV)/bin/ruff check --config tools/pyproject.toml tools
+	@$(VENV)/bin/ruff format --config tools/pyproject.toml --check tools
+	@$(VENV)/bin/mypy --config-file tools/pyproject.toml tools/tsc_tools tools/vcan
+	@echo "lint-py-style: tools/ clean under ruff and mypy"
+
+LINT_TARGETS += lint-c lint-proto lint-py lint-layers lint-py-style
+.PHONY: lint-c lint-proto lint-py lint-layers lint-py-style
+
+# The throwaway fleet key of the tests on vcan (never committed: build/ is git-ignored).
+TEST_KEY := $(BUILD)/test-fleet.key
+$(TEST_KEY): | $(PY)
+	@mkdir -p $(@D)
+	@$(VENV)/bin/tsc-key generate $@
+test-sil test-sil-tools test-dispatch test-fault test-fault-long test-interop: $(TEST_KEY)
+
+## test-sec: the attack battery on vcan against a SIL robot and the dispatcher (a slice of it;
+## make eval-sec runs the full count)
+test-sec: $(BUILD)/firmware/tsc-robot-sil $(BUILD)/host/tsc-dispatch $(TEST_KEY)
+	@mkdir -p $(OUT)/test-sec
+	tools/vcan-run --rw $(OUT)/test-sec -- $(PY) -m pytest -q -s -p no:cacheprovider tests/sil/test_sec_attack.py
+TEST_TARGETS += test-sec lint
+
+## eval-sec: the full attack battery on vcan (TSC_ATTACK_SCALE 3: over 10,000 attempts on the bus)
+eval-sec: $(BUILD)/firmware/tsc-robot-sil $(BUILD)/host/tsc-dispatch $(TEST_KEY)
+	@mkdir -p $(OUT)/eval-sec
+	TSC_ATTACK_SCALE=3 TSC_SEC_OUT=$(OUT)/eval-sec tools/vcan-run --rw $(OUT)/eval-sec -- \
+	    $(PY) -m pytest -q -s -p no:cacheprovider tests/sil/test_sec_attack.py
+.PHONY: test-sec eval-sec

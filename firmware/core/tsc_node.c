@@ -12,19 +12,17 @@ typedef char tsc_node_queue_fits_depth[(TSC_WPQ_CAPACITY <= 255u) ? 1 : -1];
 #define US_PER_MS 1000u
 #define TSC_NODE_XY_LIMIT_M 500.0f
 #define TSC_NODE_RHO_LIMIT_M 65.535f
-/* Braking on the final leg: below the Kobuki's 0.3 m/s^2 limit, so the base keeps up. */
-#define TSC_NODE_KOBUKI_BRAKE_M_S2 0.25f
 #define TSC_NODE_BRAKE_V_MIN_M_S 0.05f     /* braking never crawls slower than this */
-/* Turn-rate slew the node plans with: below the Kobuki's 3.5 rad/s^2, so the base keeps up. */
-#define TSC_NODE_KOBUKI_TURN_ACCEL_RAD_S2 3.0f
 /* Safety filter: the barrier rate gamma makes a robot at speed v brake at gamma v while it
- * closes in (dh/dt >= -gamma h), so gamma <= 0.25 / v keeps a Kobuki within the braking
- * ramp above; the ideal unicycle stops at once and uses the cap. */
+ * closes in (dh/dt >= -gamma h), so gamma <= 0.25 / v keeps a Kobuki within its braking
+ * ramp (TSC_NODE_KOBUKI_BRAKE_M_S2); the ideal unicycle stops at once and uses the cap. */
 #define TSC_NODE_SAFETY_GAMMA_MAX_1_S 2.0f
 /* Blocked: no 5 cm of progress for 2 s while the filter acted. */
 #define TSC_NODE_PROGRESS_M 0.05f
 #define TSC_NODE_BLOCKED_US 2000000u
 #define TSC_NODE_RADIUS_STEP_M 0.01f /* TSC_STATUS.Radius_m resolution: announced rounded up */
+/* Sync answers at most every 20 ms: 50/s, a 64-robot fleet's start-up in about 1.3 s. */
+#define TSC_NODE_SYNC_GAP_MS 20u
 
 void tsc_node_config_default(tsc_node_config_t *cfg, uint8_t node_id)
 {
@@ -53,6 +51,8 @@ void tsc_node_config_default(tsc_node_config_t *cfg, uint8_t node_id)
     cfg->margin_m = TSC_SAFETY_DEFAULT_MARGIN_M;
     cfg->min_separation_m = 0.0f;
     cfg->peer_forget_ms = 60000u;
+    cfg->keys = NULL;
+    memset(cfg->sec_seed, 0, sizeof cfg->sec_seed);
 }
 
 static uint8_t reg_reason(tsc_reg_result_t r)
@@ -153,6 +153,16 @@ uint8_t tsc_node_init(tsc_node_t *n, const tsc_node_config_t *cfg)
     n->reg.target.x_m = cfg->start_pose.x_m;
     n->reg.target.y_m = cfg->start_pose.y_m;
     n->health.can_state = TSC_WIRE_CAN_STATE_ERROR_ACTIVE;
+    if (cfg->keys != NULL) {
+        tsc_sec_config_t sc = {.node = cfg->node_id, .keys = cfg->keys, .seed = cfg->sec_seed,
+                               .peers = n->sec_peers, .n_peers = TSC_NODE_SEC_PEERS,
+                               .answer_gap_ms = TSC_NODE_SYNC_GAP_MS};
+        if (tsc_sec_init(&n->sec, &sc) != TSC_SEC_OK) {
+            return TSC_WIRE_RESULT_OUT_OF_RANGE;
+        }
+        n->secure = true;
+    }
+    n->cfg.keys = NULL; /* copied into n->sec: the caller's key storage is not kept */
     return TSC_WIRE_RESULT_OK;
 }
 
@@ -163,12 +173,22 @@ uint32_t tsc_node_loop_period_us(const tsc_node_t *n)
 
 /* ---- output helpers ------------------------------------------------------------------- */
 
+/* Queues an encoded frame (rc its encoder's result), sealed with its authenticator. */
 static void emit(tsc_node_t *n, tsc_node_out_t *out, int rc, const tsc_can_frame_t *f)
 {
     if (rc != TSC_CODEC_OK) {
         n->encode_errors++;
-    } else if (out->n_tx < TSC_NODE_TX_MAX) {
-        out->tx[out->n_tx++] = *f;
+    } else if (!n->secure) {
+        if (out->n_tx < TSC_NODE_TX_MAX) {
+            out->tx[out->n_tx++] = *f;
+        }
+    } else if (out->n_tx + TSC_SEC_SEAL_MAX <= TSC_NODE_TX_MAX) {
+        int k = tsc_sec_seal(&n->sec, f, &out->tx[out->n_tx]);
+        if (k > 0) {
+            out->n_tx += (size_t)k;
+        } else {
+            n->encode_errors++;
+        }
     }
 }
 
@@ -187,10 +207,24 @@ static float clampf(float v, float lo, float hi)
     return v < lo ? lo : (v > hi ? hi : v);
 }
 
+/* Room for one more sealed answer, the step's telemetry still fitting after it. */
+static bool answer_room(tsc_node_t *n, const tsc_node_out_t *out)
+{
+    if (out->n_tx + TSC_SEC_SEAL_MAX + TSC_NODE_TX_RESERVE <= TSC_NODE_TX_MAX) {
+        return true;
+    }
+    n->answers_dropped++;
+    return false;
+}
+
 static void send_ack(tsc_node_t *n, tsc_node_out_t *out, uint8_t function, uint8_t page,
                      uint8_t result, uint8_t bad_signal)
 {
-    tsc_ack_msg_t ack = {.function = function, .page = page, .result = result, .bad_signal = bad_signal};
+    if (!answer_room(n, out)) {
+        return;
+    }
+    tsc_ack_msg_t ack = {.function = function, .page = page, .result = result, .bad_signal = bad_signal,
+                         .counter = n->answer_counter};
     tsc_can_frame_t f;
     emit(n, out, tsc_ack_pack(&ack, n->cfg.node_id, &f, NULL), &f);
 }
@@ -198,6 +232,9 @@ static void send_ack(tsc_node_t *n, tsc_node_out_t *out, uint8_t function, uint8
 static void send_waypoint_ack(tsc_node_t *n, tsc_node_out_t *out, uint16_t epoch, uint8_t seq,
                               uint8_t result, uint8_t bad_signal)
 {
+    if (!answer_room(n, out)) {
+        return;
+    }
     tsc_waypoint_ack_msg_t ack = {.plan_epoch = epoch, .seq = (uint8_t)(seq & 0x7Fu), .result = result,
                               .queue_depth = n->queue.count, .bad_signal = bad_signal};
     tsc_can_frame_t f;
@@ -684,10 +721,65 @@ static void telemetry_heartbeat(tsc_node_t *n, tsc_node_out_t *out)
             .state = (uint8_t)n->state, .profile = (uint8_t)n->cfg.reg.profile,
             .fw_major = TSC_NODE_FW_MAJOR, .fw_minor = TSC_NODE_FW_MINOR,
             .speed_m_s = n->cfg.reg.speed_m_s, .plan_epoch = n->queue.epoch,
-            .counter = n->heartbeat_counter++};
+            .counter = n->heartbeat_counter++, .insecure = !n->secure};
         tsc_can_frame_t f;
         emit(n, out, tsc_robot_heartbeat_pack(&hb, n->cfg.node_id, &f, NULL), &f);
     }
+}
+
+/* TSC_DIAG's signals are all integers (factor 1, offset 0): a page is filled by signal index
+ * and encoded through the generic codec (no typed wrapper: it costs 420 B of flash). */
+#define DIAG(raw, sig) ((raw)[TSC_DIAG_SIG_##sig - 1u])
+/* Major, minor, patch and the six id parts follow each other in the DBC. */
+typedef char tsc_node_diag_hw_in_order[(TSC_DIAG_SIG_HW_PATCH == TSC_DIAG_SIG_HW_MAJOR + 2u) ? 1 : -1];
+typedef char tsc_node_diag_fw_in_order[(TSC_DIAG_SIG_FW_PATCH == TSC_DIAG_SIG_FW_MAJOR + 2u) ? 1 : -1];
+typedef char tsc_node_diag_id_in_order[(TSC_DIAG_SIG_UNIQUE_ID5 == TSC_DIAG_SIG_UNIQUE_ID0 + 5u) ? 1 : -1];
+
+static void emit_diag(tsc_node_t *n, tsc_node_out_t *out, const uint32_t *raw)
+{
+    float v[TSC_PROTO_SIGNALS_MAX];
+    for (unsigned i = 0u; i < tsc_diag_desc.n_signals; i++) {
+        v[i] = (float)raw[i];
+    }
+    tsc_can_frame_t f;
+    emit(n, out, tsc_codec_encode(&tsc_diag_desc, n->cfg.node_id, v, &f, NULL), &f);
+}
+
+/* One DIAG period: the CAN and LINK pages, then one base page in turn. */
+static void telemetry_diag(tsc_node_t *n, tsc_node_out_t *out)
+{
+    const tsc_health_t *h = &n->health;
+    uint32_t raw[TSC_PROTO_SIGNALS_MAX];
+    memset(raw, 0, sizeof raw);
+    DIAG(raw, DIAG_PAGE) = TSC_WIRE_DIAG_PAGE_CAN;
+    DIAG(raw, CAN_TX_ERRORS) = h->can_tx_errors;
+    DIAG(raw, CAN_RX_ERRORS) = h->can_rx_errors;
+    DIAG(raw, CAN_STATE) = h->can_state > 3u ? 3u : h->can_state;
+    DIAG(raw, BUS_OFF_COUNT) = h->bus_off_count > 63u ? 63u : h->bus_off_count;
+    DIAG(raw, FRAMES_REFUSED) = saturate_u16(n->frames_refused);
+    DIAG(raw, CAN_RX_OVERRUNS) = saturate_u16(h->can_rx_overruns);
+    emit_diag(n, out, raw);
+    memset(raw, 0, sizeof raw);
+    DIAG(raw, DIAG_PAGE) = TSC_WIRE_DIAG_PAGE_LINK;
+    DIAG(raw, BASE_BYTES_DROPPED) = saturate_u16(h->base_bytes_dropped);
+    DIAG(raw, BASE_RX_OVERRUNS) = saturate_u16(h->base_rx_overruns);
+    DIAG(raw, BASE_RX_ERRORS) = saturate_u8(h->base_rx_errors);
+    DIAG(raw, LOOP_OVERRUNS) = saturate_u16(h->loop_overruns);
+    emit_diag(n, out, raw);
+    /* The base pages: the versions and the 96-bit unique id in 16-bit parts, 0 until known. */
+    memset(raw, 0, sizeof raw);
+    const bool known = h->base_info == TSC_WIRE_BASE_INFO_IDENTIFIED;
+    DIAG(raw, DIAG_PAGE) = TSC_WIRE_DIAG_PAGE_BASE + n->diag_base_page;
+    DIAG(raw, BASE_INFO) = h->base_info <= TSC_WIRE_BASE_INFO_SILENT ? h->base_info : TSC_WIRE_BASE_INFO_SILENT;
+    for (unsigned k = 0u; known && k < 3u; k++) {
+        (&DIAG(raw, HW_MAJOR))[k] = (h->base_hardware >> (16u - 8u * k)) & 0xFFu;
+        (&DIAG(raw, FW_MAJOR))[k] = (h->base_firmware >> (16u - 8u * k)) & 0xFFu;
+    }
+    for (unsigned k = 0u; known && k < 6u; k++) {
+        (&DIAG(raw, UNIQUE_ID0))[k] = (h->base_unique_id[k / 2u] >> (16u * (k % 2u))) & 0xFFFFu;
+    }
+    emit_diag(n, out, raw);
+    n->diag_base_page = (uint8_t)((n->diag_base_page + 1u) % 3u);
 }
 
 static void telemetry(tsc_node_t *n, tsc_node_out_t *out)
@@ -716,14 +808,7 @@ static void telemetry(tsc_node_t *n, tsc_node_out_t *out)
         emit(n, out, tsc_status_pack(&s, n->cfg.node_id, &f, NULL), &f);
     }
     if (due(&n->diag_due_us, n->now_us, n->cfg.diag_period_ms)) {
-        tsc_diag_msg_t d = {
-            .can_tx_errors = n->health.can_tx_errors, .can_rx_errors = n->health.can_rx_errors,
-            .can_state = n->health.can_state > 3u ? 3u : n->health.can_state,
-            .bus_off_count = (uint8_t)(n->health.bus_off_count > 63u ? 63u : n->health.bus_off_count),
-            .frames_refused = saturate_u16(n->frames_refused),
-            .base_bytes_dropped = saturate_u16(n->health.base_bytes_dropped),
-            .loop_overruns = saturate_u8(n->health.loop_overruns)};
-        emit(n, out, tsc_diag_pack(&d, n->cfg.node_id, &f, NULL), &f);
+        telemetry_diag(n, out);
     }
 }
 
@@ -750,9 +835,18 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
             n->state = TSC_NODE_IDLE;
         }
     }
-    size_t n_rx = in->n_rx < TSC_NODE_RX_MAX ? in->n_rx : TSC_NODE_RX_MAX;
+    const size_t rx_max = tsc_node_rx_max(n);
+    size_t n_rx = in->n_rx < rx_max ? in->n_rx : rx_max;
     for (size_t i = 0u; in->rx != NULL && i < n_rx; i++) {
-        on_frame(n, &in->rx[i], out);
+        if (!n->secure) {
+            on_frame(n, &in->rx[i], out);
+            continue;
+        }
+        tsc_can_frame_t verified;
+        if (tsc_sec_rx(&n->sec, now_us, &in->rx[i], &verified) == 1) {
+            n->answer_counter = (uint16_t)n->sec.delivered_counter;
+            on_frame(n, &verified, out);
+        }
     }
     if (n->watchdog_armed && n->state != TSC_NODE_ESTOP && n->state != TSC_NODE_SAFE_STOP &&
         elapsed_reaches(now_us, n->last_host_heartbeat_us, n->cfg.heartbeat_timeout_ms, period_us)) {
@@ -762,6 +856,23 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
     n->last_v_m_s = out->v_m_s;
     n->last_omega_rad_s = out->omega_rad_s;
     telemetry(n, out);
+    if (n->secure) {
+        uint32_t syncs = n->sec.stats.syncs_sent;
+        out->n_tx += tsc_sec_poll(&n->sec, now_us, &out->tx[out->n_tx], TSC_NODE_TX_MAX - out->n_tx);
+        if (n->sec.stats.syncs_sent != syncs) {
+            n->heartbeat_due_us = now_us; /* whoever just learnt our freshness hears us next step */
+        }
+    }
+}
+
+size_t tsc_node_rx_max(const tsc_node_t *n)
+{
+    return n->secure ? TSC_NODE_RX_MAX : TSC_NODE_RX_MSGS;
+}
+
+tsc_profile_t tsc_node_profile(const tsc_node_t *n)
+{
+    return n->cfg.reg.profile;
 }
 
 tsc_node_view_t tsc_node_view(const tsc_node_t *n)
@@ -781,8 +892,16 @@ tsc_node_view_t tsc_node_view(const tsc_node_t *n)
     v.seq = n->seq;
     v.epoch = n->queue.epoch;
     v.queue_depth = n->queue.count;
-    v.frames_refused = n->frames_refused;
+    uint32_t refused = n->secure ? tsc_sec_refused(&n->sec) : 0u;
+    v.frames_refused = n->frames_refused + refused < n->frames_refused ? UINT32_MAX : n->frames_refused + refused;
     v.encode_errors = n->encode_errors;
+    v.answers_dropped = n->answers_dropped;
+    v.secure = n->secure;
+    if (n->secure) {
+        v.sec = n->sec.stats;
+    } else {
+        memset(&v.sec, 0, sizeof v.sec);
+    }
     v.peers = n->peers.count;
     v.avoiding = n->safety.active;
     v.blocked = n->blocked;

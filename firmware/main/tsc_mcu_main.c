@@ -1,13 +1,18 @@
 /* The robot controller on an STM32F407: clocks, drivers, then the robot loop (node + Kobuki
  * driver, firmware/robot) once per SysTick at the node's configured rate. The same loop body
- * as the Linux SIL robot (firmware/sil/robot_sil.c), on bxCAN and USART2 instead of SocketCAN
+ * as the Linux robot (firmware/main/tsc_robot_linux.c), on bxCAN and USART2 instead of SocketCAN
  * and a tty. Build-time node id: TSC_MCU_NODE_ID (make cross MCU_NODE_ID=n).
  *
  * Start-up: 168 MHz clock, status LEDs, Kobuki UART, CAN; then it listens for two robot
  * heartbeat periods, and if another robot announces this node id it stays off the bus (red
  * LED), as tsc-robot-sil refuses to start. Otherwise the watchdog starts and the loop runs:
  * green LED toggling every half second. A loop step that overruns its period is counted in
- * TSC_DIAG.LoopOverruns. */
+ * TSC_DIAG.LoopOverruns.
+ *
+ * Keys: the provisioned key page (tsc_mcu_keys.h, `make provision`) must hold this node's
+ * keys, else the robot does not start (red LED), as tsc-robot-sil refuses to start without
+ * --key-file; an image built with MCU_INSECURE=1 (-DTSC_MCU_INSECURE) runs without them and
+ * says so in its heartbeat. The authentication seed comes from the RNG. */
 #include <stdbool.h>
 #include <stdint.h>
 
@@ -15,6 +20,7 @@
 #include "port/mcu/tsc_f4_regs.h"
 #include "port/mcu/tsc_mcu_clock.h"
 #include "port/mcu/tsc_mcu_cpu.h"
+#include "port/mcu/tsc_mcu_keys.h"
 #include "port/mcu/tsc_mcu_loop_timer.h"
 #include "port/mcu/tsc_mcu_watchdog.h"
 #include "port/mcu/tsc_usart.h"
@@ -33,6 +39,7 @@ typedef char tsc_mcu_node_id_valid[(TSC_MCU_NODE_ID >= 1 && TSC_MCU_NODE_ID <= 1
 #define BLINK_US 500000u
 
 static tsc_robot_t robot;
+static tsc_sec_keys_t keys;
 static tsc_bxcan_t can;
 static tsc_usart_t base_uart;
 
@@ -84,7 +91,18 @@ int main(void)
     leds_init();
     tsc_node_config_t cfg;
     tsc_node_config_default(&cfg, TSC_MCU_NODE_ID);
-    if (tsc_robot_init(&robot, &cfg) != TSC_WIRE_RESULT_OK) {
+#ifndef TSC_MCU_INSECURE
+    if (tsc_mcu_keys_parse((const uint8_t *)TSC_MCU_KEY_PAGE_ADDR, TSC_MCU_NODE_ID, &keys) != TSC_MCU_KEYS_OK ||
+        tsc_mcu_rng_read(cfg.sec_seed, sizeof cfg.sec_seed) != TSC_MCU_KEYS_OK) {
+        halt(); /* not provisioned for this node (or no random source): refuse to start */
+    }
+    cfg.keys = &keys;
+#endif
+    tsc_robot_base_config_t base_cfg;
+    tsc_robot_base_config_default(&base_cfg);
+    base_cfg.real_base = true; /* always a Kobuki on USART2: never the ideal-unicycle path */
+    if (tsc_robot_init(&robot, &cfg) != TSC_WIRE_RESULT_OK ||
+        tsc_robot_set_base(&robot, &base_cfg) != TSC_ROBOT_OK) {
         halt();
     }
     tsc_usart_init(&base_uart);
@@ -95,7 +113,8 @@ int main(void)
     }
     tsc_port_t port = {.can_ctx = &can, .can_recv = tsc_bxcan_recv, .can_send = tsc_bxcan_send,
                        .can_health = tsc_bxcan_health, .base_ctx = &base_uart,
-                       .base_read = tsc_usart_read, .base_write = tsc_usart_write};
+                       .base_read = tsc_usart_read, .base_write = tsc_usart_write,
+                       .base_health = tsc_usart_health};
     uint32_t period_us = tsc_node_loop_period_us(&robot.node);
     tsc_mcu_loop_timer_start(period_us);
     if (node_id_busy(period_us)) {

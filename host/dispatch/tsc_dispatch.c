@@ -216,7 +216,7 @@ static uint64_t next_due(const tsc_dispatch_t *d)
         }
     }
     if (d->phase == TSC_DISPATCH_PHASE_MOVING && d->cfg.mode == TSC_DISPATCH_MODE_PAPER && !d->final_sent &&
-        d->step_deadline_us < due) {
+        !d->step_late_reported && !d->job_out && d->step_deadline_us < due) {
         due = d->step_deadline_us;
     }
     if (d->stopping && d->estop_due_us < due) {
@@ -444,7 +444,8 @@ static void heartbeat(tsc_dispatch_t *d, uint64_t now_us, tsc_dispatch_out_t *ou
         return;
     }
     tsc_host_heartbeat_msg_t m = {.plan_epoch = d->have_epoch ? d->epoch : 0u, .counter = d->hb_counter++,
-                                  .host_state = d->host_state, .gone_node = next_gone(d)};
+                                  .host_state = d->host_state, .gone_node = next_gone(d),
+                                  .insecure = !d->cfg.authenticated};
     tsc_can_frame_t f;
     if (tsc_host_heartbeat_pack(&m, &f, NULL) == TSC_CODEC_OK) {
         send(out, &f);

@@ -23,7 +23,9 @@
 #include "port/linux/tsc_can_linux.h"
 #include "port/tsc_port.h"
 #include "dispatch/tsc_dispatch_log.h"
+#include "dispatch/tsc_dispatch_sec.h"
 #include "dispatch/tsc_dispatch_term.h"
+#include "tsc_keyfile.h"
 
 #define PROG "tsc-dispatch"
 #define RX_PER_LOOP 2048u
@@ -32,6 +34,12 @@
 #define TABLE_PERIOD_S 0.25 /* terminal redraw, wall seconds */
 #define LOOP_GAP_MS 50u     /* simulated: frames are taken in batches at most this far apart */
 #define SETTLE_MS 1000u     /* --until-deployed: simulated time logged after deployment (a Kobuki brakes) */
+/* The loop reads the clock at least every MAX_SLEEP_S (its longest sleep) plus a pass's work;
+ * a gap beyond that by LATE_S means the host did not run us: simulated time pauses for it, as
+ * tsc-robot-sil's does, so a host that stalls the dispatcher and the SIL robots together loses
+ * no robot for it. */
+#define MAX_SLEEP_S 0.1
+#define LATE_S 0.15
 
 static volatile sig_atomic_t stop_signals;
 
@@ -102,9 +110,14 @@ typedef struct {
     tsc_can_linux_t can;
     tsc_dispatch_logs_t logs;
     tsc_dispatch_out_t out;
+    tsc_dispatch_sec_t *sec;   /* NULL: --insecure */
+    bool refused_told[TSC_DISPATCH_SEC_NODES];
     tsc_can_frame_t backlog[TX_BACKLOG];
     size_t n_backlog;
     double wall0;
+    double paused_s;      /* wall time simulated time stood still: the host did not run us */
+    uint64_t last_now_us; /* the latest simulated time handed out */
+    double last_read_wall; /* when the clock was last read (0: not yet) */
     bool table;           /* stdout is a terminal: redraw a table */
     int table_lines;
     double next_table_wall;
@@ -122,10 +135,19 @@ typedef struct {
     double next_file_wall;
 } app_t;
 
-static uint64_t sim_now_us(const app_t *a)
+static uint64_t sim_now_us(app_t *a)
 {
-    double t = (mono_s() - a->wall0) * a->o->speedup * 1e6;
-    return t > 0.0 ? (uint64_t)t : 0u;
+    double wall = mono_s();
+    double gap_s = wall - a->last_read_wall;
+    if (a->last_read_wall > 0.0 && gap_s > MAX_SLEEP_S + LATE_S) {
+        a->wall0 += gap_s - MAX_SLEEP_S;
+        a->paused_s += gap_s - MAX_SLEEP_S;
+    }
+    a->last_read_wall = wall;
+    double t = (wall - a->wall0) * a->o->speedup * 1e6;
+    uint64_t now = t > 0.0 ? (uint64_t)t : 0u;
+    a->last_now_us = now > a->last_now_us ? now : a->last_now_us; /* never back after a pause */
+    return a->last_now_us;
 }
 
 static void table_erase(app_t *a)
@@ -180,11 +202,39 @@ static void flush_backlog(app_t *a)
     a->n_backlog -= k;
 }
 
+/* A frame of the core onto the bus, with its authenticator. */
+static void send_sealed(app_t *a, const tsc_can_frame_t *f)
+{
+    tsc_can_frame_t w[TSC_SEC_SEAL_MAX];
+    int k = a->sec != NULL ? tsc_dispatch_sec_seal(a->sec, f, w) : 1;
+    if (a->sec == NULL) {
+        w[0] = *f;
+    }
+    if (k < 0) {
+        say(a, "cannot authenticate frame 0x%03X: %s", (unsigned)f->id, tsc_sec_strerror(k));
+    }
+    for (int i = 0; i < k; i++) {
+        transmit(a, &w[i]);
+    }
+}
+
+static void poll_sec(app_t *a)
+{
+    if (a->sec == NULL) {
+        return;
+    }
+    tsc_can_frame_t f[32];
+    size_t n = tsc_dispatch_sec_poll(a->sec, sim_now_us(a), f, 32);
+    for (size_t i = 0; i < n; i++) {
+        transmit(a, &f[i]);
+    }
+}
+
 static void handle(app_t *a)
 {
     tsc_dispatch_out_t *out = &a->out;
     for (size_t i = 0; i < out->n_tx; i++) {
-        transmit(a, &out->tx[i]);
+        send_sealed(a, &out->tx[i]);
     }
     for (size_t i = 0; i < out->n_rows && a->logs.traj != NULL; i++) {
         tsc_dispatch_log_traj_row(a->logs.traj, &out->rows[i]);
@@ -236,8 +286,20 @@ static void receive(app_t *a)
             tsc_dispatch_log_candump(line, sizeof line, meta.wall_s, a->o->can, &f);
             fputs(line, a->logs.bus);
         }
-        if (!meta.own) {
-            tsc_dispatch_on_frame(a->d, sim_now_us(a), &f, &a->out);
+        if (meta.own) {
+            continue;
+        }
+        tsc_can_frame_t d = f;
+        int sr = a->sec != NULL ? tsc_dispatch_sec_rx(a->sec, sim_now_us(a), &f, &d) : 1;
+        if (sr < 0) {
+            uint8_t node = (uint8_t)(f.id & TSC_CAN_NODE_MASK);
+            if (!a->refused_told[node]) { /* once per node: the counts come at exit */
+                a->refused_told[node] = true;
+                say(a, "frame 0x%03X refused: %s (further refusals are counted)", (unsigned)f.id,
+                    tsc_sec_strerror(sr));
+            }
+        } else if (sr == 1) {
+            tsc_dispatch_on_frame(a->d, sim_now_us(a), &d, &a->out);
             handle(a);
         }
     }
@@ -368,7 +430,8 @@ static void progress(app_t *a, uint64_t now_us)
     }
 }
 
-/* Sleeps until the core is due, a frame batch is due, stdin or the planner has something. */
+/* Sleeps until the core is due, a frame batch is due, stdin or the planner has something
+ * (at most MAX_SLEEP_S). */
 static void wait_for_work(app_t *a, double last_pass_wall)
 {
     double S = a->o->speedup;
@@ -377,7 +440,7 @@ static void wait_for_work(app_t *a, double last_pass_wall)
     double wait_s = due > now ? (double)(due - now) / 1e6 / S : 0.0;
     double gap_s = (double)LOOP_GAP_MS / 1000.0 / S;
     double batch_left = last_pass_wall + gap_s - mono_s();
-    wait_s = wait_s > 0.1 ? 0.1 : wait_s;
+    wait_s = wait_s > MAX_SLEEP_S ? MAX_SLEEP_S : wait_s;
     if (a->table && !a->o->quiet) {
         wait_s = wait_s > TABLE_PERIOD_S ? TABLE_PERIOD_S : wait_s;
     }
@@ -413,6 +476,7 @@ static void run(app_t *a)
         }
         flush_backlog(a);
         receive(a);
+        poll_sec(a);
         collect_plan(a);
         uint64_t now = sim_now_us(a);
         tsc_dispatch_tick(a->d, now, &a->out);
@@ -432,6 +496,7 @@ static void run(app_t *a)
         watch_clients(a);
         progress(a, now);
         wait_for_work(a, pass_wall);
+        (void)sim_now_us(a); /* a stall in the sleep is paused before anything reads the clock */
     }
 }
 
@@ -446,9 +511,9 @@ static void final_report(app_t *a, uint64_t now_us)
     }
     const tsc_dispatch_t *d = a->d;
     double H = tsc_dispatch_H_measured(d);
-    printf("%s: %s, epoch %u, H %.3f s at the measured poses%s%s\n", PROG,
-           d->deployed ? "deployed" : "not deployed", d->epoch, H, a->logs.dir[0] != '\0' ? ", logs in " : "",
-           a->logs.dir);
+    printf("%s: %s, epoch %u, H %.3f s at the measured poses%s%s; simulated time paused %.1f s (the host did "
+           "not run the dispatcher)\n", PROG, d->deployed ? "deployed" : "not deployed", d->epoch, H,
+           a->logs.dir[0] != '\0' ? ", logs in " : "", a->logs.dir, a->paused_s);
 }
 
 static int setup(app_t *a, const tsc_dispatch_opts_t *o)
@@ -469,6 +534,21 @@ static int setup(app_t *a, const tsc_dispatch_opts_t *o)
     }
     if (o->robots_file != NULL && tsc_dispatch_load_speeds(o->robots_file, a->d) != 0) {
         return TSC_DISPATCH_EXIT_USAGE;
+    }
+    if (o->key_file != NULL) {
+        static tsc_dispatch_sec_t sec;
+        tsc_sec_keys_t keys;
+        uint8_t seed[TSC_SEC_SEED_LEN];
+        if (tsc_keyfile_load(o->key_file, TSC_SEC_HOST, &keys, err, sizeof err) != TSC_KEYFILE_OK ||
+            tsc_keyfile_random(seed, sizeof seed, err, sizeof err) != TSC_KEYFILE_OK) {
+            fprintf(stderr, PROG ": --key-file: %s\n", err);
+            return TSC_DISPATCH_EXIT_USAGE;
+        }
+        if (tsc_dispatch_sec_init(&sec, &keys, seed) != TSC_SEC_OK) {
+            fprintf(stderr, PROG ": --key-file %s: cannot start authentication\n", o->key_file);
+            return TSC_DISPATCH_EXIT_FAIL;
+        }
+        a->sec = &sec;
     }
     if (tsc_can_linux_open(&a->can, o->can, 0u, TSC_CAN_LINUX_MONITOR, err, sizeof err) != 0) {
         fprintf(stderr, PROG ": %s\n", err);
@@ -536,6 +616,16 @@ int main(int argc, char **argv)
             a.exit_code = TSC_DISPATCH_EXIT_FAIL;
         }
         final_report(&a, now);
+        if (a.sec != NULL && !o.quiet) {
+            const tsc_sec_stats_t *st = &a.sec->sec.stats;
+            fprintf(stderr, PROG ": authentication: %u frames verified; refused %u bad MAC, %u no authenticator, "
+                            "%u unsynchronised, %u no room; %u stale answers dropped; %u challenges sent, "
+                            "%u syncs taken, %u sent\n",
+                    st->verified, st->refused_mac, st->refused_noauth, st->refused_unsynced, st->refused_full,
+                    a.sec->stale_acks, st->challenges_sent, st->syncs_taken, st->syncs_sent);
+        } else if (a.sec == NULL && !o.quiet) {
+            fprintf(stderr, PROG ": ran INSECURE (--insecure): no frame was authenticated\n");
+        }
         rc = a.exit_code;
     }
     tsc_can_linux_close(&a.can);

@@ -2,7 +2,7 @@
  * simulated base (tsc_plant), joined by an in-memory port, in simulated time.
  *
  * The loop runs exactly the code a robot runs; only the port is memory: CAN frames are
- * queued for the robot (delivered at its next tick, at most TSC_NODE_RX_MAX per tick, as the
+ * queued for the robot (delivered at its next tick, at most tsc_node_rx_max per tick, as the
  * SIL port reads its socket) and collected from it; the base link carries the real Kobuki
  * byte stream both ways (base-control packets in, CoreSensors + Inertia feedback out).
  * Each tick at time t: tsc_robot_step(t) reads the feedback the plant produced up to t and

@@ -9,7 +9,7 @@ PY=.venv/bin/python
 t0=$(date +%s.%N)
 rm -rf "$OUT"
 mkdir -p "$OUT"
-tools/vcan-run -q --rw "$OUT" -- tests/demo/demo_runs.sh "$OUT"
+tools/vcan-run -q --rw "$OUT" -- tests/demo/demo_runs.sh "$OUT" ${TSC_DEMO_INSECURE:+--insecure}
 t1=$(date +%s.%N)
 if [ -x .venv/bin/tsc-plot ]; then
     PLOT=(.venv/bin/tsc-plot)

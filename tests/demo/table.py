@@ -81,7 +81,7 @@ def main(argv: List[str]) -> int:
             offline_H(scenario, s["method"]), s["mean_arrival_s"], overruns(out / run), closest,
             "%.3f" % truth.distance_m if truth is not None else "-", per_robot))
     print("deploy: simulated seconds from the first waypoint to the fleet holding its converged plan; "
-          "H at the final measured poses; mean = H / clients; closest: the smallest centre distance of two robots "
+          "H at the final measured poses; mean = H / total client weight; closest: the smallest centre distance of two robots "
           "(and which), from the poses they sent (tsc-dispatch); true: the same from their true poses "
           f"(robot<id>.csv); both must be at least {CLOSEST_MIN_M} m")
     for f in failures:

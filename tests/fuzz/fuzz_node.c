@@ -4,12 +4,12 @@
  * queues a CAN frame (raw bytes with a real or random id, or a well-formed command built from
  * the input) or runs loop steps with a base sample from a small kinematic plant that drives
  * the node's own commands (so waypoints are really reached), with optional encoder glitches,
- * base events, missing samples, time gaps and health figures.
+ * base events, missing samples, time gaps and health figures (the base's identity too).
  *
  * After every step the target checks, beside ASan/UBSan:
  *   - n_tx <= TSC_NODE_TX_MAX; every sent frame is a robot-to-host message of this node that
  *     decodes with the codec; the first step announces with a heartbeat in State BOOT;
- *   - every command frame addressed to the node among the first TSC_NODE_RX_MAX of the step
+ *   - every command frame addressed to the node among the first tsc_node_rx_max of the step
  *     gets exactly one answer (TSC_ACK or TSC_WAYPOINT_ACK), as tsc_node.h promises;
  *   - the base command: v is 0 or the configured speed (or between them on the Kobuki's
  *     final-leg braking ramp; or, when the safety filter changed it for a peer, between
@@ -267,7 +267,7 @@ static sent_t check_sent(bool first_step)
         const tsc_codec_msg_t *m = tsc_proto_find(f->id, f->flags);
         FUZZ_CHECK(m != NULL && is_robot_message(m), "sent id 0x%03x flags %u",
                    (unsigned)f->id, f->flags);
-        float values[16];
+        float values[TSC_PROTO_SIGNALS_MAX];
         uint8_t node = 0xFFu;
         tsc_codec_fault_t fault = {NULL, 0u};
         const int rc = tsc_codec_decode(m, f, values, &node, &fault);
@@ -280,6 +280,11 @@ static sent_t check_sent(bool first_step)
         if (m == &tsc_robot_heartbeat_desc &&
             values[TSC_ROBOT_HEARTBEAT_SIG_STATE - 1u] == (float)TSC_WIRE_STATE_BOOT) {
             announced = true;
+        }
+        if (m == &tsc_diag_desc && values[TSC_DIAG_SIG_DIAG_PAGE - 1u] == (float)TSC_WIRE_DIAG_PAGE_BASE &&
+            values[TSC_DIAG_SIG_BASE_INFO - 1u] != (float)TSC_WIRE_BASE_INFO_IDENTIFIED) {
+            FUZZ_CHECK(values[TSC_DIAG_SIG_HW_MAJOR - 1u] == 0.0f && values[TSC_DIAG_SIG_FW_PATCH - 1u] == 0.0f,
+                       "versions sent for a base that is not identified");
         }
     }
     FUZZ_CHECK(!first_step || announced, "first step sent no boot-up heartbeat");
@@ -390,7 +395,8 @@ static void one_step(const tsc_node_in_t *in, uint64_t dt_us)
     }
     rig.model.stepped = true;
     unsigned expected = 0u;
-    const size_t n_read = in->n_rx < TSC_NODE_RX_MAX ? in->n_rx : TSC_NODE_RX_MAX;
+    const size_t rx_max = tsc_node_rx_max(&rig.node);
+    const size_t n_read = in->n_rx < rx_max ? in->n_rx : rx_max;
     for (size_t i = 0; i < n_read; i++) {
         expected += expect_frame(&in->rx[i]);
     }
@@ -432,6 +438,13 @@ static void op_steps(fuzz_in_t *in, uint8_t op)
         step_in.health.bus_off_count = fuzz_u32(in);
         step_in.health.base_bytes_dropped = fuzz_u32(in);
         step_in.health.loop_overruns = fuzz_u32(in);
+        step_in.health.can_rx_overruns = fuzz_u32(in);
+        step_in.health.base_rx_overruns = fuzz_u32(in);
+        step_in.health.base_rx_errors = fuzz_u32(in);
+        step_in.health.base_info = fuzz_u8(in); /* any value: the node clamps it */
+        step_in.health.base_hardware = fuzz_u32(in);
+        step_in.health.base_firmware = fuzz_u32(in);
+        step_in.health.base_unique_id[fuzz_u8(in) % 3u] = fuzz_u32(in);
     }
     const uint64_t period_us = tsc_node_loop_period_us(&rig.node);
     uint64_t dt_us = (fl & 0x08u) ? 10000u * (1u + (uint64_t)fuzz_u8(in)) : period_us;

@@ -72,10 +72,16 @@ def test_decode_agrees():
         fid = msg.frame_id | (rng.randint(0, 127) if proto.is_per_node(msg) or rng.random() < 0.05 else 0)
         dlc = msg.length if rng.random() < 0.85 else rng.randint(0, 8)
         data = bytes(rng.getrandbits(8) for _ in range(dlc))
+        sel = next((s for s in msg.signals if s.is_multiplexer), None)
+        if sel is not None and len(data) == msg.length and rng.random() < 0.8:  # mostly a real page
+            page = rng.choice(sorted({p for s in msg.signals for p in (s.multiplexer_ids or [])}))
+            word = int.from_bytes(data, "little") & ~(((1 << sel.length) - 1) << sel.start)
+            data = (word | page << sel.start).to_bytes(len(data), "little")
         requests.append(f"decode {fid:03X} {data.hex().upper() or '-'}")
         try:
             name, node, values = proto.decode(fid, data)
-            expected.append(("ok", name, node, [values[s.name] for s in proto.message(name).signals]))
+            # signals of other multiplexer pages: the C codec reads them as 0
+            expected.append(("ok", name, node, [values.get(s.name, 0.0) for s in proto.message(name).signals]))
         except proto.ProtoError as err:
             expected.append(("refused", err.reason, err.signal or "-"))
     got = run_c(requests)

@@ -23,6 +23,8 @@ PLAN = BUILD / "host" / "tsc-plan"
 SCEN = ROOT / "tests" / "demo" / "scenarios"
 OUT = Path(os.environ.get("TSC_DISPATCH_OUT", ROOT / "out" / "test-dispatch"))
 CHANNEL = os.environ.get("TSC_CAN", "vcan0")
+# The throwaway fleet key of the vcan tests (make: build/test-fleet.key, git-ignored).
+KEY = Path(os.environ.get("TSC_KEY_FILE", ROOT / "build" / "test-fleet.key"))
 SPEEDUP = 4.0  # with 25 Hz loops: about 100 wake-ups/s per robot, what the QEMU guest keeps up with
 LOOP_HZ = 25
 # Simulated seconds. The guest pauses now and then when the machine is busy (other builds share
@@ -30,9 +32,9 @@ LOOP_HZ = 25
 # watchdog or losing a robot. A false loss would only cost a re-plan, which the tests tolerate.
 WATCHDOG_S = 2.0
 LOST_S = 3.0
-STATUS_PERIOD_S = 0.2
+TRAJ_PERIOD_S = 0.1  # the robots' trajectory files, simulated s
 CLEARANCE_M = 0.025  # half the default 0.05 m margin: the least gap between two footprints
-COMMON = ["--speedup", str(SPEEDUP), "--loop-hz", str(LOOP_HZ), "--profile", "unicycle",
+COMMON = ["--key-file", str(KEY), "--speedup", str(SPEEDUP), "--loop-hz", str(LOOP_HZ), "--profile", "unicycle",
           "--watchdog-ms", str(int(WATCHDOG_S * 1000)), "--lost-timeout", str(LOST_S), "--progress", "0"]
 SUMMARY_KEYS = {"scenario", "mode", "method", "speedup", "clients", "assignment", "robots", "H",
                 "deployment_time_s", "events"}
@@ -66,10 +68,10 @@ class Fleet:
         self.procs = {}
         for r in self.robots:
             self.procs[r["id"]] = subprocess.Popen(
-                [str(ROBOT), "--can", CHANNEL, "--node", str(r["id"]),
+                [str(ROBOT), "--can", CHANNEL, "--node", str(r["id"]), "--key-file", str(KEY),
                  "--pose", "%g,%g,%g" % (r["x"], r["y"], r["theta"]), "--speed", str(r["speed"]),
                  "--profile", "unicycle", "--omega-max", "3.14159", "--speedup", str(SPEEDUP),
-                 "--loop-hz", str(LOOP_HZ), "--traj", str(self.dir / f"robot{r['id']}.csv"), "--traj-period", "0.1"],
+                 "--loop-hz", str(LOOP_HZ), "--traj", str(self.dir / f"robot{r['id']}.csv"), "--traj-period", str(TRAJ_PERIOD_S)],
                 stderr=subprocess.PIPE, text=True)
         self.exits = {}
 
@@ -90,8 +92,8 @@ class Fleet:
 
     def traj(self, node):
         with open(self.dir / f"robot{node}.csv") as f:
-            return [dict(t=float(r["t"]), x=float(r["x"]), y=float(r["y"]), state=r["state"])
-                    for r in csv.DictReader(f)]
+            return [dict(t=float(r["t"]), x=float(r["x"]), y=float(r["y"]), state=r["state"],
+                         wall_s=float(r["wall_s"])) for r in csv.DictReader(f)]
 
     def true_tracks(self, nodes=None):
         """The true poses of `nodes` (default all), from the robots' files on their wall_s clock."""
@@ -188,3 +190,17 @@ def read_bus_log(path):
             continue
         frames.append((float(stamp.strip("()")), name, node, values))
     return frames, refused
+
+
+def all_reported(path, state, nodes):
+    """Whether a candump -L file being written holds a TSC_STATUS in `state` from every node."""
+    seen = set()
+    for line in Path(path).read_text().splitlines()[:-1]:  # the last line may be partial
+        fid, _, data = line.split()[-1].partition("#")
+        try:
+            name, node, values = proto.decode(int(fid, 16), bytes.fromhex(data), len(fid) > 3)
+        except (proto.ProtoError, ValueError):
+            continue
+        if name == "TSC_STATUS" and values["State"] == state:
+            seen.add(node)
+    return seen >= set(nodes)

@@ -220,11 +220,13 @@ static uint32_t rng(void)
 
 static int32_t random_raw(const tsc_codec_signal_t *s)
 {
-    uint32_t span = (uint32_t)(s->raw_max - s->raw_min) + 1u;
+    int32_t lo, hi;
+    tsc_codec_raw_range(s, &lo, &hi);
+    uint32_t span = (uint32_t)(hi - lo) + 1u;
     switch (rng() % 4u) {
-    case 0: return s->raw_min;
-    case 1: return s->raw_max;
-    default: return s->raw_min + (int32_t)(rng() % span);
+    case 0: return lo;
+    case 1: return hi;
+    default: return lo + (int32_t)(rng() % span);
     }
 }
 

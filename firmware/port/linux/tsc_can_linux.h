@@ -4,11 +4,14 @@
  *
  * Opens a CAN_RAW socket on an interface, non-blocking. TSC_CAN_LINUX_ROBOT sets kernel id
  * filters that pass only the frames a robot with this node id must see (standard data
- * frames only): its commands, and every robot's TSC_POSE, TSC_STATUS and heartbeat (the
- * safety filter's neighbour table); the other modes pass every frame. Error frames are consumed here: they keep
- * the controller's error state, counters and bus-off count. TSC_CAN_LINUX_MONITOR also
+ * frames only): its commands, every robot's TSC_POSE, TSC_STATUS and heartbeat (the
+ * safety filter's neighbour table) and every node's TSC_AUTH, TSC_AUTH_CHALLENGE and
+ * TSC_AUTH_SYNC (tsc_sec.h); the other modes pass every frame. Error frames are consumed
+ * here: they keep the controller's error state, counters and bus-off count. TSC_CAN_LINUX_MONITOR also
  * delivers the socket's own transmissions (flagged) with the kernel's receive timestamps,
- * so a bus log holds exactly what went over the wire, in bus order.
+ * so a bus log holds exactly what went over the wire, in bus order. Every mode asks for the
+ * socket's drop count (SO_RXQ_OVFL): frames the kernel threw away because the receive queue
+ * was full, reported as can_rx_overruns.
  */
 #ifndef TSC_CAN_LINUX_H
 #define TSC_CAN_LINUX_H
@@ -30,11 +33,12 @@ typedef struct {
     uint32_t rx_frames;
     uint32_t tx_frames;
     uint32_t tx_full;        /* sends refused with a full queue */
+    uint32_t rx_dropped;     /* frames the kernel dropped for a full socket queue (SO_RXQ_OVFL) */
 } tsc_can_linux_t;
 
 typedef enum {
-    /* A robot's frames: broadcasts, its own commands, node-0 configuration, and other
-     * robots' heartbeats carrying its id (to detect a duplicate node id). */
+    /* A robot's frames: broadcasts, its own commands, node-0 configuration, every robot's
+     * telemetry, authenticators, challenges and sync answers. */
     TSC_CAN_LINUX_ROBOT,
     TSC_CAN_LINUX_ALL,     /* every frame but its own transmissions */
     TSC_CAN_LINUX_MONITOR  /* every frame, its own transmissions included and flagged */

@@ -3,11 +3,12 @@
  * Pins: CAN1_RX on PD0, CAN1_TX on PD1 (alternate function 9), to a 3.3 V transceiver.
  * Bit timing: 500 kbit/s from APB1 = 42 MHz: prescaler 6 (7 MHz time quantum), 1 + 11 + 2 =
  * 14 quanta per bit, sample point 85.7%, SJW 1.
- * Receive: hardware acceptance filters in 16-bit identifier-list mode pass only standard data
- * frames with the ids a robot must see (the same set as the Linux port: emergency stop, host
- * heartbeat, this node's pose fix, waypoint and configuration, broadcast configuration, and
- * other robots' heartbeats with this node id), all to FIFO 0; its interrupt moves frames into
- * a software queue that tsc_bxcan_recv drains.
+ * Receive: hardware acceptance filters pass only standard data frames with the ids a robot
+ * must see (the same set as the Linux port): in 16-bit identifier-list mode emergency stop,
+ * host heartbeat, this node's pose fix, waypoint and configuration, broadcast configuration;
+ * in 16-bit mask mode every node's TSC_POSE, TSC_STATUS, heartbeat, TSC_AUTH,
+ * TSC_AUTH_CHALLENGE and TSC_AUTH_SYNC; all to FIFO 0, whose interrupt moves frames into a
+ * software queue that tsc_bxcan_recv drains.
  * Transmit: a software queue feeding the three mailboxes from tsc_bxcan_send and the
  * mailbox-empty interrupt; mailboxes go out in request order (TXFP), so frames leave in the
  * order the node produced them. Automatic retransmission on.
@@ -26,8 +27,8 @@
 #include "tsc_codec.h"
 
 #define TSC_BXCAN_BITRATE 500000u
-#define TSC_BXCAN_RX_QUEUE 32u  /* power of two: two steps of frames at the node's 16 per step */
-#define TSC_BXCAN_TX_QUEUE 32u  /* power of two: a whole step's output (TSC_NODE_TX_MAX) */
+#define TSC_BXCAN_RX_QUEUE 64u  /* power of two: two steps of frames at the node's 32 per step */
+#define TSC_BXCAN_TX_QUEUE 64u  /* power of two: a whole step's output (TSC_NODE_TX_MAX) */
 
 typedef struct {
     tsc_can_frame_t rx[TSC_BXCAN_RX_QUEUE];

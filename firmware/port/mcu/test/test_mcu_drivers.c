@@ -109,11 +109,11 @@ START_TEST(can_filters_pass_exactly_the_robot_ids)
     can_setup();
     const tsc_f4_can_t *r = &tsc_f4_fake.can1;
     ck_assert_uint_eq(r->FMR & TSC_F4_CAN_FMR_FINIT, 0u);
-    ck_assert_uint_eq(r->FM1R & 0xFu, 3u);  /* banks 0, 1: identifier list; 2, 3: mask */
-    ck_assert_uint_eq(r->FS1R & 0xFu, 0u);  /* 16-bit */
-    ck_assert_uint_eq(r->FFA1R & 0xFu, 0u); /* FIFO 0 */
-    ck_assert_uint_eq(r->FA1R, 0xFu);       /* only banks 0..3 active */
-    for (unsigned b = 0u; b < 4u; b++) {    /* every slot and mask demands a standard data frame */
+    ck_assert_uint_eq(r->FM1R & 0x1Fu, 3u);  /* banks 0, 1: identifier list; 2..4: mask */
+    ck_assert_uint_eq(r->FS1R & 0x1Fu, 0u);  /* 16-bit */
+    ck_assert_uint_eq(r->FFA1R & 0x1Fu, 0u); /* FIFO 0 */
+    ck_assert_uint_eq(r->FA1R, 0x1Fu);       /* only banks 0..4 active */
+    for (unsigned b = 0u; b < 5u; b++) {     /* every slot and mask demands a standard data frame */
         const uint32_t regs[2] = {r->FB[b].FR1, r->FB[b].FR2};
         for (unsigned k = 0u; k < 2u; k++) {
             ck_assert_uint_eq(regs[k] & 0x1Fu, 0u);
@@ -123,27 +123,29 @@ START_TEST(can_filters_pass_exactly_the_robot_ids)
         }
     }
     /* every standard id: accepted exactly if it is one of this robot's commands (node 3) or a
-     * peer's TSC_POSE, TSC_STATUS or heartbeat (any node) */
+     * peer's TSC_POSE, TSC_STATUS or heartbeat, or anyone's TSC_AUTH, TSC_AUTH_CHALLENGE or
+     * TSC_AUTH_SYNC (any node) */
     const uint32_t own[6] = {TSC_ESTOP_ID, TSC_HOST_HEARTBEAT_ID, TSC_POSE_FIX_ID + 3u, TSC_WAYPOINT_ID + 3u,
                              TSC_CONFIG_ID + 3u, TSC_CONFIG_ID};
-    const uint32_t peers[3] = {TSC_POSE_ID, TSC_STATUS_ID, TSC_ROBOT_HEARTBEAT_ID};
+    const uint32_t peers[6] = {TSC_POSE_ID, TSC_STATUS_ID, TSC_ROBOT_HEARTBEAT_ID, TSC_AUTH_ID, TSC_AUTH_CHALLENGE_ID,
+                               TSC_AUTH_SYNC_ID};
     unsigned accepted = 0u;
     for (uint32_t id = 0u; id <= 0x7FFu; id++) {
         bool want = false;
         for (unsigned k = 0u; k < 6u; k++) {
             want = want || id == own[k];
         }
-        for (unsigned k = 0u; k < 3u; k++) {
+        for (unsigned k = 0u; k < 6u; k++) {
             want = want || (id >= peers[k] && id <= peers[k] + 127u);
         }
         bool got = false;
-        for (unsigned b = 0u; b < 4u; b++) {
+        for (unsigned b = 0u; b < 5u; b++) {
             got = got || bank_accepts(r, b, id);
         }
         ck_assert_msg(got == want, "id 0x%x: %s", (unsigned)id, got ? "accepted" : "refused");
         accepted += got ? 1u : 0u;
     }
-    ck_assert_uint_eq(accepted, 6u + 3u * 128u);
+    ck_assert_uint_eq(accepted, 6u + 6u * 128u);
 }
 END_TEST
 

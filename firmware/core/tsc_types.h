@@ -82,15 +82,4 @@ static inline float tsc_clamp_f(float v, float lo, float hi)
     return v < lo ? lo : (v > hi ? hi : v);
 }
 
-/* splitmix64 (Steele, Lea and Flood 2014): advances *state and returns the next 64 random
- * bits. Tiny, seedable and the same on every target: the one generator of the plant's
- * disturbances, the optimizer's search, the fault bridge and the regulator bench. */
-static inline uint64_t tsc_splitmix64(uint64_t *state)
-{
-    uint64_t z = (*state += 0x9E3779B97F4A7C15u);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9u;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBu;
-    return z ^ (z >> 31);
-}
-
 #endif

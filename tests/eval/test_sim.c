@@ -321,10 +321,10 @@ START_TEST(paper_mode_ends_where_tsc_plan_does_whatever_the_scheduling)
     for (uint32_t seed = 0; seed <= 4u; seed++) {
         tsc_sim_config_t cfg;
         tsc_sim_config_default(&cfg);
-        cfg.dsp.mode = TSC_DISPATCH_MODE_PAPER;
-        tsc_opt_config_default(&cfg.dsp.opt, TSC_OPT_PAPER);
+        cfg.dispatch.mode = TSC_DISPATCH_MODE_PAPER;
+        tsc_opt_config_default(&cfg.dispatch.opt, TSC_OPT_PAPER);
         cfg.profile = TSC_PROFILE_UNICYCLE;
-        cfg.dsp.profile = (int)TSC_WIRE_PROFILE_UNICYCLE;
+        cfg.dispatch.profile = (int)TSC_WIRE_PROFILE_UNICYCLE;
         cfg.stop = false;
         if (seed > 0u) {
             cfg.stall_max_s = 0.6;
@@ -338,7 +338,7 @@ START_TEST(paper_mode_ends_where_tsc_plan_does_whatever_the_scheduling)
         ck_assert_msg(s != NULL, "%s", err);
         ck_assert_int_eq(tsc_sim_run(s), 0);
         const tsc_sim_stats_t st = tsc_sim_stats(s);
-        const tsc_dispatch_t *d = tsc_sim_dsp(s);
+        const tsc_dispatch_t *d = tsc_sim_dispatcher(s);
         ck_assert(st.deployed);
         ck_assert_uint_eq(d->epochs, 1u); /* no robot lost on the way: one epoch, iterated */
         if (seed == 0u) {
@@ -385,7 +385,7 @@ START_TEST(mean_arrival_is_weighted_everywhere)
     tsc_sim_t *s = tsc_sim_new(&cfg, &c, ROBOTS, 2u, err, sizeof err);
     ck_assert_msg(s != NULL, "%s", err);
     ck_assert_int_eq(tsc_sim_run(s), 0);
-    const tsc_dispatch_t *d = tsc_sim_dsp(s);
+    const tsc_dispatch_t *d = tsc_sim_dispatcher(s);
     double plan_mean = NAN, deployed_mean = NAN, deployed_H = NAN;
     for (size_t k = 0; k < d->n_events; k++) {
         if (d->events[k].type == TSC_DISPATCH_EV_PLAN) {

@@ -466,17 +466,19 @@ static void take_sync(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *sy
     p->used_ms = s->now_ms;
 }
 
-/* Authenticator a against p's held frame h: 1 delivered, 0 nothing (a sync answer, a frame
- * not for us), negative refused. */
-static int verify_one(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *held, uint32_t held_ms,
-                      const tsc_can_frame_t *a, tsc_can_frame_t *deliver)
+static bool is_auth(const tsc_can_frame_t *f)
+{
+    return (f->id & ~(uint32_t)TSC_CAN_NODE_MASK) == TSC_AUTH_ID && (f->flags & TSC_CAN_FLAG_EXT) == 0u;
+}
+
+/* Authenticator a against p's held frame f: 1 delivered, 0 nothing (a sync answer, a frame
+ * not for us), negative no match (EMAC) or the sender's freshness unknown (EUNSYNCED). */
+static int verify_one(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *held, const tsc_can_frame_t *a,
+                      tsc_can_frame_t *deliver)
 {
     const tsc_codec_msg_t *msg = tsc_proto_find(held->id, held->flags);
     if (msg == NULL || !relevant(s, p->node, msg, held)) {
         return 0;
-    }
-    if (s->now_ms - held_ms > s->hold_ms) {
-        return TSC_SEC_ENOAUTH;
     }
     uint16_t wire = (uint16_t)(a->data[0] | (a->data[1] << 8));
     const uint8_t *mac = &a->data[2];
@@ -520,51 +522,133 @@ static int verify_one(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *he
     return TSC_SEC_EMAC;
 }
 
-/* The authenticator a of one of p's held frames, newest first. The one it verifies is
- * delivered and released with every frame held after it (frames a sender cannot have sent
- * between a frame and its authenticator: injected). An authenticator that verifies none is
- * refused and releases nothing: the real frame among those held may still get its own (a
- * forged frame held instead is refused when its wait runs out or a newer frame pushes it
- * out). Late, or from a sender whose freshness is unknown: the newest is refused. */
-static int verify_held(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *a, tsc_can_frame_t *deliver)
-{
-    int first = 0;
-    for (size_t k = 0u; k < TSC_SEC_HELD; k++) {
-        tsc_sec_held_t *h = &p->held[k];
-        if (!h->used) {
-            continue;
-        }
-        int rc = verify_one(s, p, &h->frame, h->ms, a, deliver);
-        if (rc >= 0) {
-            for (size_t j = 0u; j <= k; j++) {
-                p->held[j].used = false;
-            }
-            if (first < 0) {
-                (void)refuse(s, first); /* the newer frame, injected between */
-            }
-            return rc;
-        }
-        if (first == 0) {
-            first = rc;
-            if (rc == TSC_SEC_ENOAUTH || rc == TSC_SEC_EUNSYNCED) {
-                break; /* too late, or nobody's freshness: no older frame fares better */
-            }
-        }
-    }
-    for (size_t k = 0u; first != TSC_SEC_EMAC && k < TSC_SEC_HELD; k++) {
-        if (p->held[k].used) {
-            p->held[k].used = false; /* the newest: refused below */
-            break;
-        }
-    }
-    return refuse(s, first != 0 ? first : TSC_SEC_EMAC);
-}
-
-/* Whether p holds a frame of its own that this node acts on (and so must count if dropped). */
+/* Whether held entry h of p is a frame of its own that this node acts on (and so must count
+ * if dropped unverified). */
 static bool held_counts(const tsc_sec_t *s, const tsc_sec_peer_t *p, const tsc_sec_held_t *h)
 {
+    if (!h->used || is_auth(&h->frame)) {
+        return false;
+    }
     const tsc_codec_msg_t *msg = tsc_proto_find(h->frame.id, h->frame.flags);
-    return h->used && msg != NULL && msg != &tsc_auth_sync_desc && relevant(s, p->node, msg, &h->frame);
+    return msg != NULL && msg != &tsc_auth_sync_desc && relevant(s, p->node, msg, &h->frame);
+}
+
+/* Removes held entry k of p (the entries after it move up). */
+static void remove_held(tsc_sec_peer_t *p, size_t k)
+{
+    for (size_t j = k; j + 1u < TSC_SEC_HELD; j++) {
+        p->held[j] = p->held[j + 1u];
+    }
+    p->held[TSC_SEC_HELD - 1u].used = false;
+}
+
+/* Drops held entry k of p unmatched: a frame that counts is refused (a bad MAC if an
+ * authenticator failed on it, else none came); an authenticator is an orphan. */
+static int drop_held(tsc_sec_t *s, tsc_sec_peer_t *p, size_t k)
+{
+    tsc_sec_held_t *h = &p->held[k];
+    int rc = 0;
+    if (held_counts(s, p, h)) {
+        rc = refuse(s, h->tried ? TSC_SEC_EMAC : TSC_SEC_ENOAUTH);
+    } else if (h->used && is_auth(&h->frame)) {
+        s->stats.orphans = sat_inc(s->stats.orphans);
+    }
+    remove_held(p, k);
+    return rc;
+}
+
+/* Drops p's entries held longer than hold_ms. */
+static void expire(tsc_sec_t *s, tsc_sec_peer_t *p)
+{
+    for (size_t k = TSC_SEC_HELD; k-- > 0u;) {
+        if (p->held[k].used && s->now_ms - p->held[k].ms > s->hold_ms) {
+            (void)drop_held(s, p, k);
+        }
+    }
+}
+
+/* Holds f (a covered frame, or an authenticator that matched nothing held) as p's newest
+ * entry. A frame takes a free slot, else pushes out the held authenticator, else the oldest
+ * frame. An authenticator replaces
+ * p's older one or takes a free slot, and never displaces a frame (a forged one must not push
+ * out a real frame); at most one is held per sender, which bounds the MACs a frame costs. */
+static int hold(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *f, bool tried)
+{
+    size_t slot = TSC_SEC_HELD, auth = TSC_SEC_HELD;
+    for (size_t k = 0u; k < TSC_SEC_HELD; k++) {
+        if (!p->held[k].used) {
+            slot = slot == TSC_SEC_HELD ? k : slot;
+        } else if (is_auth(&p->held[k].frame)) {
+            auth = k;
+        }
+    }
+    if (auth != TSC_SEC_HELD && (is_auth(f) || slot == TSC_SEC_HELD)) {
+        slot = auth; /* the older authenticator goes first */
+    }
+    if (slot == TSC_SEC_HELD) {
+        if (is_auth(f)) {
+            s->stats.orphans = sat_inc(s->stats.orphans);
+            return 0;
+        }
+        slot = TSC_SEC_HELD - 1u;
+    }
+    int rc = drop_held(s, p, slot);
+    for (size_t k = TSC_SEC_HELD - 1u; k > 0u; k--) {
+        p->held[k] = p->held[k - 1u];
+    }
+    p->held[0].used = true;
+    p->held[0].tried = tried;
+    p->held[0].frame = *f;
+    p->held[0].ms = s->now_ms;
+    return rc;
+}
+
+/* Authenticator a on frame f of p: as verify_one, an unsynchronised sender's frame refused. */
+static int pair(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *f, const tsc_can_frame_t *a,
+                tsc_can_frame_t *deliver)
+{
+    int rc = verify_one(s, p, f, a, deliver);
+    return rc == TSC_SEC_EUNSYNCED ? refuse(s, rc) : rc;
+}
+
+/* An authenticator from p: tried on p's held frames, newest first. The frame it verifies is
+ * delivered and released; frames held beside it wait for their own (a bridge may reorder
+ * frames). One that verifies none is kept a while (its frame may still come), and the frames
+ * it failed on are refused as bad MACs if their own never comes. */
+static int on_auth(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *a, tsc_can_frame_t *deliver)
+{
+    for (size_t k = 0u; k < TSC_SEC_HELD; k++) {
+        tsc_sec_held_t *h = &p->held[k];
+        if (!h->used || is_auth(&h->frame)) {
+            continue;
+        }
+        int rc = pair(s, p, &h->frame, a, deliver);
+        if (rc != TSC_SEC_EMAC) {
+            remove_held(p, k); /* delivered, a sync answer taken, or refused and counted */
+            return rc;
+        }
+        h->tried = true;
+    }
+    return hold(s, p, a, false);
+}
+
+/* A covered frame from p: verified by an authenticator held from before it (the two came
+ * reordered), else held for its own. */
+static int on_covered(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *f, tsc_can_frame_t *deliver)
+{
+    const tsc_codec_msg_t *msg = tsc_proto_find(f->id, f->flags);
+    for (size_t k = 0u; msg != NULL && relevant(s, p->node, msg, f) && k < TSC_SEC_HELD; k++) {
+        tsc_sec_held_t *h = &p->held[k];
+        if (h->used && is_auth(&h->frame)) {
+            int rc = pair(s, p, f, &h->frame, deliver);
+            if (rc != TSC_SEC_EMAC) {
+                remove_held(p, k);
+                return rc;
+            }
+            return hold(s, p, f, true); /* at most one authenticator is held per sender */
+        }
+    }
+    return hold(s, p, f, false);
 }
 
 static void on_challenge(tsc_sec_t *s, uint8_t challenger, const tsc_can_frame_t *f)
@@ -618,15 +702,15 @@ int tsc_sec_rx(tsc_sec_t *s, uint64_t now_us, const tsc_can_frame_t *f, tsc_can_
     }
     if (msg == &tsc_auth_desc) {
         tsc_sec_peer_t *p = find_peer(s, sender);
-        bool held = false;
-        for (size_t k = 0u; p != NULL && k < TSC_SEC_HELD; k++) {
-            held = held || p->held[k].used;
+        if (p == NULL) {
+            p = add_peer(s, sender); /* its frame may come next: the two can arrive reordered */
         }
-        if (!held) {
+        if (p == NULL) {
             s->stats.orphans = sat_inc(s->stats.orphans);
             return 0;
         }
-        return verify_held(s, p, f, deliver);
+        expire(s, p);
+        return on_auth(s, p, f, deliver);
     }
     if (!tsc_sec_covered(msg, f) ||
         (s->node == TSC_SEC_HOST && sender == TSC_SEC_HOST && msg != &tsc_auth_sync_desc)) {
@@ -643,14 +727,8 @@ int tsc_sec_rx(tsc_sec_t *s, uint64_t now_us, const tsc_can_frame_t *f, tsc_can_
         }
         p->challenge_due = msg != &tsc_auth_sync_desc;
     }
-    int rc = held_counts(s, p, &p->held[TSC_SEC_HELD - 1u]) ? refuse(s, TSC_SEC_ENOAUTH) : 0;
-    for (size_t k = TSC_SEC_HELD - 1u; k > 0u; k--) {
-        p->held[k] = p->held[k - 1u];
-    }
-    p->held[0].used = true;
-    p->held[0].frame = *f;
-    p->held[0].ms = s->now_ms;
-    return rc;
+    expire(s, p);
+    return on_covered(s, p, f, deliver);
 }
 
 /* ---- time ----------------------------------------------------------------------------- */
@@ -660,15 +738,8 @@ size_t tsc_sec_poll(tsc_sec_t *s, uint64_t now_us, tsc_can_frame_t *out, size_t 
     s->now_ms = (uint32_t)(now_us / 1000u);
     size_t n = 0u;
     for (size_t i = 0u; i < s->n_peers; i++) {
-        tsc_sec_peer_t *p = &s->peers[i];
-        for (size_t k = 0u; p->in_use && k < TSC_SEC_HELD; k++) {
-            tsc_sec_held_t *h = &p->held[k];
-            if (h->used && s->now_ms - h->ms > s->hold_ms) {
-                if (held_counts(s, p, h)) {
-                    (void)refuse(s, TSC_SEC_ENOAUTH);
-                }
-                h->used = false;
-            }
+        if (s->peers[i].in_use) {
+            expire(s, &s->peers[i]);
         }
     }
     if (s->challenge_all_due && n < cap) {

@@ -11,12 +11,16 @@
  *     "TSC1" | id (2 bytes, LE) | DLC | payload (8 bytes, zero-padded) | S (4, LE) | c (4, LE)
  * where (S, c) is X's freshness value: S a random session id drawn at start, c counting every
  * frame X covers from 1. A receiver acts on F only once its authenticator verified, with a
- * counter above the last one it accepted from X in that session. F waits at most hold_ms for
- * it (a late authenticator is refused); the receiver holds the last TSC_SEC_HELD covered
- * frames of X and tries the authenticator on the newest first, so one frame injected between
- * F and its authenticator costs a MAC but displaces nothing, and an authenticator that
- * verifies none releases nothing; a held frame is refused when its authenticator did not
- * come in time or a newer frame pushes it out (missing).
+ * counter above the last one it accepted from X in that session: counters only go forward,
+ * so a pair overtaken by a later pair of its sender is refused like a lost one (a delayed old
+ * command never takes effect after a newer one). The receiver holds up to TSC_SEC_HELD
+ * entries per sender for at most hold_ms: covered frames waiting for their authenticator,
+ * and at most one authenticator waiting for its frame (a bridge between bus segments may
+ * deliver the two reordered, or other frames between them). An authenticator is tried on the
+ * held frames, newest first; the one it verifies is delivered, the others wait for their own.
+ * A frame that leaves unverified (its wait over, or pushed out by a newer frame) is refused
+ * once: as a bad MAC if an authenticator failed on it, else as missing. A held authenticator
+ * never pushes out a frame, so a forged one displaces nothing.
  *
  * Freshness re-synchronisation. A receiver that cannot verify a sender (it has just started,
  * or the sender restarted with a new session) sends TSC_AUTH_CHALLENGE with a fresh 56-bit
@@ -54,8 +58,8 @@
 #define TSC_SEC_HOST 0u                /* the host's node id as a sender */
 #define TSC_SEC_EVERYONE 255u          /* TSC_AUTH_CHALLENGE.Target: every node */
 #define TSC_SEC_SESSIONS 2u            /* sessions kept per sender */
-#define TSC_SEC_HELD 2u                /* covered frames held per sender (one injected between a
-                                          frame and its authenticator does not displace it) */
+#define TSC_SEC_HELD 2u                /* entries held per sender: frames and at most one
+                                          authenticator, each waiting for its match */
 #define TSC_SEC_NONCES 4u              /* own challenges whose answers are taken */
 #define TSC_SEC_ANSWERS 8u             /* challenges queued for an answer */
 #define TSC_SEC_SEAL_MAX 2u            /* frames tsc_sec_seal writes */
@@ -92,8 +96,10 @@ typedef struct {
 } tsc_sec_fresh_t;
 
 /* A covered frame waiting for its authenticator. */
+/* A covered frame waiting for its authenticator, or an authenticator for its frame. */
 typedef struct {
     bool used;
+    bool tried;                        /* a frame an authenticator failed on */
     tsc_can_frame_t frame;
     uint32_t ms;
 } tsc_sec_held_t;
@@ -106,7 +112,7 @@ typedef struct {
     bool challenge_due;
     bool challenged;                   /* challenged_ms is set */
     tsc_sec_fresh_t fresh[TSC_SEC_SESSIONS];
-    tsc_sec_held_t held[TSC_SEC_HELD]; /* [0] the newest covered frame awaiting its authenticator */
+    tsc_sec_held_t held[TSC_SEC_HELD]; /* [0] the newest: frames, and at most one authenticator */
     uint32_t challenged_ms;
     uint32_t used_ms;                  /* last verified (which sender to drop for a newcomer) */
 } tsc_sec_peer_t;
@@ -195,11 +201,12 @@ int tsc_sec_init(tsc_sec_t *s, const tsc_sec_config_t *cfg);
 int tsc_sec_seal(tsc_sec_t *s, const tsc_can_frame_t *f, tsc_can_frame_t out[TSC_SEC_SEAL_MAX]);
 
 /* One received frame at now_us (monotonic). Returns 1 with *deliver set when a frame is to
- * be acted on: an open frame (f itself), or a covered frame whose authenticator f just
- * verified. 0: nothing to act on (f held for its authenticator, a challenge or sync handled,
- * a frame for another node). Negative: a frame was refused (this one, or one held before
- * it) with the reason; counted in stats. Cost: at most TSC_SEC_HELD x TSC_SEC_SESSIONS MACs
- * (TSC_SEC_NONCES for a sync answer). */
+ * be acted on: an open frame (f itself), or a covered frame that f and a held authenticator
+ * (or f and a held frame) verify. 0: nothing to act on (f held for its match, a challenge or
+ * sync handled, a frame for another node). Negative: a frame was refused now (from a sender
+ * whose freshness is unknown, or one pushed out by f) with the reason; refusals at the end of
+ * a wait happen in tsc_sec_poll; all are counted in stats. Cost: at most TSC_SEC_HELD x
+ * TSC_SEC_SESSIONS MACs (TSC_SEC_NONCES for a sync answer). */
 int tsc_sec_rx(tsc_sec_t *s, uint64_t now_us, const tsc_can_frame_t *f, tsc_can_frame_t *deliver);
 
 /* Time passes: refuses held frames whose authenticator is late, and writes the challenges

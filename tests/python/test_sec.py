@@ -113,13 +113,30 @@ def test_engine_handshake_replay_and_tamper():
     flipped = can.Message(arbitration_id=w[0].arbitration_id, data=bytes([w[0].data[0] ^ 1]) + bytes(w[0].data[1:]),
                           is_extended_id=False)
     assert _deliver(robot, [flipped, w[1]], 1.2) == []
-    assert robot.stats["refused_mac"] == 2
+    robot.poll(1.5)  # each refused once its wait is over
+    assert robot.stats["refused_mac"] == 2 and robot.refused() == 2
     # neither an injected frame nor a forged authenticator between a frame and its own
     # displaces it (two held per sender; a bad MAC releases nothing)
     w = host.seal(_waypoint(2))
     forged = can.Message(arbitration_id=w[1].arbitration_id, data=bytes(w[1].data[:7]) + bytes([w[1].data[7] ^ 4]),
                          is_extended_id=False)
-    assert _deliver(robot, [w[0], _waypoint(9), forged, w[1]], 1.3) == [w[0]]
+    assert _deliver(robot, [w[0], _waypoint(9), forged, w[1]], 1.6) == [w[0]]
+
+
+def test_engine_takes_reordered_pairs_in_counter_order():
+    """As tsc_sec.c (tests/unit/test_sec.c engine_reordered_frames): an authenticator before
+    its frame, two pairs interleaved verify; a pair overtaken by a later one is refused."""
+    host, robot = _pair()
+    _exchange(robot, host, 0.0)
+    a, b = host.seal(_waypoint(0)), host.seal(_waypoint(1))
+    assert _deliver(robot, [a[1], a[0]], 1.0) == [a[0]]
+    assert _deliver(robot, [b[0], host.seal(_waypoint(2))[0]], 1.1) == []
+    c, d = host.seal(_waypoint(3)), host.seal(_waypoint(4))
+    assert _deliver(robot, [c[0], d[0], c[1], d[1]], 1.2) == [c[0], d[0]]
+    e, f = host.seal(_waypoint(5)), host.seal(_waypoint(6))
+    assert _deliver(robot, [f[0], f[1], e[0], e[1]], 1.3) == [f[0]]
+    robot.poll(2.0)
+    assert robot.stats["refused_mac"] == 1 and robot.stats["refused_noauth"] == 2
 
 
 def test_python_host_verifies_with_the_c_vectors_keys():

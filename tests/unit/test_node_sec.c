@@ -277,6 +277,7 @@ START_TEST(forged_waypoints_and_configs)
         obeyed += judge(&before);
     }
     report("forged waypoints and configs", n, obeyed);
+    run_ms(TSC_SEC_DEFAULT_HOLD_MS + 20u); /* the last is refused when its wait ends */
     ck_assert_uint_ge(tsc_node_view(&rig.node).frames_refused, n);
     host_still_obeyed();
 }

@@ -265,6 +265,8 @@ START_TEST(engine_handshake_and_replay)
     ck_assert_uint_eq(robot.sec.delivered_counter, host.sec.counter);
     /* the same two frames again: a replay */
     ck_assert_int_eq(feed(&robot, 210000, w, 2, NULL), 0);
+    tsc_can_frame_t none[8]; /* refused once its wait is over */
+    (void)tsc_sec_poll(&robot.sec, 210000 + (TSC_SEC_DEFAULT_HOLD_MS + 1u) * 1000u, none, 8);
     ck_assert_uint_eq(robot.sec.stats.refused_mac, 1);
     /* robot telemetry to the host */
     tsc_pose_msg_t pm = {.x_m = 1.5f, .y_m = -2.0f, .theta_rad = 0.5f, .counter = 3};
@@ -272,19 +274,19 @@ START_TEST(engine_handshake_and_replay)
     ck_assert_int_eq(tsc_pose_pack(&pm, 3, &p, NULL), TSC_CODEC_OK);
     ck_assert_uint_eq(seal(&robot, &p, ps), 2);
     ck_assert_uint_eq(ps[1].id, TSC_AUTH_ID + 3);
-    ck_assert_int_eq(feed(&host, 220000, ps, 2, &d), 1);
+    ck_assert_int_eq(feed(&host, 520000, ps, 2, &d), 1);
     ck_assert_mem_eq(&d, &p, sizeof p);
     /* an open STOP is delivered at once, a CLEAR only with its authenticator */
     tsc_estop_msg_t em = {.command = TSC_WIRE_COMMAND_STOP, .target_node = 0};
     tsc_can_frame_t e, es[2];
     ck_assert_int_eq(tsc_estop_pack(&em, &e, NULL), TSC_CODEC_OK);
     ck_assert_uint_eq(seal(&host, &e, es), 1);
-    ck_assert_int_eq(feed(&robot, 230000, es, 1, NULL), 1);
+    ck_assert_int_eq(feed(&robot, 530000, es, 1, NULL), 1);
     em.command = TSC_WIRE_COMMAND_CLEAR;
     ck_assert_int_eq(tsc_estop_pack(&em, &e, NULL), TSC_CODEC_OK);
     ck_assert_uint_eq(seal(&host, &e, es), 2);
-    ck_assert_int_eq(feed(&robot, 240000, es, 1, NULL), 0);
-    ck_assert_int_eq(feed(&robot, 240000, &es[1], 1, NULL), 1);
+    ck_assert_int_eq(feed(&robot, 540000, es, 1, NULL), 0);
+    ck_assert_int_eq(feed(&robot, 540000, &es[1], 1, NULL), 1);
 }
 END_TEST
 
@@ -303,7 +305,9 @@ START_TEST(engine_refuses_tampering)
     uint64_t t = 500000;
     unsigned delivered = 0;
     for (unsigned bit = 0; bit < 64 + 64; bit++) {
-        tsc_can_frame_t f = waypoint(3, 2, 0), w[2];
+        /* epochs 3 apart: no frame with one bit flipped is another's, so an authenticator
+         * kept from an earlier pair never fits */
+        tsc_can_frame_t f = waypoint(3, (uint16_t)(3u * bit + 3u), 0), w[2];
         seal(&host, &f, w);
         if (bit < 64) {
             w[0].data[bit / 8] ^= (uint8_t)(1u << (bit % 8)); /* payload */
@@ -314,12 +318,14 @@ START_TEST(engine_refuses_tampering)
         t += 10000;
     }
     ck_assert_uint_eq(delivered, 0);
-    /* a bad MAC released nothing: the frames it failed on are refused when their wait ends */
+    /* every tampered frame is refused once, as a bad MAC, when it leaves: pushed out by the
+     * next one, or at the end of its wait */
     tsc_can_frame_t none[8];
-    uint32_t noauth = robot.sec.stats.refused_noauth;
     t += 300000u;
     (void)tsc_sec_poll(&robot.sec, t, none, 8);
-    ck_assert_uint_eq(robot.sec.stats.refused_noauth, noauth + TSC_SEC_HELD);
+    ck_assert_uint_eq(robot.sec.stats.refused_mac, 128u);
+    ck_assert_uint_eq(robot.sec.stats.refused_noauth, 0u);
+    uint32_t noauth = robot.sec.stats.refused_noauth;
     /* a missing authenticator: the newer frame still verifies; the older is refused once
      * its wait is over */
     tsc_can_frame_t a = waypoint(3, 2, 0), b = waypoint(3, 2, 1), wa[2], wb[2];
@@ -344,14 +350,14 @@ START_TEST(engine_refuses_tampering)
     tsc_can_frame_t bogus = wa[1], none2;
     bogus.data[5] ^= 0x40u;
     ck_assert_int_eq(feed(&robot, t, wa, 1, NULL), 0);
-    ck_assert_int_eq(tsc_sec_rx(&robot.sec, t, &bogus, &none2), TSC_SEC_EMAC);
+    ck_assert_int_eq(tsc_sec_rx(&robot.sec, t, &bogus, &none2), 0); /* kept: its frame may still come */
     ck_assert_int_eq(feed(&robot, t, &wa[1], 1, &d), 1);
     ck_assert_mem_eq(&d, &a, sizeof a);
     /* a late authenticator */
     seal(&host, &a, wa);
     ck_assert_int_eq(feed(&robot, t + 1000, wa, 1, NULL), 0);
     ck_assert_int_eq(feed(&robot, t + 1000 + (TSC_SEC_DEFAULT_HOLD_MS + 1u) * 1000u, &wa[1], 1, NULL), 0);
-    ck_assert_uint_ge(robot.sec.stats.refused_noauth, 2);
+    ck_assert_uint_ge(robot.sec.stats.refused_noauth, noauth + 2u);
     /* a random authenticator never verifies */
     srand(7);
     for (int i = 0; i < 2000; i++) {
@@ -366,6 +372,52 @@ START_TEST(engine_refuses_tampering)
         delivered += (unsigned)feed(&robot, t + 2000000u + (uint64_t)i * 1000u, w, 2, NULL);
     }
     ck_assert_uint_eq(delivered, 0);
+}
+END_TEST
+
+/* A bridge that reorders: an authenticator before its frame, two pairs interleaved, a sync
+ * answer behind its authenticator all verify; a pair overtaken by a later one of its sender
+ * is refused (counters only go forward: a delayed old command never takes effect late). */
+START_TEST(engine_reordered_frames)
+{
+    static station_t host, robot;
+    station_init(&host, 0, 0x51, FLEET);
+    station_init(&robot, 3, 0x62, FLEET);
+    /* the robot's challenge and the host's sync answer, the answer's two frames swapped */
+    tsc_can_frame_t fa[16], fb[16], d;
+    size_t na = tsc_sec_poll(&robot.sec, 1000, fa, 16);
+    (void)feed(&host, 1000, fa, na, NULL);
+    size_t nb = tsc_sec_poll(&host.sec, 1000, fb, 16);
+    size_t sync_at = nb;
+    for (size_t i = 0; i + 1u < nb; i++) {
+        if (fb[i].id == TSC_AUTH_SYNC_ID) {
+            sync_at = i;
+        }
+    }
+    ck_assert_uint_lt(sync_at, nb);
+    tsc_can_frame_t swapped[2] = {fb[sync_at + 1u], fb[sync_at]};
+    ck_assert_int_eq(feed(&robot, 2000, swapped, 2, NULL), 0);
+    ck_assert(tsc_sec_synced(&robot.sec, 0));
+    /* an authenticator before its frame */
+    tsc_can_frame_t a = waypoint(3, 1, 0), b = waypoint(3, 1, 1), wa[2], wb[2];
+    seal(&host, &a, wa);
+    ck_assert_int_eq(feed(&robot, 3000, &wa[1], 1, NULL), 0);
+    ck_assert_int_eq(feed(&robot, 3000, &wa[0], 1, &d), 1);
+    ck_assert_mem_eq(&d, &a, sizeof a);
+    /* two pairs interleaved: a, b, auth(a), auth(b) */
+    seal(&host, &a, wa);
+    seal(&host, &b, wb);
+    tsc_can_frame_t mixed[4] = {wa[0], wb[0], wa[1], wb[1]};
+    ck_assert_int_eq(feed(&robot, 4000, mixed, 4, NULL), 2);
+    /* b's pair before a's: b goes through, a (older counter) is refused */
+    seal(&host, &a, wa);
+    seal(&host, &b, wb);
+    tsc_can_frame_t late[4] = {wb[0], wb[1], wa[0], wa[1]};
+    ck_assert_int_eq(feed(&robot, 5000, late, 4, &d), 1);
+    ck_assert_mem_eq(&d, &b, sizeof b);
+    (void)tsc_sec_poll(&robot.sec, 5000 + (TSC_SEC_DEFAULT_HOLD_MS + 1u) * 1000u, fa, 16);
+    ck_assert_uint_eq(robot.sec.stats.refused_mac, 1u);
+    ck_assert_uint_eq(robot.sec.stats.refused_noauth, 0u);
 }
 END_TEST
 
@@ -459,6 +511,7 @@ static Suite *suite(void)
     TCase *eng = tcase_create("engine");
     tcase_add_test(eng, engine_handshake_and_replay);
     tcase_add_test(eng, engine_refuses_tampering);
+    tcase_add_test(eng, engine_reordered_frames);
     tcase_add_test(eng, engine_wrong_key_never_syncs);
     tcase_add_test(eng, engine_restart_resyncs_and_old_frames_stay_refused);
     tcase_add_test(eng, engine_sync_answer_to_another_challenge_is_not_taken);

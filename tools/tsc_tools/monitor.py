@@ -232,7 +232,7 @@ def main(argv=None):
         bus.shutdown()
     sys.stdout.write((CLEAR if live else "") + render(fleet, now))
     if keys:
-        print(f"authentication: {bus.engine.stats['verified']} frames verified, {bus.refused} refused")
+        print(f"authentication: {bus.engine.stats['verified']} frames verified, {bus.engine.refused()} refused")
     return 0
 
 

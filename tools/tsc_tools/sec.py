@@ -27,7 +27,7 @@ NONCE_LEN = 7
 HOST = 0
 EVERYONE = 255
 SESSIONS = 2
-HELD = 2  # covered frames held per sender, as TSC_SEC_HELD
+HELD = 2  # entries held per sender (frames, at most one authenticator), as TSC_SEC_HELD
 NONCE_LIFE_S = 2.0
 COVERED, OPEN, BUT_STOP = 1, 0, 2
 AUTH_ID, CHALLENGE_ID, SYNC_ID = 0x500, 0x580, 0x600
@@ -136,9 +136,20 @@ def host_target(msg, frame_id: int, data: bytes) -> int:
 @dataclass
 class _Peer:
     fresh: list = field(default_factory=list)  # [(session, counter)], most recently verified first
-    held: list = field(default_factory=list)  # [(frame_id, data, t, message)], newest first
+    held: list = field(default_factory=list)  # [_Held], newest first
     challenge_due: bool = False
     challenged_t: float = -1e9
+
+
+@dataclass
+class _Held:
+    """A covered frame waiting for its authenticator, or an authenticator (message None)."""
+
+    frame_id: int
+    data: bytes
+    t: float
+    message: Optional[can.Message]
+    tried: bool = False  # a frame an authenticator failed on
 
 
 @dataclass
@@ -236,10 +247,8 @@ class Engine:
     def poll(self, now: float) -> list:
         """Challenges and sync answers due; refuses held frames whose authenticator is late."""
         out: List[can.Message] = []
-        for p in self.peers.values():
-            late = [h for h in p.held if now - h[2] > self.hold_s]
-            p.held = [h for h in p.held if now - h[2] <= self.hold_s]
-            self.stats["refused_noauth"] += len(late)
+        for sender, p in self.peers.items():
+            self._expire(sender, p, now)
         if not self.challenges:
             return out
         if self.challenge_all:
@@ -263,6 +272,10 @@ class Engine:
         return out
 
     # ---- receiving
+    def refused(self) -> int:
+        """Frames refused so far (never acted on), as tsc_sec_refused."""
+        return self.stats["refused_mac"] + self.stats["refused_noauth"] + self.stats["refused_unsynced"]
+
     def synced(self, sender: int) -> bool:
         p = self.peers.get(sender)
         return bool(p and p.fresh)
@@ -287,94 +300,104 @@ class Engine:
                 self.peers.setdefault(sender, _Peer()).challenge_due = True
             return Verdict()
         if sender == self.node and not (self.node == HOST and set(found.senders) == {"HOST"}):
-            return Verdict() if not self.passive else self._passive_host(found, m, data, now)
-        if found.name == "TSC_AUTH":
-            p = self.peers.get(sender)
-            if p is None or not p.held:
-                return Verdict()
-            return self._verify(sender, p, data, now)
-        if not covered(found, data) or (
+            if not self.passive:
+                return Verdict()  # a passive verifier (node 0) checks the host's own frames too
+        elif not (found.name == "TSC_AUTH" or covered(found, data)) or (
             self.node == HOST and sender == HOST and found.name != "TSC_AUTH_SYNC" and not self.passive
         ):
+            return Verdict(deliver=m)  # open (a STOP), or another host program's
+        if sender == self.node and found.name != "TSC_AUTH" and not covered(found, data):
             return Verdict(deliver=m)
         p = self.peers.setdefault(sender, _Peer())
-        return self._hold(sender, p, m, data, now, found)
-
-    def _hold(self, sender, p, m, data, now, found):
-        v = Verdict()
-        if len(p.held) == HELD:
-            old, _ = _msg_info(p.held[-1][0])
-            if (
-                old is not None
-                and old.name != "TSC_AUTH_SYNC"
-                and self._relevant(sender, old, p.held[-1][0], p.held[-1][1])
-            ):
-                self.stats["refused_noauth"] += 1
-                v = Verdict(refused="no authenticator")
-            p.held.pop()
+        self._expire(sender, p, now)
+        if found.name == "TSC_AUTH":
+            return self._on_auth(sender, p, data, now)
         if not p.fresh and found.name != "TSC_AUTH_SYNC":
             p.challenge_due = True
-        p.held.insert(0, (m.arbitration_id, data, now, m))
+        return self._on_covered(sender, p, _Held(m.arbitration_id, data, now, m), found)
+
+    # As tsc_sec.c: an authenticator is tried on the held frames, newest first, and kept a while
+    # when it verifies none; a frame first tries the held authenticator; a frame that leaves
+    # unverified is refused once (bad MAC if an authenticator failed on it, else missing).
+    def _counts(self, sender, h):
+        if h.message is None:
+            return False
+        found, _ = _msg_info(h.frame_id)
+        return found is not None and found.name != "TSC_AUTH_SYNC" and self._relevant(sender, found, h.frame_id, h.data)
+
+    def _drop(self, sender, p, k) -> Verdict:
+        h = p.held.pop(k)
+        if not self._counts(sender, h):
+            return Verdict()
+        key, why = ("refused_mac", "bad MAC") if h.tried else ("refused_noauth", "no authenticator")
+        self.stats[key] += 1
+        return Verdict(refused=why)
+
+    def _expire(self, sender, p, now):
+        for k in reversed(range(len(p.held))):
+            if now - p.held[k].t > self.hold_s:
+                self._drop(sender, p, k)
+
+    def _hold(self, sender, p, h) -> Verdict:
+        auth = next((k for k, e in enumerate(p.held) if e.message is None), None)
+        v = Verdict()
+        if auth is not None and (h.message is None or len(p.held) == HELD):
+            v = self._drop(sender, p, auth)  # the older authenticator goes first
+        elif len(p.held) == HELD:
+            if h.message is None:
+                return v  # an authenticator never pushes out a frame
+            v = self._drop(sender, p, HELD - 1)
+        p.held.insert(0, h)
         return v
 
-    def _passive_host(self, found, m, data, now):
-        """A passive verifier (node 0) also checks the host's own frames (a log has both)."""
-        if found.name == "TSC_AUTH":
-            p = self.peers.get(HOST)
-            return self._verify(HOST, p, data, now) if p and p.held else Verdict()
-        if not covered(found, data):
-            return Verdict(deliver=m)
-        return self._hold(HOST, self.peers.setdefault(HOST, _Peer()), m, data, now, found)
-
-    def _verify(self, sender, p, auth, now):
-        """The authenticator against the held frames, newest first (as tsc_sec.c verify_held)."""
-        first = None
+    def _on_auth(self, sender, p, auth, now) -> Verdict:
         for k, h in enumerate(p.held):
-            v = self._verify_one(sender, p, h, auth, now)
-            if v.refused == "":
-                del p.held[: k + 1]
-                if first is not None:
-                    self._count(first)
+            if h.message is None:
+                continue
+            v = self._pair(sender, p, h, auth, now)
+            if not v.refused.startswith("bad MAC"):
+                del p.held[k]
                 return v
-            if first is None:
-                first = v
-                if v.refused.startswith(("late", "sender not")):
+            h.tried = True
+        return self._hold(sender, p, _Held(AUTH_ID + sender, auth, now, None))
+
+    def _on_covered(self, sender, p, h, found) -> Verdict:
+        if self._relevant(sender, found, h.frame_id, h.data):
+            for k, e in enumerate(p.held):
+                if e.message is None:
+                    v = self._pair(sender, p, h, e.data, h.t)
+                    if not v.refused.startswith("bad MAC"):
+                        del p.held[k]
+                        return v
+                    h.tried = True
                     break
-        if not first.refused.startswith("bad MAC"):
-            p.held.pop(0)  # late, or nobody's freshness: the newest goes; a bad MAC releases nothing
-        self._count(first)
-        return first
+        return self._hold(sender, p, h)
 
-    def _count(self, v):
-        key = {"late": "refused_noauth", "sender": "refused_unsynced"}.get(v.refused.split()[0], "refused_mac")
-        self.stats[key] += 1
-
-    def _verify_one(self, sender, p, h, auth, now):
-        fid, data, t, original = h
-        found, _ = _msg_info(fid)
-        if not self._relevant(sender, found, fid, data):
+    def _pair(self, sender, p, h, auth, now) -> Verdict:
+        """auth on held frame h: deliver, nothing (a sync answer, not ours) or refused."""
+        found, _ = _msg_info(h.frame_id)
+        if not self._relevant(sender, found, h.frame_id, h.data):
             return Verdict()
-        if now - t > self.hold_s:
-            return Verdict(refused="late authenticator")
         if len(auth) != 8:
             return Verdict(refused="bad MAC")
         wire, tag = int.from_bytes(auth[:2], "little"), auth[2:]
         if found.name == "TSC_AUTH_SYNC":
-            self._take_sync(sender, p, fid, data, wire, tag, now)
+            self._take_sync(sender, p, h.frame_id, h.data, wire, tag, now)
             return Verdict()
         if not p.fresh:
             p.challenge_due = True
+            self.stats["refused_unsynced"] += 1
             return Verdict(refused="sender not synchronised")
-        key = self._key(sender, found, fid, data)
+        key = self._key(sender, found, h.frame_id, h.data)
         for i, (session, last) in enumerate(p.fresh):
             c = (last & ~0xFFFF) | wire
             if c <= last:
                 c += 0x10000
-            if c <= 0xFFFFFFFF and mac(key, fid, data, _fresh(session, c)) == tag:
+            if c <= 0xFFFFFFFF and mac(key, h.frame_id, h.data, _fresh(session, c)) == tag:
                 p.fresh.pop(i)
                 p.fresh.insert(0, (session, c))
                 self.stats["verified"] += 1
-                return Verdict(deliver=original, counter=c)
+                return Verdict(deliver=h.message, counter=c)
         p.challenge_due = True
         return Verdict(refused="bad MAC (forged, replayed, corrupted or another key)")
 
@@ -412,7 +435,6 @@ class SecureBus(can.BusABC):
         self.inner = bus
         self.engine = engine or (Engine(keys) if keys is not None else None)
         self.lock = threading.RLock()
-        self.refused = 0
         self.last_sent_counter: Optional[int] = None  # freshness counter of the last covered frame sent
         self.channel_info = f"secure({getattr(bus, 'channel_info', '?')})"
         super().__init__(channel=getattr(bus, "channel", None), **kwargs)  # type: ignore[arg-type]
@@ -449,7 +471,6 @@ class SecureBus(can.BusABC):
             if m is not None:
                 with self.lock:
                     v = self.engine.rx(m, self._now())
-                self.refused += bool(v.refused)
                 if v.deliver is not None:
                     return v.deliver, False
             if end is not None and self._now() >= end:

@@ -235,7 +235,8 @@ static void new_session(tsc_sec_t *s)
 int tsc_sec_init(tsc_sec_t *s, const tsc_sec_config_t *cfg)
 {
     if (s == NULL || cfg == NULL || cfg->keys == NULL || cfg->seed == NULL || cfg->peers == NULL ||
-        cfg->n_peers == 0u || cfg->keys->node != cfg->node || cfg->node > TSC_NODE_ID_MAX ||
+        cfg->n_peers == 0u || cfg->nonces == NULL || cfg->n_nonces < TSC_SEC_NONCES_MIN ||
+        cfg->keys->node != cfg->node || cfg->node > TSC_NODE_ID_MAX ||
         (cfg->node == TSC_SEC_HOST) != cfg->keys->has_fleet) {
         return TSC_SEC_EARG;
     }
@@ -246,6 +247,9 @@ int tsc_sec_init(tsc_sec_t *s, const tsc_sec_config_t *cfg)
     s->peers = cfg->peers;
     s->n_peers = cfg->n_peers;
     memset(s->peers, 0, s->n_peers * sizeof s->peers[0]);
+    s->mine = cfg->nonces;
+    s->n_mine = cfg->n_nonces;
+    memset(s->mine, 0, s->n_mine * sizeof s->mine[0]);
     s->hold_ms = cfg->hold_ms != 0u ? cfg->hold_ms : TSC_SEC_DEFAULT_HOLD_MS;
     s->resync_ms = cfg->resync_ms != 0u ? cfg->resync_ms : TSC_SEC_DEFAULT_RESYNC_MS;
     s->answer_gap_ms = cfg->answer_gap_ms;
@@ -308,10 +312,26 @@ static int write_sync(tsc_sec_t *s, const tsc_sec_answer_t *a, tsc_can_frame_t o
     return 2;
 }
 
+/* Where a new challenge goes: an unused or expired slot, else the oldest. Earlier challenges
+ * to the same target stay live: its answer to one of them may still be on the way. */
+static tsc_sec_nonce_t *nonce_slot(tsc_sec_t *s)
+{
+    tsc_sec_nonce_t *pick = &s->mine[0];
+    for (size_t i = 0u; i < s->n_mine; i++) {
+        tsc_sec_nonce_t *m = &s->mine[i];
+        if (!m->valid || s->now_ms - m->ms > TSC_SEC_NONCE_LIFE_MS) {
+            return m;
+        }
+        if (s->now_ms - m->ms > s->now_ms - pick->ms) {
+            pick = m;
+        }
+    }
+    return pick;
+}
+
 static void write_challenge(tsc_sec_t *s, uint8_t target, tsc_can_frame_t *f)
 {
-    tsc_sec_nonce_t *n = &s->mine[s->mine_next];
-    s->mine_next = (uint8_t)((s->mine_next + 1u) % TSC_SEC_NONCES);
+    tsc_sec_nonce_t *n = nonce_slot(s);
     n->valid = true;
     n->target = target;
     n->ms = s->now_ms;
@@ -418,15 +438,15 @@ static uint32_t expand_counter(uint32_t last, uint16_t wire)
     return c <= last ? c + COUNTER_WIRE_MASK + 1u : c;
 }
 
-/* A sync answer from p: taken when it answers one of our live nonces. */
-static void take_sync(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *sync, const uint8_t mac[TSC_SEC_MAC_LEN],
+/* A sync answer from p: taken (true) when it answers one of our live nonces. */
+static bool take_sync(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *sync, const uint8_t mac[TSC_SEC_MAC_LEN],
                       uint16_t wire_counter)
 {
     uint32_t session = get_u32(&sync->data[0]);
     uint32_t counter = get_u32(&sync->data[4]);
     const uint8_t *key = p->node == TSC_SEC_HOST ? s->keys.host : s->keys.robot;
     bool ok = false;
-    for (size_t i = 0u; i < TSC_SEC_NONCES && !ok && sync->dlc == TSC_AUTH_SYNC_DLC &&
+    for (size_t i = 0u; i < s->n_mine && !ok && sync->dlc == TSC_AUTH_SYNC_DLC &&
                         (counter & COUNTER_WIRE_MASK) == wire_counter;
          i++) {
         const tsc_sec_nonce_t *n = &s->mine[i];
@@ -441,7 +461,7 @@ static void take_sync(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *sy
     }
     if (!ok) {
         s->stats.syncs_ignored = sat_inc(s->stats.syncs_ignored);
-        return;
+        return false;
     }
     s->stats.syncs_taken = sat_inc(s->stats.syncs_taken);
     size_t slot = (p->mru + 1u) % TSC_SEC_SESSIONS; /* replaces the one not verified last */
@@ -464,6 +484,7 @@ static void take_sync(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *sy
     p->mru = (uint8_t)slot;
     p->challenge_due = false;
     p->used_ms = s->now_ms;
+    return true;
 }
 
 static bool is_auth(const tsc_can_frame_t *f)
@@ -486,8 +507,7 @@ static int verify_one(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *he
         return TSC_SEC_EMAC;
     }
     if (msg == &tsc_auth_sync_desc) {
-        take_sync(s, p, held, mac, wire);
-        return 0;
+        return take_sync(s, p, held, mac, wire) ? 0 : TSC_SEC_EMAC; /* not its authenticator: both wait on */
     }
     if (!peer_synced(p)) {
         p->challenge_due = true;
@@ -518,7 +538,10 @@ static int verify_one(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *he
             return 1;
         }
     }
-    p->challenge_due = true; /* forged, replayed, or a session we do not know yet */
+    /* forged, a copy, or a session we do not know yet: asked only when none of p's frames
+     * verified for resync_ms (a restarted sender); one whose frames verify is not, or every copy
+     * a bridge makes (or an attacker's frame) would start a challenge */
+    p->challenge_due = p->challenge_due || s->now_ms - p->used_ms >= s->resync_ms;
     return TSC_SEC_EMAC;
 }
 
@@ -567,30 +590,49 @@ static void expire(tsc_sec_t *s, tsc_sec_peer_t *p)
     }
 }
 
+static bool is_sync(const tsc_sec_peer_t *p, const tsc_can_frame_t *f)
+{
+    return f->id == TSC_AUTH_SYNC_ID + p->node && (f->flags & TSC_CAN_FLAG_EXT) == 0u;
+}
+
+/* The slot of p's oldest held entry of a kind: -1 free, 0 a sync answer, 1 an authenticator,
+ * 2 another covered frame; TSC_SEC_HELD if none. */
+static size_t find_held(const tsc_sec_peer_t *p, int is_a)
+{
+    size_t at = TSC_SEC_HELD;
+    for (size_t k = 0u; k < TSC_SEC_HELD; k++) {
+        const tsc_sec_held_t *h = &p->held[k];
+        int kind = !h->used ? -1 : is_sync(p, &h->frame) ? 0 : is_auth(&h->frame) ? 1 : 2;
+        if (kind == is_a) {
+            at = k;
+        }
+    }
+    return at;
+}
+
 /* Holds f (a covered frame, or an authenticator that matched nothing held) as p's newest
- * entry. A frame takes a free slot, else pushes out the held authenticator, else the oldest
- * frame. An authenticator replaces
- * p's older one or takes a free slot, and never displaces a frame (a forged one must not push
- * out a real frame); at most one is held per sender, which bounds the MACs a frame costs. */
+ * entry, in a free slot or over a less useful entry: a frame to act on pushes out a sync
+ * answer (most answer other nodes' challenges), else the authenticator, else the oldest
+ * frame; a sync answer or an authenticator only takes a free slot or replaces an older one of
+ * its kind, so neither (nor a forged one) ever displaces a frame. At most one authenticator
+ * is held per sender, which bounds the MACs a frame costs. */
 static int hold(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *f, bool tried)
 {
-    size_t slot = TSC_SEC_HELD, auth = TSC_SEC_HELD;
-    for (size_t k = 0u; k < TSC_SEC_HELD; k++) {
-        if (!p->held[k].used) {
-            slot = slot == TSC_SEC_HELD ? k : slot;
-        } else if (is_auth(&p->held[k].frame)) {
-            auth = k;
-        }
+    const int kind = is_sync(p, f) ? 0 : is_auth(f) ? 1 : 2;
+    size_t slot = kind == 1 ? find_held(p, 1) : TSC_SEC_HELD;
+    if (slot == TSC_SEC_HELD) {
+        slot = find_held(p, -1);
     }
-    if (auth != TSC_SEC_HELD && (is_auth(f) || slot == TSC_SEC_HELD)) {
-        slot = auth; /* the older authenticator goes first */
+    if (slot == TSC_SEC_HELD && kind == 0) {
+        slot = find_held(p, 0);
+    }
+    if (slot == TSC_SEC_HELD && kind == 2) {
+        slot = find_held(p, 0) != TSC_SEC_HELD ? find_held(p, 0)
+               : find_held(p, 1) != TSC_SEC_HELD ? find_held(p, 1) : TSC_SEC_HELD - 1u;
     }
     if (slot == TSC_SEC_HELD) {
-        if (is_auth(f)) {
-            s->stats.orphans = sat_inc(s->stats.orphans);
-            return 0;
-        }
-        slot = TSC_SEC_HELD - 1u;
+        s->stats.orphans = kind == 1 ? sat_inc(s->stats.orphans) : s->stats.orphans;
+        return 0;
     }
     int rc = drop_held(s, p, slot);
     for (size_t k = TSC_SEC_HELD - 1u; k > 0u; k--) {
@@ -617,9 +659,10 @@ static int pair(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *f, const
  * it failed on are refused as bad MACs if their own never comes. */
 static int on_auth(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *a, tsc_can_frame_t *deliver)
 {
-    for (size_t k = 0u; k < TSC_SEC_HELD; k++) {
+    for (size_t k = 0u; k < TSC_SEC_HELD;) {
         tsc_sec_held_t *h = &p->held[k];
         if (!h->used || is_auth(&h->frame)) {
+            k++;
             continue;
         }
         int rc = pair(s, p, &h->frame, a, deliver);
@@ -627,7 +670,12 @@ static int on_auth(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *a, ts
             remove_held(p, k); /* delivered, a sync answer taken, or refused and counted */
             return rc;
         }
+        if (is_sync(p, &h->frame)) {
+            remove_held(p, k); /* a sync answer to another node's challenge, most likely: not kept */
+            continue;
+        }
         h->tried = true;
+        k++;
     }
     return hold(s, p, a, false);
 }
@@ -637,6 +685,10 @@ static int on_auth(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *a, ts
 static int on_covered(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *f, tsc_can_frame_t *deliver)
 {
     const tsc_codec_msg_t *msg = tsc_proto_find(f->id, f->flags);
+    if (!peer_synced(p) && !is_sync(p, f) && msg != NULL && relevant(s, p->node, msg, f)) {
+        p->challenge_due = true; /* refused at once: holding it would only keep a sync answer out */
+        return refuse(s, TSC_SEC_EUNSYNCED);
+    }
     for (size_t k = 0u; msg != NULL && relevant(s, p->node, msg, f) && k < TSC_SEC_HELD; k++) {
         tsc_sec_held_t *h = &p->held[k];
         if (h->used && is_auth(&h->frame)) {
@@ -674,13 +726,15 @@ static void on_challenge(tsc_sec_t *s, uint8_t challenger, const tsc_can_frame_t
         slot->challenger = challenger;
         memcpy(slot->nonce, &f->data[1], TSC_SEC_NONCE_LEN);
     }
-    /* A challenger has just started (or lost track of us): it is likely to speak in a session
-     * we do not know, so ask it back (at most once per resync_ms). */
+    /* A challenger we cannot verify, or none of whose frames verified for resync_ms (it may
+     * have restarted in a new session), is asked back (at most once per resync_ms). One whose
+     * frames verify is not: asking back every challenger made two synced nodes challenge each
+     * other for ever. */
     tsc_sec_peer_t *p = find_peer(s, challenger);
     if (p == NULL) {
         p = add_peer(s, challenger);
     }
-    if (p != NULL) {
+    if (p != NULL && (!peer_synced(p) || s->now_ms - p->used_ms >= s->resync_ms)) {
         p->challenge_due = true;
     }
 }

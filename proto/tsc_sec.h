@@ -28,7 +28,9 @@
  * S and c), whose authenticator covers the challenger's nonce and node id instead of a
  * freshness value. Only an answer to one of its own recent nonces is taken, so a recorded
  * answer can never re-open an old session. Every node challenges everyone once at start,
- * and challenges back whoever challenges it (a node that just started speaks in a new session).
+ * and challenges back a challenger it cannot verify, or none of whose frames verified for
+ * resync_ms (one that restarted speaks in a new session); a frame that fails to verify makes
+ * its sender challenged only then too, so copies and forgeries start no challenges.
  * Answers are rate-limited (answer_gap_ms); a node keeps TSC_SEC_SESSIONS sessions per
  * sender (two host programs on one bus: the dispatcher and tsc-send).
  *
@@ -60,7 +62,7 @@
 #define TSC_SEC_SESSIONS 2u            /* sessions kept per sender */
 #define TSC_SEC_HELD 2u                /* entries held per sender: frames and at most one
                                           authenticator, each waiting for its match */
-#define TSC_SEC_NONCES 4u              /* own challenges whose answers are taken */
+#define TSC_SEC_NONCES_MIN 2u          /* own challenges kept at least (tsc_sec_config_t.nonces) */
 #define TSC_SEC_ANSWERS 8u             /* challenges queued for an answer */
 #define TSC_SEC_SEAL_MAX 2u            /* frames tsc_sec_seal writes */
 #define TSC_SEC_POLL_MAX 5u            /* frames one tsc_sec_poll writes at most (robots) */
@@ -151,6 +153,10 @@ typedef struct {
     const uint8_t *seed;               /* TSC_SEC_SEED_LEN random bytes from the platform */
     tsc_sec_peer_t *peers;             /* storage for the senders heard (>= 1) */
     size_t n_peers;
+    tsc_sec_nonce_t *nonces;           /* storage for own challenges (>= TSC_SEC_NONCES_MIN), each
+                                          live TSC_SEC_NONCE_LIFE_MS: a host syncing N robots at once
+                                          wants about 2 N (a challenge per robot per resync_ms) */
+    size_t n_nonces;
     uint32_t hold_ms;                  /* 0: TSC_SEC_DEFAULT_HOLD_MS */
     uint32_t resync_ms;                /* 0: TSC_SEC_DEFAULT_RESYNC_MS */
     uint32_t answer_gap_ms;            /* 0: every queued answer in one poll (the host) */
@@ -166,8 +172,8 @@ typedef struct {
     tsc_sec_peer_t *peers;
     size_t n_peers;
     uint32_t hold_ms, resync_ms, answer_gap_ms;
-    tsc_sec_nonce_t mine[TSC_SEC_NONCES];
-    uint8_t mine_next;
+    tsc_sec_nonce_t *mine;
+    size_t n_mine;
     tsc_sec_answer_t answers[TSC_SEC_ANSWERS];
     bool answered;                     /* answered_ms is set */
     uint32_t answered_ms;
@@ -206,7 +212,7 @@ int tsc_sec_seal(tsc_sec_t *s, const tsc_can_frame_t *f, tsc_can_frame_t out[TSC
  * sync handled, a frame for another node). Negative: a frame was refused now (from a sender
  * whose freshness is unknown, or one pushed out by f) with the reason; refusals at the end of
  * a wait happen in tsc_sec_poll; all are counted in stats. Cost: at most TSC_SEC_HELD x
- * TSC_SEC_SESSIONS MACs (TSC_SEC_NONCES for a sync answer). */
+ * TSC_SEC_SESSIONS MACs (n_nonces for a sync answer). */
 int tsc_sec_rx(tsc_sec_t *s, uint64_t now_us, const tsc_can_frame_t *f, tsc_can_frame_t *deliver);
 
 /* Time passes: refuses held frames whose authenticator is late, and writes the challenges

@@ -156,6 +156,7 @@ uint8_t tsc_node_init(tsc_node_t *n, const tsc_node_config_t *cfg)
     if (cfg->keys != NULL) {
         tsc_sec_config_t sc = {.node = cfg->node_id, .keys = cfg->keys, .seed = cfg->sec_seed,
                                .peers = n->sec_peers, .n_peers = TSC_NODE_SEC_PEERS,
+                               .nonces = n->sec_nonces, .n_nonces = TSC_NODE_SEC_NONCES,
                                .answer_gap_ms = TSC_NODE_SYNC_GAP_MS};
         if (tsc_sec_init(&n->sec, &sc) != TSC_SEC_OK) {
             return TSC_WIRE_RESULT_OUT_OF_RANGE;

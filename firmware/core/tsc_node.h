@@ -72,6 +72,7 @@
 #define TSC_NODE_TX_MAX 64u
 #define TSC_NODE_TX_RESERVE (TSC_SEC_SEAL_MAX * (4u + TSC_DIAG_FRAMES_PER_PERIOD) + TSC_SEC_POLL_MAX)
 #define TSC_NODE_SEC_PEERS 32u                  /* senders verified: the host and 31 peers */
+#define TSC_NODE_SEC_NONCES 8u                  /* own challenges awaiting an answer (the latest per target) */
 #define TSC_NODE_LOOP_HZ_MIN 10u
 #define TSC_NODE_LOOP_HZ_MAX 1000u
 /* What the node plans with on a Kobuki: final-leg braking and the turn-rate slew. Both stay
@@ -208,6 +209,7 @@ typedef struct {
     uint16_t answer_counter;    /* TSC_ACK.Counter: the answered frame's freshness counter */
     tsc_sec_t sec;
     tsc_sec_peer_t sec_peers[TSC_NODE_SEC_PEERS];
+    tsc_sec_nonce_t sec_nonces[TSC_NODE_SEC_NONCES];
     float progress_rho_m;       /* distance to the target at the last progress */
     uint64_t progress_us;
     bool avoided_since_progress;

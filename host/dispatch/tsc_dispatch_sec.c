@@ -9,7 +9,7 @@ int tsc_dispatch_sec_init(tsc_dispatch_sec_t *s, const tsc_sec_keys_t *keys, con
 {
     memset(s, 0, sizeof *s);
     tsc_sec_config_t c = {.node = TSC_SEC_HOST, .keys = keys, .seed = seed, .peers = s->peers,
-                          .n_peers = TSC_DISPATCH_SEC_NODES, .hold_ms = TSC_DISPATCH_SEC_HOLD_MS};
+                          .n_peers = TSC_DISPATCH_SEC_NODES, .nonces = s->nonces, .n_nonces = TSC_DISPATCH_SEC_NODES, .hold_ms = TSC_DISPATCH_SEC_HOLD_MS};
     return tsc_sec_init(&s->sec, &c);
 }
 

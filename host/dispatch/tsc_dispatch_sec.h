@@ -36,6 +36,7 @@ typedef struct {
 typedef struct {
     tsc_sec_t sec;
     tsc_sec_peer_t peers[TSC_DISPATCH_SEC_NODES];
+    tsc_sec_nonce_t nonces[TSC_DISPATCH_SEC_NODES];  /* a challenge in flight to each robot at once */
     tsc_dispatch_sec_sent_t sent[TSC_DISPATCH_SEC_NODES][TSC_DISPATCH_SEC_ACKED];
     uint32_t stale_acks;         /* verified answers to an earlier command, dropped */
 } tsc_dispatch_sec_t;

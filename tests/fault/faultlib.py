@@ -59,16 +59,16 @@ td.ROBOT = Path(os.environ.get("TSC_FAULT_ROBOT", td.ROBOT))
 td.DISPATCH = Path(os.environ.get("TSC_FAULT_DISPATCH", td.DISPATCH))
 
 
-def start_fleet(tag, robot=td.ROBOT):
-    """The scenario's four SIL robots on the robot-side bus."""
+def start_fleet(tag, robot=td.ROBOT, key=td.KEY):
+    """The scenario's four SIL robots on the robot-side bus (key None: --insecure)."""
     with _td_globals(CHANNEL=ROBOT_BUS, ROBOT=robot):
-        return td.Fleet(SCENARIO, tag)
+        return td.Fleet(SCENARIO, tag, key)
 
 
-def start_dispatch(args, log_dir=None, dispatch=td.DISPATCH, stdin=subprocess.DEVNULL):
-    """tsc-dispatch on the host-side bus, with dispatchkit's common options."""
+def start_dispatch(args, log_dir=None, dispatch=td.DISPATCH, stdin=subprocess.DEVNULL, key=td.KEY):
+    """tsc-dispatch on the host-side bus, with dispatchkit's common options (key None: --insecure)."""
     with _td_globals(CHANNEL=HOST_BUS, DISPATCH=dispatch):
-        return td.Dispatch(args, log_dir, stdin=stdin)
+        return td.Dispatch(args, log_dir, stdin=stdin, key=key)
 
 
 def reboot_robot(fleet, node):

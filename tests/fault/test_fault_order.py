@@ -21,7 +21,7 @@ import can
 import pytest
 
 import faultlib as fl
-from tsc_tools import proto, sec
+from tsc_tools import proto
 
 FAULTS = ["--dup", "0.3", "--dup-gap-ms", "20", "--reorder", "0.3", "--reorder-frames", "3",
           "--reorder-max-ms", "60"]
@@ -149,17 +149,12 @@ def burst():
     capture = fleet = bus = None
     try:
         capture = fl.Capture(fl.OUT / f"{tag}-robot-bus.log", fl.ROBOT_BUS)
-        fleet = fl.start_fleet(tag)
+        fleet = fl.start_fleet(tag, key=None)  # insecure: see the module's docstring
         robots = {r["id"]: r for r in fleet.robots}
-        # The scripted host authenticates like tsc-dispatch (tsc_tools.sec): it seals what it
-        # sends, verifies what it reads and answers the robots' challenges.
-        raw = can.Bus(interface="socketcan", channel=fl.HOST_BUS, ignore_config=True,
-                      can_filters=[{"can_id": base, "can_mask": 0x780, "extended": False}
-                                   for base in (ACK_BASE, STATUS_BASE, sec.AUTH_ID, sec.CHALLENGE_ID, sec.SYNC_ID)])
-        bus = sec.SecureBus(raw, keys=sec.derive(sec.load_key(fl.td.KEY)))
+        bus = can.Bus(interface="socketcan", channel=fl.HOST_BUS, ignore_config=True,
+                      can_filters=[{"can_id": ACK_BASE, "can_mask": 0x780, "extended": False},
+                                   {"can_id": STATUS_BASE, "can_mask": 0x780, "extended": False}])
         time.sleep(1.0)  # the robots are up (their start-up check takes 0.25 s)
-        for n in robots:
-            assert bus.handshake(n, timeout=10.0), f"robot {n} never synchronised with the scripted host"
         first = {n: plan(r, 1, 8, +1) for n, r in robots.items()}
         answers = deliver(bus, first)
         time.sleep(1.0)  # 4 s simulated: about half of the first plan driven
@@ -167,12 +162,13 @@ def burst():
         answers += deliver(bus, second)
         never_held = wait_hold(bus, {n: len(w) - 1 for n, w in second.items()})
         time.sleep(0.5)  # a few more statuses in the capture, all HOLD
-    finally:
+    finally:  # the bridge goes too, even on a failure: a bridge left running doubles every frame after
         if bus is not None:
             bus.shutdown()
         fl.stop_all(fleet)
         frames, refused = capture.stop() if capture else ([], [])
-    return dict(frames=frames, refused=refused, answers=answers, second=second, fleet=fleet, bridge=bridge.stop(),
+        bridge_summary = bridge.stop()
+    return dict(frames=frames, refused=refused, answers=answers, second=second, fleet=fleet, bridge=bridge_summary,
                 never_held=never_held)
 
 
@@ -231,15 +227,16 @@ def paper():
     capture = fleet = d = None
     try:
         capture = fl.Capture(fl.OUT / f"{tag}-robot-bus.log", fl.ROBOT_BUS)
-        fleet = fl.start_fleet(tag)
+        fleet = fl.start_fleet(tag, key=None)
         d = fl.start_dispatch(["--clients", str(fl.CLIENTS), "--robots-file", str(fl.ROBOTS), "--robots", "4",
-                               "--mode", "paper", "--until-deployed", "--timeout", "200"], fl.OUT / tag)
+                               "--mode", "paper", "--until-deployed", "--timeout", "200"], fl.OUT / tag, key=None)
         rc = d.wait(120)
     finally:
         fl.stop_all(d, fleet)
         frames, refused = capture.stop() if capture else ([], [])
+        bridge_summary = bridge.stop()
     return dict(rc=rc, err=d.stderr(), summary=fl.td.load_summary(fl.OUT / tag), frames=frames, refused=refused,
-                fleet=fleet, bridge=bridge.stop())
+                fleet=fleet, bridge=bridge_summary)
 
 
 def test_paper_mode_deploys_through_duplicates_and_reordering(paper):

@@ -114,8 +114,9 @@ def run():
         fl.stop_all(a, b, fleet)
         frames, refused = capture.stop() if capture else ([], [])
         robot_frames, _ = robot_capture.stop() if robot_capture else ([], [])
+        bridge_summary = bridge.stop() if bridge else None  # even on a failure: it would double every frame
     r.update(frames=frames, refused=refused, robot_frames=robot_frames, a_err=a.stderr() if a else "", b_err=b.stderr() if b else "",
-             b_summary=fl.td.load_summary(fl.OUT / f"{tag}-B"), fleet=fleet, bridge=bridge.stop() if bridge else None,
+             b_summary=fl.td.load_summary(fl.OUT / f"{tag}-B"), fleet=fleet, bridge=bridge_summary,
              robots={n: fl.robot_exit_summary(err) for n, (_, err) in fleet.exits.items()})
     return r
 

@@ -19,6 +19,7 @@
 
 static tsc_sec_keys_t host_keys, robot_keys;
 static tsc_sec_peer_t host_peers[4], host2_peers[4], robot_peers[4];
+static tsc_sec_nonce_t host_nonces[4], host2_nonces[4], robot_nonces[4];
 static tsc_sec_t host, host2, robot;
 
 static void feed(tsc_sec_t *to, uint64_t t_us, const tsc_can_frame_t *f, size_t n)
@@ -69,13 +70,16 @@ int main(void)
     if (tsc_sec_derive(fleet, 0u, &host_keys) != TSC_SEC_OK || tsc_sec_derive(fleet, 3u, &robot_keys) != TSC_SEC_OK) {
         return 1;
     }
-    tsc_sec_config_t hc = {.node = 0u, .keys = &host_keys, .seed = seed, .peers = host_peers, .n_peers = 4u};
+    tsc_sec_config_t hc = {.node = 0u, .keys = &host_keys, .seed = seed, .peers = host_peers, .n_peers = 4u,
+                           .nonces = host_nonces, .n_nonces = 4u};
     if (tsc_sec_init(&host, &hc) != TSC_SEC_OK) {
         return 1;
     }
     hc.peers = host2_peers;
+    hc.nonces = host2_nonces;
     seed[0] = 0xA5u;
-    tsc_sec_config_t rc = {.node = 3u, .keys = &robot_keys, .seed = seed, .peers = robot_peers, .n_peers = 4u};
+    tsc_sec_config_t rc = {.node = 3u, .keys = &robot_keys, .seed = seed, .peers = robot_peers, .n_peers = 4u,
+                           .nonces = robot_nonces, .n_nonces = 4u};
     if (tsc_sec_init(&robot, &rc) != TSC_SEC_OK) {
         return 1;
     }

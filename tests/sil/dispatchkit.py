@@ -34,12 +34,17 @@ WATCHDOG_S = 2.0
 LOST_S = 3.0
 TRAJ_PERIOD_S = 0.1  # the robots' trajectory files, simulated s
 CLEARANCE_M = 0.025  # half the default 0.05 m margin: the least gap between two footprints
-COMMON = ["--key-file", str(KEY), "--speedup", str(SPEEDUP), "--loop-hz", str(LOOP_HZ), "--profile", "unicycle",
+COMMON = ["--speedup", str(SPEEDUP), "--loop-hz", str(LOOP_HZ), "--profile", "unicycle",
           "--watchdog-ms", str(int(WATCHDOG_S * 1000)), "--lost-timeout", str(LOST_S), "--progress", "0"]
 SUMMARY_KEYS = {"scenario", "mode", "method", "speedup", "clients", "assignment", "robots", "H",
                 "deployment_time_s", "events"}
 ROBOT_KEYS = {"id", "speed", "start", "final", "clients", "waypoints"}
 WAYPOINT_KEYS = {"t", "epoch", "seq", "final", "x", "y"}
+
+
+def key_args(key):
+    """--key-file KEY, or --insecure for key None."""
+    return ["--key-file", str(key)] if key is not None else ["--insecure"]
 
 
 def read_robots(name):
@@ -61,14 +66,15 @@ def H_of(clients, poses, speeds):
 class Fleet:
     """SIL robots, one process each, started from a scenario's robots CSV."""
 
-    def __init__(self, name, tag):
+    def __init__(self, name, tag, key=KEY):
+        """key: the fleet key file; None runs the robots --insecure."""
         self.dir = OUT / tag
         self.dir.mkdir(parents=True, exist_ok=True)
         self.robots = read_robots(name)
         self.procs = {}
         for r in self.robots:
             self.procs[r["id"]] = subprocess.Popen(
-                [str(ROBOT), "--can", CHANNEL, "--node", str(r["id"]), "--key-file", str(KEY),
+                [str(ROBOT), "--can", CHANNEL, "--node", str(r["id"]), *key_args(key),
                  "--pose", "%g,%g,%g" % (r["x"], r["y"], r["theta"]), "--speed", str(r["speed"]),
                  "--profile", "unicycle", "--omega-max", "3.14159", "--speedup", str(SPEEDUP),
                  "--loop-hz", str(LOOP_HZ), "--traj", str(self.dir / f"robot{r['id']}.csv"), "--traj-period", str(TRAJ_PERIOD_S)],
@@ -115,8 +121,8 @@ def assert_separated(tracks, source):
 class Dispatch:
     """A tsc-dispatch process whose stderr (events) is read line by line as it runs."""
 
-    def __init__(self, args, log_dir=None, stdin=subprocess.DEVNULL):
-        cmd = [str(DISPATCH), "--can", CHANNEL] + COMMON + args
+    def __init__(self, args, log_dir=None, stdin=subprocess.DEVNULL, key=KEY):
+        cmd = [str(DISPATCH), "--can", CHANNEL, *key_args(key)] + COMMON + args
         if log_dir is not None:
             cmd += ["--log", str(log_dir)]
         self.p = subprocess.Popen(cmd, stdin=stdin, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

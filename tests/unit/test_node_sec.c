@@ -26,6 +26,7 @@ typedef struct {
     /* the real host */
     tsc_sec_keys_t host_keys;
     tsc_sec_peer_t host_peers[8];
+    tsc_sec_nonce_t host_nonces[8];
     tsc_sec_t host;
     tsc_can_frame_t bus[256];   /* frames to the node at its next step */
     size_t n_bus;
@@ -54,7 +55,8 @@ static void host_init(uint8_t seed_byte)
     uint8_t seed[TSC_SEC_SEED_LEN];
     memset(seed, seed_byte, sizeof seed);
     ck_assert_int_eq(tsc_sec_derive(FLEET, 0, &rig.host_keys), TSC_SEC_OK);
-    tsc_sec_config_t c = {.node = 0, .keys = &rig.host_keys, .seed = seed, .peers = rig.host_peers, .n_peers = 8};
+    tsc_sec_config_t c = {.node = 0, .keys = &rig.host_keys, .seed = seed, .peers = rig.host_peers, .n_peers = 8,
+                          .nonces = rig.host_nonces, .n_nonces = 8};
     ck_assert_int_eq(tsc_sec_init(&rig.host, &c), TSC_SEC_OK);
 }
 
@@ -425,10 +427,12 @@ START_TEST(wrong_key)
     tsc_sec_keys_t k;
     ck_assert_int_eq(tsc_sec_derive(other, 0, &k), TSC_SEC_OK);
     static tsc_sec_peer_t peers[8];
+    static tsc_sec_nonce_t nonces[8];
     static tsc_sec_t evil;
     uint8_t seed[TSC_SEC_SEED_LEN];
     memset(seed, 0x66, sizeof seed);
-    tsc_sec_config_t c = {.node = 0, .keys = &k, .seed = seed, .peers = peers, .n_peers = 8};
+    tsc_sec_config_t c = {.node = 0, .keys = &k, .seed = seed, .peers = peers, .n_peers = 8,
+                          .nonces = nonces, .n_nonces = 8};
     ck_assert_int_eq(tsc_sec_init(&evil, &c), TSC_SEC_OK);
     unsigned obeyed = 0, n = 0;
     for (; n < 1500; n++) {
@@ -501,6 +505,7 @@ END_TEST
 typedef struct {
     tsc_sec_keys_t keys;
     tsc_sec_peer_t peers[8];
+    tsc_sec_nonce_t nonces[8];
     tsc_sec_t sec;
     uint8_t pose_counter;
 } peer_t;
@@ -511,7 +516,8 @@ static void peer_init(peer_t *p, const uint8_t fleet[32], uint8_t seed_byte)
     uint8_t seed[TSC_SEC_SEED_LEN];
     memset(seed, seed_byte, sizeof seed);
     ck_assert_int_eq(tsc_sec_derive(fleet, PEER, &p->keys), TSC_SEC_OK);
-    tsc_sec_config_t c = {.node = PEER, .keys = &p->keys, .seed = seed, .peers = p->peers, .n_peers = 8};
+    tsc_sec_config_t c = {.node = PEER, .keys = &p->keys, .seed = seed, .peers = p->peers, .n_peers = 8,
+                          .nonces = p->nonces, .n_nonces = 8};
     ck_assert_int_eq(tsc_sec_init(&p->sec, &c), TSC_SEC_OK);
 }
 

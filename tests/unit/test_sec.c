@@ -187,6 +187,7 @@ END_TEST
 typedef struct {
     tsc_sec_keys_t keys;
     tsc_sec_peer_t peers[8];
+    tsc_sec_nonce_t nonces[8];
     tsc_sec_t sec;
 } station_t;
 
@@ -195,7 +196,8 @@ static void station_init(station_t *st, uint8_t node, uint8_t seed_byte, const u
     uint8_t seed[TSC_SEC_SEED_LEN];
     memset(seed, seed_byte, sizeof seed);
     ck_assert_int_eq(tsc_sec_derive(fleet, node, &st->keys), TSC_SEC_OK);
-    tsc_sec_config_t c = {.node = node, .keys = &st->keys, .seed = seed, .peers = st->peers, .n_peers = 8};
+    tsc_sec_config_t c = {.node = node, .keys = &st->keys, .seed = seed, .peers = st->peers, .n_peers = 8,
+                          .nonces = st->nonces, .n_nonces = 8};
     ck_assert_int_eq(tsc_sec_init(&st->sec, &c), TSC_SEC_OK);
 }
 

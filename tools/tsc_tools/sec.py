@@ -139,6 +139,7 @@ class _Peer:
     held: list = field(default_factory=list)  # [_Held], newest first
     challenge_due: bool = False
     challenged_t: float = -1e9
+    used_t: float = -1e9  # last verified or synchronised
 
 
 @dataclass
@@ -240,7 +241,8 @@ class Engine:
 
     def _challenge_frame(self, target, now):
         nonce = self.rng(NONCE_LEN)
-        self.nonces = [n for n in self.nonces if now - n[2] <= NONCE_LIFE_S][-3:] + [(nonce, target, now)]
+        # every live challenge: an answer to an earlier one to the same target may still come
+        self.nonces = [n for n in self.nonces if now - n[2] <= NONCE_LIFE_S] + [(nonce, target, now)]
         self.stats["challenges_sent"] += 1
         return can.Message(arbitration_id=CHALLENGE_ID + self.node, data=bytes([target]) + nonce, is_extended_id=False)
 
@@ -297,7 +299,9 @@ class Engine:
         if found.name == "TSC_AUTH_CHALLENGE":
             if not self.passive and sender != self.node and len(data) == 8 and data[0] in (self.node, EVERYONE):
                 self.answers[sender] = data[1:8]
-                self.peers.setdefault(sender, _Peer()).challenge_due = True
+                p = self.peers.setdefault(sender, _Peer())
+                # asked back when not synced, or none of its frames verified for resync_s (as tsc_sec.c)
+                p.challenge_due = p.challenge_due or not p.fresh or now - p.used_t >= self.resync_s
             return Verdict()
         if sender == self.node and not (self.node == HOST and set(found.senders) == {"HOST"}):
             if not self.passive:
@@ -338,30 +342,51 @@ class Engine:
             if now - p.held[k].t > self.hold_s:
                 self._drop(sender, p, k)
 
+    def _kind(self, sender, h) -> int:
+        """0 a sync answer, 1 an authenticator, 2 another covered frame (as tsc_sec.c)."""
+        return 1 if h.message is None else 0 if h.frame_id == SYNC_ID + sender else 2
+
     def _hold(self, sender, p, h) -> Verdict:
-        auth = next((k for k, e in enumerate(p.held) if e.message is None), None)
-        v = Verdict()
-        if auth is not None and (h.message is None or len(p.held) == HELD):
-            v = self._drop(sender, p, auth)  # the older authenticator goes first
-        elif len(p.held) == HELD:
-            if h.message is None:
-                return v  # an authenticator never pushes out a frame
-            v = self._drop(sender, p, HELD - 1)
+        """As tsc_sec.c hold(): a frame to act on pushes out a sync answer, else the
+        authenticator, else the oldest frame; a sync answer or an authenticator only takes a free
+        slot or replaces an older one of its kind."""
+        kind = self._kind(sender, h)
+        oldest = {k: i for i, e in enumerate(p.held) for k in [self._kind(sender, e)]}
+        if kind == 1 and 1 in oldest:
+            drop = oldest[1]
+        elif len(p.held) < HELD:
+            drop = None
+        elif kind == 0:
+            drop = oldest.get(0)
+        elif kind == 2:
+            drop = oldest.get(0, oldest.get(1, HELD - 1))
+        else:
+            drop = -1
+        if drop == -1 or (drop is None and len(p.held) == HELD):
+            return Verdict()  # an authenticator or a sync answer never pushes out a frame
+        v = self._drop(sender, p, drop) if drop is not None else Verdict()
         p.held.insert(0, h)
         return v
 
     def _on_auth(self, sender, p, auth, now) -> Verdict:
-        for k, h in enumerate(p.held):
+        for h in list(p.held):
             if h.message is None:
                 continue
             v = self._pair(sender, p, h, auth, now)
             if not v.refused.startswith("bad MAC"):
-                del p.held[k]
+                p.held.remove(h)
                 return v
+            if h.frame_id == SYNC_ID + sender:
+                p.held.remove(h)  # a sync answer to another node's challenge, most likely: not kept
+                continue
             h.tried = True
         return self._hold(sender, p, _Held(AUTH_ID + sender, auth, now, None))
 
     def _on_covered(self, sender, p, h, found) -> Verdict:
+        if not p.fresh and found.name != "TSC_AUTH_SYNC" and self._relevant(sender, found, h.frame_id, h.data):
+            p.challenge_due = True  # refused at once: holding it would only keep a sync answer out
+            self.stats["refused_unsynced"] += 1
+            return Verdict(refused="sender not synchronised")
         if self._relevant(sender, found, h.frame_id, h.data):
             for k, e in enumerate(p.held):
                 if e.message is None:
@@ -381,9 +406,8 @@ class Engine:
         if len(auth) != 8:
             return Verdict(refused="bad MAC")
         wire, tag = int.from_bytes(auth[:2], "little"), auth[2:]
-        if found.name == "TSC_AUTH_SYNC":
-            self._take_sync(sender, p, h.frame_id, h.data, wire, tag, now)
-            return Verdict()
+        if found.name == "TSC_AUTH_SYNC":  # not taken: not its authenticator, both wait on
+            return Verdict() if self._take_sync(sender, p, h.frame_id, h.data, wire, tag, now) else Verdict(refused="bad MAC")
         if not p.fresh:
             p.challenge_due = True
             self.stats["refused_unsynced"] += 1
@@ -397,16 +421,18 @@ class Engine:
                 p.fresh.pop(i)
                 p.fresh.insert(0, (session, c))
                 self.stats["verified"] += 1
+                p.used_t = now
                 return Verdict(deliver=h.message, counter=c)
-        p.challenge_due = True
+        # asked only when none of its frames verified for resync_s (a restarted sender), as tsc_sec.c
+        p.challenge_due = p.challenge_due or now - p.used_t >= self.resync_s
         return Verdict(refused="bad MAC (forged, replayed, corrupted or another key)")
 
-    def _take_sync(self, sender, p, fid, data, wire, tag, now):
+    def _take_sync(self, sender, p, fid, data, wire, tag, now) -> bool:
         if len(data) != 8:
-            return
+            return False
         session, counter = int.from_bytes(data[:4], "little"), int.from_bytes(data[4:], "little")
         if counter & 0xFFFF != wire:
-            return
+            return False
         key = self.keys.host if sender == HOST else self.keys.robot
         if self.passive:
             ok = True  # a verifier of someone else's exchange: no nonce of its own to check
@@ -418,14 +444,15 @@ class Engine:
                 for nonce, target, t in self.nonces
             )
         if not ok:
-            return
+            return False
         self.stats["syncs_taken"] += 1
         known = [f for f in p.fresh if f[0] == session]
         if known:
             counter = max(counter, known[0][1])
         p.fresh = [(session, counter)] + [f for f in p.fresh if f[0] != session][: SESSIONS - 1]
         p.challenge_due = False
-
+        p.used_t = now
+        return True
 
 class SecureBus(can.BusABC):
     """A python-can bus whose send() seals and whose recv() returns only open or verified

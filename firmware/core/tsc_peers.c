@@ -8,6 +8,7 @@
 #include "tsc_proto.h"
 
 #define POSE_GAP_MAX 3u        /* poses further apart (counter steps) give no velocity */
+#define POSE_GAP_BACK 127u     /* a counter further ahead than this is behind (serial arithmetic) */
 
 void tsc_peers_init(tsc_peers_t *t)
 {
@@ -84,6 +85,17 @@ void tsc_peers_on_pose(tsc_peers_t *t, uint8_t node, uint64_t now_us, const tsc_
         /* The sender's counter, not our receive times, says how far apart two poses are:
          * reception jitters by a loop tick, the sender's period does not. */
         uint8_t gap = (uint8_t)(pose->counter - t->peer[i].counter);
+        if (gap == 0u || gap > POSE_GAP_BACK) {
+            /* A copy or an older pose (duplicated, overtaken, replayed): stamping it with
+             * our receive time would put the peer back where it was. Refused while the
+             * pose held is fresh; after that whatever comes is newer (a restarted sender
+             * counts from 0 again). */
+            if (now_us - t->peer[i].pose_us < tsc_peers_fresh_us(timing)) {
+                t->stale_refused++;
+                return;
+            }
+            gap = 0u;
+        }
         t->peer[i].have_motion = gap >= 1u && gap <= POSE_GAP_MAX;
     }
     tsc_peer_t *p = &t->peer[i];

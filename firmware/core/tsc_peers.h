@@ -47,6 +47,7 @@ typedef struct {
     tsc_peer_t peer[TSC_PEERS_MAX];
     tsc_safety_peer_t view[TSC_PEERS_MAX]; /* the filter's input (see tsc_peers_predict) */
     uint32_t turned_away;       /* poses of far newcomers that found the table full */
+    uint32_t stale_refused;     /* copies and older poses refused (tsc_peers_on_pose) */
 } tsc_peers_t;
 
 /* What the predictions use (from the node's configuration). */
@@ -67,7 +68,10 @@ void tsc_peers_init(tsc_peers_t *t);
 
 /* A TSC_POSE from node, heard at now_us, with this robot at (self_x_m, self_y_m). Inserts
  * the peer if there is room, or if it is nearer than the farthest entry (which it replaces).
- * Cost: one sinf and cosf. */
+ * A pose whose counter is not ahead of the held one (by 1..127, serial arithmetic: a copy,
+ * an overtaken or a replayed frame) is refused and counted in stale_refused while the held
+ * pose is fresh (tsc_peers_fresh_us); once that is stale any pose is taken, so a restarted
+ * peer (its counter from 0 again) is heard within 3 pose periods. Cost: one sinf and cosf. */
 void tsc_peers_on_pose(tsc_peers_t *t, uint8_t node, uint64_t now_us, const tsc_peers_pose_t *pose,
                        const tsc_peers_timing_t *timing, float self_x_m, float self_y_m);
 

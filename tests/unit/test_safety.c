@@ -313,6 +313,39 @@ START_TEST(table_velocity_from_the_sender_counter)
 }
 END_TEST
 
+/* Duplicated, overtaken and replayed poses (a lossy bridge, two bridges looping frames
+ * between buses, anyone without keys) never put a peer back where it was: a pose's age is
+ * its counter's, not our receive time. A restarted peer counts from 0 again and is heard once
+ * its last pose is stale. */
+START_TEST(table_refuses_copies_and_older_poses)
+{
+    static tsc_peers_t t;
+    tsc_peers_init(&t);
+    heard(&t, 2u, 0u, 1.0f, 0.0f, 0.0f, 254u);
+    heard(&t, 2u, 100000u, 1.02f, 0.0f, 0.0f, 255u);
+    heard(&t, 2u, 200000u, 1.04f, 0.0f, 0.0f, 0u); /* the counter wraps: newer */
+    ck_assert_float_eq_tol(t.view[0].x_m, 1.04f + L, 1e-5f);
+    ck_assert_float_eq_tol(t.view[0].vx_m_s, 0.2f, 1e-4f);
+    heard(&t, 2u, 250000u, 1.04f, 0.0f, 0.0f, 0u);  /* a copy of it, late */
+    heard(&t, 2u, 260000u, 1.0f, 0.0f, 0.0f, 254u); /* an old one, overtaken */
+    ck_assert_uint_eq(t.stale_refused, 2u);
+    ck_assert_uint_eq(t.view[0].t_us, 200000u);     /* its age stays that of the newest */
+    ck_assert_float_eq_tol(t.view[0].x_m, 1.04f + L, 1e-5f);
+    ck_assert_float_eq_tol(t.view[0].vx_m_s, 0.2f, 1e-4f);
+    heard(&t, 2u, 300000u, 1.06f, 0.0f, 0.0f, 1u);
+    ck_assert_uint_eq(t.view[0].t_us, 300000u);
+    /* restarted at (0.5, 0): its counter from 0, refused while pose 1 is fresh, then taken */
+    heard(&t, 2u, 350000u, 0.5f, 0.0f, 0.0f, 0u);
+    ck_assert_uint_eq(t.stale_refused, 3u);
+    heard(&t, 2u, 300000u + tsc_peers_fresh_us(&timing), 0.5f, 0.0f, 0.0f, 0u);
+    ck_assert_uint_eq(t.stale_refused, 3u);
+    ck_assert_float_eq_tol(t.view[0].x_m, 0.5f + L, 1e-5f);
+    ck_assert(!t.view[0].moving); /* no velocity across the restart */
+    heard(&t, 2u, 700000u, 0.52f, 0.0f, 0.0f, 1u);
+    ck_assert_float_eq_tol(t.view[0].vx_m_s, 0.2f, 1e-4f);
+}
+END_TEST
+
 int main(void)
 {
     Suite *s = suite_create("safety");
@@ -332,6 +365,7 @@ int main(void)
     TCase *tt = tcase_create("table");
     tcase_add_test(tt, table_keeps_the_nearest);
     tcase_add_test(tt, table_velocity_from_the_sender_counter);
+    tcase_add_test(tt, table_refuses_copies_and_older_poses);
     suite_add_tcase(s, tt);
     SRunner *sr = srunner_create(s);
     srunner_run_all(sr, CK_NORMAL);

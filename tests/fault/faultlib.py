@@ -96,20 +96,32 @@ def robot_exit_summary(stderr):
 
 
 class Bridge:
-    """A tsc-can-bridge process between the two buses; stop() returns its JSON summary."""
+    """A tsc-can-bridge process between the two buses; stop() returns its JSON summary.
+
+    One at a time: two bridges between the same buses pass each other's frames round for
+    ever (every frame comes back, its copies multiply, the buses fill with old frames), so a
+    new one first kills any earlier one still running (left by a test that failed before
+    stopping it)."""
+
+    running: "list[Bridge]" = []
 
     def __init__(self, tag, args, binary=BRIDGE):
+        for old in list(Bridge.running):
+            print(f"faultlib: killing the bridge '{old.tag}' still running before starting '{tag}'")
+            old.kill()
+        self.tag = tag
         self.json = OUT / f"{tag}-bridge.json"
         if self.json.exists():
             self.json.unlink()
         cmd = [str(binary), "--host", HOST_BUS, "--robot", ROBOT_BUS, "--summary-json", str(self.json)] + args
         self.p = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+        Bridge.running.append(self)
         self.stderr_lines = []
         self.up = threading.Event()
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()
         if not self.up.wait(20):
-            self.p.kill()
+            self.kill()
             raise AssertionError("bridge did not come up: " + "".join(self.stderr_lines))
 
     def _read(self):
@@ -121,7 +133,10 @@ class Bridge:
     def stop(self):
         if self.p.poll() is None:
             self.p.send_signal(signal.SIGINT)
-        rc = self.p.wait(20)
+        try:
+            rc = self.p.wait(20)
+        finally:
+            self.kill()
         self.reader.join(5)
         assert rc == 0, "".join(self.stderr_lines)
         with open(self.json) as f:
@@ -131,6 +146,8 @@ class Bridge:
         if self.p.poll() is None:
             self.p.kill()
             self.p.wait(10)
+        if self in Bridge.running:
+            Bridge.running.remove(self)
 
 
 SENTINEL = "7FF#5453432D454E4421"  # "TSC-END!" on an id of no message: marks the end of a capture
@@ -220,6 +237,9 @@ def deploy(tag, bridge_args, extra_args=(), robot=td.ROBOT, dispatch=td.DISPATCH
         d = start_dispatch(DEPLOY_ARGS + ["--until-deployed", "--timeout", "150"] + list(extra_args), OUT / tag,
                            dispatch)
         rc = d.wait(150)
+    except BaseException:
+        stop_all(b)
+        raise
     finally:
         stop_all(d, fleet)
         if b is None:

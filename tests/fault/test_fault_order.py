@@ -167,6 +167,9 @@ def burst():
         answers += deliver(bus, second)
         never_held = wait_hold(bus, {n: len(w) - 1 for n, w in second.items()})
         time.sleep(0.5)  # a few more statuses in the capture, all HOLD
+    except BaseException:
+        bridge.kill()
+        raise
     finally:
         if bus is not None:
             bus.shutdown()
@@ -235,6 +238,9 @@ def paper():
         d = fl.start_dispatch(["--clients", str(fl.CLIENTS), "--robots-file", str(fl.ROBOTS), "--robots", "4",
                                "--mode", "paper", "--until-deployed", "--timeout", "200"], fl.OUT / tag)
         rc = d.wait(120)
+    except BaseException:
+        bridge.kill()
+        raise
     finally:
         fl.stop_all(d, fleet)
         frames, refused = capture.stop() if capture else ([], [])

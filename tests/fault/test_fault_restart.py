@@ -110,6 +110,9 @@ def run():
         b.p.send_signal(signal.SIGINT)
         r["b_rc"] = b.wait(30)
         time.sleep(1.0)  # 4 s simulated of the latched fleet, to see it stand still
+    except BaseException:
+        fl.stop_all(bridge)
+        raise
     finally:
         fl.stop_all(a, b, fleet)
         frames, refused = capture.stop() if capture else ([], [])

@@ -56,8 +56,9 @@ class PoseRecorder:
     """Every TSC_POSE on one bus, stamped by the kernel (one clock for every bus)."""
 
     def __init__(self, channel: str):
+        self.base = proto.message("TSC_POSE").frame_id
         self.bus = can.Bus(interface="socketcan", channel=channel, ignore_config=True,
-                           can_filters=[{"can_id": proto.message("TSC_POSE").frame_id, "can_mask": 0x780}])
+                           can_filters=[{"can_id": self.base, "can_mask": 0x780}])
         self.tracks: Dict[int, List[Tuple[float, float, float]]] = {}
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
@@ -66,7 +67,9 @@ class PoseRecorder:
     def _run(self) -> None:
         while not self.stop.is_set():
             msg = self.bus.recv(0.05)
-            if msg is None or msg.is_error_frame:
+            # the kernel filter is set after the socket is bound: a frame of another
+            # message can slip in before it
+            if msg is None or msg.is_error_frame or msg.arbitration_id & 0x780 != self.base:
                 continue
             name, node, v = proto.decode(msg.arbitration_id, msg.data, msg.is_extended_id, msg.is_remote_frame)
             if name == "TSC_POSE":

@@ -162,13 +162,15 @@ def burst():
         answers += deliver(bus, second)
         never_held = wait_hold(bus, {n: len(w) - 1 for n, w in second.items()})
         time.sleep(0.5)  # a few more statuses in the capture, all HOLD
-    finally:  # the bridge goes too, even on a failure: a bridge left running doubles every frame after
+    except BaseException:
+        bridge.kill()
+        raise
+    finally:
         if bus is not None:
             bus.shutdown()
         fl.stop_all(fleet)
         frames, refused = capture.stop() if capture else ([], [])
-        bridge_summary = bridge.stop()
-    return dict(frames=frames, refused=refused, answers=answers, second=second, fleet=fleet, bridge=bridge_summary,
+    return dict(frames=frames, refused=refused, answers=answers, second=second, fleet=fleet, bridge=bridge.stop(),
                 never_held=never_held)
 
 
@@ -231,12 +233,14 @@ def paper():
         d = fl.start_dispatch(["--clients", str(fl.CLIENTS), "--robots-file", str(fl.ROBOTS), "--robots", "4",
                                "--mode", "paper", "--until-deployed", "--timeout", "200"], fl.OUT / tag, key=None)
         rc = d.wait(120)
+    except BaseException:
+        bridge.kill()
+        raise
     finally:
         fl.stop_all(d, fleet)
         frames, refused = capture.stop() if capture else ([], [])
-        bridge_summary = bridge.stop()
     return dict(rc=rc, err=d.stderr(), summary=fl.td.load_summary(fl.OUT / tag), frames=frames, refused=refused,
-                fleet=fleet, bridge=bridge_summary)
+                fleet=fleet, bridge=bridge.stop())
 
 
 def test_paper_mode_deploys_through_duplicates_and_reordering(paper):

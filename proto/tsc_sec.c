@@ -613,8 +613,10 @@ static size_t find_held(const tsc_sec_peer_t *p, int is_a)
 /* Holds f (a covered frame, or an authenticator that matched nothing held) as p's newest
  * entry, in a free slot or over a less useful entry: a frame to act on pushes out a sync
  * answer (most answer other nodes' challenges), else the authenticator, else the oldest
- * frame; a sync answer or an authenticator only takes a free slot or replaces an older one of
- * its kind, so neither (nor a forged one) ever displaces a frame. At most one authenticator
+ * frame; an authenticator only takes a free slot or replaces the older one, so it (or a
+ * forged one) never displaces a frame; a sync answer takes a free slot, an older answer's, or
+ * that of a frame an authenticator already failed on (after a sender restarts, its new
+ * session's frames fill the slots until its answer gets in). At most one authenticator
  * is held per sender, which bounds the MACs a frame costs. */
 static int hold(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *f, bool tried)
 {
@@ -625,6 +627,11 @@ static int hold(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *f, bool 
     }
     if (slot == TSC_SEC_HELD && kind == 0) {
         slot = find_held(p, 0);
+    }
+    for (size_t k = 0u; slot == TSC_SEC_HELD && kind == 0 && k < TSC_SEC_HELD; k++) {
+        if (p->held[k].tried) {
+            slot = k; /* a frame an authenticator failed on: likely of a session we do not know */
+        }
     }
     if (slot == TSC_SEC_HELD && kind == 2) {
         slot = find_held(p, 0) != TSC_SEC_HELD ? find_held(p, 0)

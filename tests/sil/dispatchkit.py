@@ -200,6 +200,11 @@ def read_bus_log(path):
 
 def all_reported(path, state, nodes):
     """Whether a candump -L file being written holds a TSC_STATUS in `state` from every node."""
+    return reported(path, state) >= set(nodes)
+
+
+def reported(path, state):
+    """The nodes of which a candump -L file being written holds a TSC_STATUS in `state`."""
     seen = set()
     for line in Path(path).read_text().splitlines()[:-1]:  # the last line may be partial
         fid, _, data = line.split()[-1].partition("#")
@@ -209,4 +214,4 @@ def all_reported(path, state, nodes):
             continue
         if name == "TSC_STATUS" and values["State"] == state:
             seen.add(node)
-    return seen >= set(nodes)
+    return seen

@@ -29,6 +29,7 @@ from dispatchkit import (  # noqa: F401
     LOOP_HZ,
     KEY,
     all_reported,
+    reported,
     CLEARANCE_M,
     SUMMARY_KEYS,
     ROBOT_KEYS,
@@ -178,7 +179,11 @@ def test_killed_dispatcher_every_robot_stops_then_a_new_one_takes_over():
     try:
         first = Dispatch(args)
         assert first.wait_line("] plan ", 30), first.stderr()
-        time.sleep(1.0 / SPEEDUP)
+        # the fleet on its way (two robots TRACKING) before the host dies; how long the
+        # waypoints take to be authenticated and acknowledged depends on the machine's load
+        moving_by = time.monotonic() + 30.0
+        while time.monotonic() < moving_by and len(reported(dump_path, 2)) < 2:
+            time.sleep(0.05)
         killed_s = time.monotonic()  # the robots' wall_s clock
         first.p.kill()
         first.wait(10)

@@ -467,6 +467,10 @@ START_TEST(engine_restart_resyncs_and_old_frames_stay_refused)
     tsc_can_frame_t f = waypoint(3, 6, 0), w[2];
     seal(&host, &f, w);
     ck_assert_int_eq(feed(&robot, 500000, w, 2, NULL), 0);
+    for (int i = 0; i < 2; i++) { /* the new session's frames fill the slots: the answer still gets in */
+        seal(&host, &f, w);
+        ck_assert_int_eq(feed(&robot, 1500000, w, 2, NULL), 0);
+    }
     exchange(&robot, &host, 1600000); /* past the robot's resync interval */
     seal(&host, &f, w);
     ck_assert_int_eq(feed(&robot, 2000000, w, 2, NULL), 1);

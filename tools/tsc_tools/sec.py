@@ -356,8 +356,9 @@ class Engine:
             drop = oldest[1]
         elif len(p.held) < HELD:
             drop = None
-        elif kind == 0:
-            drop = oldest.get(0)
+        elif kind == 0:  # over an older answer, else a frame an authenticator failed on
+            tried = [i for i, e in enumerate(p.held) if e.tried]
+            drop = oldest.get(0, tried[-1] if tried else None)
         elif kind == 2:
             drop = oldest.get(0, oldest.get(1, HELD - 1))
         else:

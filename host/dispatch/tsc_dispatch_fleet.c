@@ -49,7 +49,7 @@ static void ready(tsc_dispatch_t *d, tsc_dispatch_robot_t *r, uint64_t now_us, t
           "robot %u %s: %s %.3f m/s, p %.2f q %.2f k %.2f eta %.2f, arrival %.3f m, watchdog %u ms", r->node, how,
           tsc_wire_profile_name(r->link.pages[0].profile), r->speed_m_s, d->cfg.p, d->cfg.q, d->cfg.k_1_s,
           d->cfg.eta, d->cfg.arrival_radius_m, d->cfg.watchdog_ms);
-    if (d->planned_once) {
+    if (d->planned_once || d->job_out) { /* a first plan still being computed is one without it */
         char why[48];
         snprintf(why, sizeof why, "robot %u joined", r->node);
         tsc_dispatch_event(d, out, now_us, TSC_DISPATCH_EV_JOINED, r->node, "robot %u joins the fleet", r->node);

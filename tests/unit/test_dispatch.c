@@ -440,6 +440,41 @@ START_TEST(test_discovery_configuration_and_takeover_epoch)
 }
 END_TEST
 
+/* A robot configured while the first plan is computed (its configuration took longer than
+ * the others', as under frame loss) is planned in: that plan is dropped and made again. */
+START_TEST(test_robot_ready_during_first_plan_is_planned_in)
+{
+    fx_t fx;
+    fx_new(&fx, 2u, TSC_DISPATCH_MODE_DIRECT);
+    fx_heartbeat(&fx, 3u, TSC_WIRE_STATE_IDLE, 0.5f, 0u);
+    fx_pose(&fx, 3u, 1.0f, 1.0f);
+    fx_heartbeat(&fx, 5u, TSC_WIRE_STATE_IDLE, 0.7f, 0u);
+    fx_pose(&fx, 5u, 3.0f, 3.0f);
+    fx_tick(&fx, 50u);
+    ck_assert(!fx.d->discovering);
+    fx_configure(&fx, 3u);
+    for (int i = 0; i < 60 && out_g.job == NULL; i++) { /* robot 5 silent: the first plan waits, then goes without it */
+        fx_pose(&fx, 3u, 1.0f, 1.0f);
+        fx_pose(&fx, 5u, 3.0f, 3.0f);
+        fx_tick(&fx, 100u);
+    }
+    tsc_dispatch_job_t *job = out_g.job;
+    ck_assert_ptr_nonnull(job);
+    ck_assert_uint_eq(job->m, 1u);
+    fx_configure(&fx, 5u); /* while the plan is computed */
+    ck_assert_int_eq(tsc_dispatch_job_run(job), TSC_OPT_OK);
+    tsc_dispatch_on_plan(fx.d, fx.now, job, &out_g);
+    ck_assert_uint_eq(fx.d->robots[3].n_wps, 0u); /* the one-robot plan is not sent */
+    fx_tick(&fx, 50u);
+    ck_assert_ptr_nonnull(out_g.job);
+    ck_assert_uint_eq(out_g.job->m, 2u);
+    ck_assert(fx_plan(&fx));
+    ck_assert_uint_eq(fx.d->robots[3].n_wps, 1u);
+    ck_assert_uint_eq(fx.d->robots[5].n_wps, 1u);
+    tsc_dispatch_free(fx.d);
+}
+END_TEST
+
 START_TEST(test_config_nack_excludes_with_reason)
 {
     fx_t fx;
@@ -1344,6 +1379,7 @@ static Suite *suite(void)
     tcase_add_test(core, test_heartbeat_fixed_rate);
     tcase_add_test(core, test_no_robot_finishes_with_exit_3);
     tcase_add_test(core, test_discovery_configuration_and_takeover_epoch);
+    tcase_add_test(core, test_robot_ready_during_first_plan_is_planned_in);
     tcase_add_test(core, test_config_nack_excludes_with_reason);
     tcase_add_test(core, test_lost_then_back_replans);
     tcase_add_test(core, test_back_with_current_epoch_keeps_configuration);

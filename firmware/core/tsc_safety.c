@@ -283,5 +283,9 @@ int tsc_safety_filter(const tsc_safety_params_t *prm, const tsc_safety_in_t *in,
     /* clamped again after the division: (l omega_max) / l can round one ulp above omega_max */
     out->omega_rad_s = tsc_clamp_f(y2 / l, -prm->omega_max_rad_s, prm->omega_max_rad_s);
     out->active = fabsf(out->v_m_s - v_nom_m_s) > EPS || fabsf(out->omega_rad_s - omega_nom_rad_s) > EPS;
+    if (!out->active) { /* the projection's rounding is no change: the command passes as it was */
+        out->v_m_s = v_nom_m_s;
+        out->omega_rad_s = omega_nom_rad_s;
+    }
     return TSC_SAFETY_OK;
 }

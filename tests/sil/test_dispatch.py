@@ -250,14 +250,16 @@ def test_paper_mode_sends_one_waypoint_per_iteration():
     busy loops (`yes`, at the fleet's priority) on the guest's two CPUs for the whole run, and
     the host stopping the whole fleet and the dispatcher for 1.5 s of wall time (6 s
     simulated, past the 3 s lost timeout) in the middle: every clock pauses, no robot is lost,
-    the plan is the same."""
+    the plan is the same. The robots' watchdog is 4 s simulated (1 s of wall time) here, not 2:
+    the busy loops starve the guest's processes for longer than the default now and then, and
+    a robot tripping its watchdog (SAFE_STOP, a re-plan) is not what this test is about."""
     log = OUT / "paper"
     load = [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range(2)]
     try:
         fleet = Fleet("fig4-small", "paper")
         d = Dispatch(["--clients", str(SCEN / "fig4-small-clients.csv"), "--robots-file",
                       str(SCEN / "fig4-small-robots.csv"), "--robots", "4", "--mode", "paper", "--until-deployed",
-                      "--timeout", "200"], log)
+                      "--timeout", "200", "--watchdog-ms", "4000"], log)
         stalled = d.wait_line("iteration 2:", 60.0) > 0
         if stalled:
             procs = [d.p] + list(fleet.procs.values())

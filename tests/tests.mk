@@ -68,7 +68,8 @@ test-sil test-sil-tools test-dispatch test-fault test-fault-long test-interop: $
 test-sec: $(BUILD)/firmware/tsc-robot-sil $(BUILD)/host/tsc-dispatch $(TEST_KEY)
 	@mkdir -p $(OUT)/test-sec
 	tools/vcan-run --rw $(OUT)/test-sec -- $(PY) -m pytest -q -s -p no:cacheprovider tests/sil/test_sec_attack.py
-TEST_TARGETS += test-sec lint
+TEST_TARGETS += lint
+LONG_TARGETS += test-sec
 
 ## eval-sec: the full attack battery on vcan (TSC_ATTACK_SCALE 3: over 10,000 attempts on the bus)
 eval-sec: $(BUILD)/firmware/tsc-robot-sil $(BUILD)/host/tsc-dispatch $(TEST_KEY)

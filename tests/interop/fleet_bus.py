@@ -49,7 +49,8 @@ class Fleet:
         self.log = open(out / "robots.log", "w")
         self.robots = [subprocess.Popen(
             [str(ROBOT), "--can", can, "--node", str(int(r["id"])), "--pose", f"{r['x']},{r['y']},{r['theta']}",
-             "--speed", str(r["speed"]), "--profile", "unicycle"], stderr=self.log) for r in fleet_rows()]
+             "--speed", str(r["speed"]), "--profile", "unicycle", "--insecure"], stderr=self.log)
+            for r in fleet_rows()]  # unauthenticated: the page under test reads the bus without a key
 
     def save(self):
         shutil.copyfile(self.capture, self.out / "bus.log")

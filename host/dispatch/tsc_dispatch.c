@@ -17,10 +17,10 @@ void tsc_dispatch_config_default(tsc_dispatch_config_t *cfg)
     tsc_opt_config_default(&cfg->opt, TSC_OPT_GLOBAL);
     cfg->expected_robots = 1u;
     cfg->discover_timeout_ms = 10000u;
-    cfg->config_timeout_ms = 5000u;
+    cfg->config_timeout_ms = 10000u; /* five pages through 20 % loss both ways, each with its authenticator */
     cfg->lost_timeout_ms = 1500u;
     cfg->rto_min_ms = 200u;
-    cfg->rto_max_ms = 3200u;
+    cfg->rto_max_ms = 800u;  /* frame loss, not congestion: a long backoff only delays the retry */
     cfg->h_period_ms = 250u;
     cfg->stop_timeout_ms = 1000u;
     cfg->max_replans = 3u;

@@ -453,7 +453,7 @@ START_TEST(test_robot_ready_during_first_plan_is_planned_in)
     fx_tick(&fx, 50u);
     ck_assert(!fx.d->discovering);
     fx_configure(&fx, 3u);
-    for (int i = 0; i < 60 && out_g.job == NULL; i++) { /* robot 5 silent: the first plan waits, then goes without it */
+    for (int i = 0; i < 150 && out_g.job == NULL; i++) { /* robot 5 silent: the first plan waits, then goes without it */
         fx_pose(&fx, 3u, 1.0f, 1.0f);
         fx_pose(&fx, 5u, 3.0f, 3.0f);
         fx_tick(&fx, 100u);

@@ -139,7 +139,7 @@ def test_base_identity_in_the_log_and_on_the_bus():
     bus = can.Bus(interface="socketcan", channel=CHANNEL, ignore_config=True)
     try:
         robot = subprocess.Popen([str(ROBOT), "--can", CHANNEL, "--node", "26", "--speedup", str(SPEEDUP),
-                                  "--base", "pty", "--loop-hz", "1000"], stderr=subprocess.PIPE, text=True)
+                                  "--base", "pty", "--loop-hz", "1000", "--insecure"], stderr=subprocess.PIPE, text=True)
         pages = diag_pages(bus, 26, 15.0)
         rc, err = stop(robot)
     finally:
@@ -162,7 +162,7 @@ def test_silent_base_is_reported_not_waited_on():
     path = os.ttyname(slave)
     bus = can.Bus(interface="socketcan", channel=CHANNEL, ignore_config=True)
     try:
-        robot = subprocess.Popen([str(ROBOT), "--can", CHANNEL, "--node", "27", "--base", path],
+        robot = subprocess.Popen([str(ROBOT), "--can", CHANNEL, "--node", "27", "--base", path, "--insecure"],
                                  stderr=subprocess.PIPE, text=True)
         assert wait_frame(bus, "TSC_ROBOT_HEARTBEAT", 27, 5.0) is not None, "no heartbeat: it waits on the base"
         silent = wait_frame(bus, "TSC_DIAG", 27, 8.0, lambda v: v["DiagPage"] == 2 and v["BaseInfo"] == 2)

@@ -408,7 +408,8 @@ class Engine:
             return Verdict(refused="bad MAC")
         wire, tag = int.from_bytes(auth[:2], "little"), auth[2:]
         if found.name == "TSC_AUTH_SYNC":  # not taken: not its authenticator, both wait on
-            return Verdict() if self._take_sync(sender, p, h.frame_id, h.data, wire, tag, now) else Verdict(refused="bad MAC")
+            taken = self._take_sync(sender, p, h.frame_id, h.data, wire, tag, now)
+            return Verdict() if taken else Verdict(refused="bad MAC")
         if not p.fresh:
             p.challenge_due = True
             self.stats["refused_unsynced"] += 1
@@ -454,6 +455,7 @@ class Engine:
         p.challenge_due = False
         p.used_t = now
         return True
+
 
 class SecureBus(can.BusABC):
     """A python-can bus whose send() seals and whose recv() returns only open or verified

@@ -5,5 +5,5 @@ INTEROP_OUT := $(OUT)/test-interop
 test-interop: $(TSC_DISPATCH) $(BUILD)/firmware/tsc-robot-sil $(BUILD)/host/tsc-plan
 	@rm -rf $(INTEROP_OUT) && mkdir -p $(INTEROP_OUT)
 	TSC_INTEROP_OUT=$(INTEROP_OUT) $(PY) -m pytest -q -rP -p no:cacheprovider tests/interop
-TEST_TARGETS += test-interop
+LONG_TARGETS += test-interop
 .PHONY: test-interop

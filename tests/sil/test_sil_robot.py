@@ -151,8 +151,10 @@ def test_base_identity_in_the_log_and_on_the_bus():
         [1, 0, 4, 1, 2, 0]
     assert unique_id(pages) == "4B4F4255-4B490000-0000001A"  # the plant's id, node 26 in the last word
     assert "base: hardware 1.0.4, firmware 1.2.0, unique id 4B4F4255-4B490000-0000001A" in err, err
-    rate = re.search(r"(\d+) base commands \(([\d.]+)/s\)", err)
-    assert rate and 45.0 <= float(rate.group(2)) <= 50.0, err
+    rate = re.search(r"stopped at t=([\d.]+) s.*?(\d+) base commands", err)
+    assert rate, err
+    t_s, n = float(rate.group(1)), int(rate.group(2))
+    assert 45.0 <= (n - 1) / t_s <= 50.0, err  # n commands span n - 1 periods
 
 
 def test_silent_base_is_reported_not_waited_on():

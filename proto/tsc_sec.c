@@ -595,15 +595,21 @@ static bool is_sync(const tsc_sec_peer_t *p, const tsc_can_frame_t *f)
     return f->id == TSC_AUTH_SYNC_ID + p->node && (f->flags & TSC_CAN_FLAG_EXT) == 0u;
 }
 
-/* The slot of p's oldest held entry of a kind: -1 free, 0 a sync answer, 1 an authenticator,
- * 2 another covered frame; TSC_SEC_HELD if none. */
-static size_t find_held(const tsc_sec_peer_t *p, int is_a)
+/* What a held entry (or a frame to hold) is. */
+typedef enum { HELD_FREE, HELD_SYNC, HELD_AUTH, HELD_FRAME } held_kind_t;
+
+static held_kind_t kind_of(const tsc_sec_peer_t *p, const tsc_can_frame_t *f)
+{
+    return is_sync(p, f) ? HELD_SYNC : is_auth(f) ? HELD_AUTH : HELD_FRAME;
+}
+
+/* The slot of p's oldest held entry of a kind; TSC_SEC_HELD if none. */
+static size_t find_held(const tsc_sec_peer_t *p, held_kind_t kind)
 {
     size_t at = TSC_SEC_HELD;
     for (size_t k = 0u; k < TSC_SEC_HELD; k++) {
         const tsc_sec_held_t *h = &p->held[k];
-        int kind = !h->used ? -1 : is_sync(p, &h->frame) ? 0 : is_auth(&h->frame) ? 1 : 2;
-        if (kind == is_a) {
+        if ((h->used ? kind_of(p, &h->frame) : HELD_FREE) == kind) {
             at = k;
         }
     }
@@ -620,25 +626,26 @@ static size_t find_held(const tsc_sec_peer_t *p, int is_a)
  * is held per sender, which bounds the MACs a frame costs. */
 static int hold(tsc_sec_t *s, tsc_sec_peer_t *p, const tsc_can_frame_t *f, bool tried)
 {
-    const int kind = is_sync(p, f) ? 0 : is_auth(f) ? 1 : 2;
-    size_t slot = kind == 1 ? find_held(p, 1) : TSC_SEC_HELD;
+    const held_kind_t kind = kind_of(p, f);
+    size_t slot = kind == HELD_AUTH ? find_held(p, HELD_AUTH) : TSC_SEC_HELD;
     if (slot == TSC_SEC_HELD) {
-        slot = find_held(p, -1);
+        slot = find_held(p, HELD_FREE);
     }
-    if (slot == TSC_SEC_HELD && kind == 0) {
-        slot = find_held(p, 0);
+    if (slot == TSC_SEC_HELD && kind == HELD_SYNC) {
+        slot = find_held(p, HELD_SYNC);
     }
-    for (size_t k = 0u; slot == TSC_SEC_HELD && kind == 0 && k < TSC_SEC_HELD; k++) {
+    for (size_t k = 0u; slot == TSC_SEC_HELD && kind == HELD_SYNC && k < TSC_SEC_HELD; k++) {
         if (p->held[k].tried) {
             slot = k; /* a frame an authenticator failed on: likely of a session we do not know */
         }
     }
-    if (slot == TSC_SEC_HELD && kind == 2) {
-        slot = find_held(p, 0) != TSC_SEC_HELD ? find_held(p, 0)
-               : find_held(p, 1) != TSC_SEC_HELD ? find_held(p, 1) : TSC_SEC_HELD - 1u;
+    if (slot == TSC_SEC_HELD && kind == HELD_FRAME) {
+        slot = find_held(p, HELD_SYNC);
+        slot = slot != TSC_SEC_HELD ? slot : find_held(p, HELD_AUTH);
+        slot = slot != TSC_SEC_HELD ? slot : TSC_SEC_HELD - 1u;
     }
     if (slot == TSC_SEC_HELD) {
-        s->stats.orphans = kind == 1 ? sat_inc(s->stats.orphans) : s->stats.orphans;
+        s->stats.orphans = kind == HELD_AUTH ? sat_inc(s->stats.orphans) : s->stats.orphans;
         return 0;
     }
     int rc = drop_held(s, p, slot);

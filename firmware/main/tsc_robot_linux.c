@@ -568,7 +568,7 @@ int main(int argc, char **argv)
     if (!o.quiet) {
         tsc_node_view_t v = tsc_node_view(&robot.node);
         double t_end_s = (double)sim_us * 1e-6;
-        fprintf(stderr, PROG ": node %u stopped at t=%.2f s in %s; rx %u tx %u frames, %u refused, "
+        fprintf(stderr, PROG ": node %u stopped at t=%.3f s in %s; rx %u tx %u frames, %u refused, "
                         "%u tx dropped, %u loop overruns; %u base commands (%.1f/s), %u frames lost on receive\n",
                 o.node_id, t_end_s, tsc_wire_state_name((unsigned)v.state), can.rx_frames, can.tx_frames,
                 v.frames_refused, robot.can_tx_dropped, robot.loop_overruns, robot.base_cmds,

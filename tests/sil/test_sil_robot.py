@@ -154,7 +154,9 @@ def test_base_identity_in_the_log_and_on_the_bus():
     rate = re.search(r"stopped at t=([\d.]+) s.*?(\d+) base commands", err)
     assert rate, err
     t_s, n = float(rate.group(1)), int(rate.group(2))
-    assert 45.0 <= (n - 1) / t_s <= 50.0, err  # n commands span n - 1 periods
+    periods = n - 1  # n commands span n - 1 periods of 20 ms
+    # t is printed to 1 ms; compare period counts, not a rate that rounds across 50.0
+    assert 0.9 * t_s / 0.020 <= periods <= (t_s + 0.0005) / 0.020, err
 
 
 def test_silent_base_is_reported_not_waited_on():

@@ -132,7 +132,7 @@ void tsc_dispatch_free(tsc_dispatch_t *d)
 int tsc_dispatch_set_speed(tsc_dispatch_t *d, uint8_t node, double speed_m_s)
 {
     if (node < TSC_NODE_ID_MIN || node > TSC_NODE_ID_MAX || !tsc_dispatch_in_range(speed_m_s, 0.001, 2.0)) {
-        return -1;
+        return TSC_DISPATCH_EINVAL;
     }
     d->robots[node].speed_m_s = speed_m_s;
     d->robots[node].speed_given = true;
@@ -149,7 +149,7 @@ int tsc_dispatch_grow(void **p, size_t *cap, size_t need, size_t elem)
     size_t cap2 = *cap < 32u ? 32u : 2u * *cap;
     void *q = realloc(*p, cap2 * elem);
     if (q == NULL) {
-        return -1;
+        return TSC_DISPATCH_ENOMEM;
     }
     *p = q;
     *cap = cap2;
@@ -276,7 +276,7 @@ int tsc_dispatch_mode_parse(const char *name, tsc_dispatch_mode_t *mode)
     } else if (strcmp(name, "paper") == 0) {
         *mode = TSC_DISPATCH_MODE_PAPER;
     } else {
-        return -1;
+        return TSC_DISPATCH_EINVAL;
     }
     return 0;
 }
@@ -422,7 +422,7 @@ int tsc_dispatch_forget(tsc_dispatch_t *d, uint64_t now_us, uint8_t node, tsc_di
     tsc_dispatch_out_begin(out);
     if (node < TSC_NODE_ID_MIN || node > TSC_NODE_ID_MAX) {
         tsc_dispatch_out_end(d, out);
-        return -1;
+        return TSC_DISPATCH_EINVAL;
     }
     tsc_dispatch_robot_t *r = &d->robots[node];
     r->gone = true;

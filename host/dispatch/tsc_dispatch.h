@@ -48,6 +48,7 @@
 #include <stdint.h>
 
 #include "dispatch/tsc_dispatch_clients.h"
+#include "dispatch/tsc_dispatch_err.h"
 #include "dispatch/tsc_dispatch_job.h"
 #include "dispatch/tsc_dispatch_link.h"
 #include "opt/tsc_opt.h"
@@ -68,7 +69,8 @@
 #define TSC_DISPATCH_DEFAULT_MARGIN_M 0.05 /* separation r_i + r_j + margin between robot centres */
 #define TSC_DISPATCH_DEFAULT_RADIUS_M 0.177 /* a robot's footprint until its TSC_STATUS says (a Kobuki) */
 
-/* Exit codes the core may finish with (tsc-dispatch returns them). */
+/* Exit codes the core may finish with (tsc-dispatch returns them): exit statuses, not the
+ * functions' error codes (tsc_dispatch_err.h). */
 #define TSC_DISPATCH_EXIT_OK 0
 #define TSC_DISPATCH_EXIT_FAIL 1
 #define TSC_DISPATCH_EXIT_NO_ROBOTS 3
@@ -315,11 +317,11 @@ void tsc_dispatch_free(tsc_dispatch_t *d);
 
 /* The operator reports robot node gone from the floor: it leaves the plan and is named in
  * TSC_HOST_HEARTBEAT.GoneNode, so the robots stop avoiding where it was. Heard again, it is
- * a robot like any other. Returns 0, or -1 for a bad node. */
+ * a robot like any other. Returns 0, or TSC_DISPATCH_EINVAL for a bad node. */
 int tsc_dispatch_forget(tsc_dispatch_t *d, uint64_t now_us, uint8_t node, tsc_dispatch_out_t *out);
 
 /* Speed (m/s, within the TSC_CONFIG range) robot node is to be configured with, instead of
- * the one it reports. Returns 0, or -1 for a bad node or speed. */
+ * the one it reports. Returns 0, or TSC_DISPATCH_EINVAL for a bad node or speed. */
 int tsc_dispatch_set_speed(tsc_dispatch_t *d, uint8_t node, double speed_m_s);
 
 /* A received frame (the caller's own transmissions excluded). */
@@ -333,8 +335,8 @@ void tsc_dispatch_tick(tsc_dispatch_t *d, uint64_t now_us, tsc_dispatch_out_t *o
 /* A job from out->job, run (tsc_dispatch_job_run) or not: the core takes it back and frees it. */
 void tsc_dispatch_on_plan(tsc_dispatch_t *d, uint64_t now_us, tsc_dispatch_job_t *job, tsc_dispatch_out_t *out);
 
-/* Replace the client set (n >= 1) and re-plan from the current poses. Returns 0, or -1 when
- * out of memory (the old set stays). */
+/* Replace the client set (n >= 1) and re-plan from the current poses. Returns 0, or (the old
+ * set stays) TSC_DISPATCH_EINVAL for an empty set, TSC_DISPATCH_ENOMEM. */
 int tsc_dispatch_set_clients(tsc_dispatch_t *d, uint64_t now_us, const tsc_dispatch_clients_t *clients,
                         const char *why, tsc_dispatch_out_t *out);
 
@@ -365,6 +367,7 @@ void tsc_dispatch_closest_update(tsc_dispatch_closest_t *c, double distance_m, u
 const char *tsc_dispatch_event_name(tsc_dispatch_event_type_t type);
 const char *tsc_dispatch_role_name(tsc_dispatch_role_t role);
 const char *tsc_dispatch_mode_name(tsc_dispatch_mode_t mode);
+/* "direct" or "paper" into *mode; returns 0, or TSC_DISPATCH_EINVAL (*mode untouched). */
 int tsc_dispatch_mode_parse(const char *name, tsc_dispatch_mode_t *mode);
 
 #endif

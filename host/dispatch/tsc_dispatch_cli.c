@@ -10,7 +10,6 @@
 #include <string.h>
 
 #define PROG "tsc-dispatch"
-#define EXIT_USAGE TSC_DISPATCH_EXIT_USAGE
 
 static const char USAGE[] =
     "usage: " PROG " --can IFACE --clients CLIENTS.csv [options]\n"
@@ -64,14 +63,14 @@ static int usage_error(const char *fmt, const char *what)
     fprintf(stderr, PROG ": ");
     fprintf(stderr, fmt, what);
     fprintf(stderr, " (see --help)\n");
-    return EXIT_USAGE;
+    return TSC_CLI_EVALUE;
 }
 
 static int parse_ms(const char *opt, const char *s, double lo_s, double hi_s, uint32_t *ms)
 {
     double v = 0.0;
     if (tsc_cli_option_number(PROG, opt, s, lo_s, hi_s, NULL, &v) != 0) {
-        return -1;
+        return TSC_CLI_EVALUE;
     }
     *ms = (uint32_t)lround(v * 1000.0);
     return 0;
@@ -82,7 +81,7 @@ static int parse_gains(const char *s, tsc_dispatch_config_t *c)
     char extra;
     if (sscanf(s, "%lf,%lf,%lf%c", &c->p, &c->q, &c->k_1_s, &extra) != 3) {
         fprintf(stderr, PROG ": --gains: '%s' is not P,Q,K\n", s);
-        return -1;
+        return TSC_CLI_EVALUE;
     }
     return 0;
 }
@@ -97,7 +96,7 @@ static int parse_rto(const char *s, tsc_dispatch_config_t *c)
     }
     if ((n != 1 && n != 2) || lo == 0u || hi < lo || hi > 600000u) {
         fprintf(stderr, PROG ": --rto-ms: '%s' is not MIN[,MAX] with 0 < MIN <= MAX\n", s);
-        return -1;
+        return TSC_CLI_EVALUE;
     }
     c->rto_min_ms = lo;
     c->rto_max_ms = hi;
@@ -122,10 +121,10 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
     case O_LOG: o->log_dir = v; return 0;
     case O_SCENARIO: o->scenario = v; return 0;
     case O_ROBOTS:
-        if (tsc_cli_option_u32(PROG, "--robots", v, 0, 127, &u) != 0) return -1;
+        if (tsc_cli_option_u32(PROG, "--robots", v, 0, 127, &u) != 0) return TSC_CLI_EVALUE;
         if (u == 0u) {
             fprintf(stderr, PROG ": --robots 0: nothing to deploy; at least one robot is needed (1..127)\n");
-            return -1;
+            return TSC_CLI_EVALUE;
         }
         cfg->expected_robots = u;
         return 0;
@@ -141,7 +140,7 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
         return 0;
     case O_RESTARTS: return tsc_cli_option_u32(PROG, "--restarts", v, 1, 100000, &cfg->opt.restarts);
     case O_SEED:
-        if (tsc_cli_option_u32(PROG, "--seed", v, 0, 4294967295u, &u) != 0) return -1;
+        if (tsc_cli_option_u32(PROG, "--seed", v, 0, 4294967295u, &u) != 0) return TSC_CLI_EVALUE;
         cfg->opt.seed = u;
         return 0;
     case O_MAX_ITER: return tsc_cli_option_u32(PROG, "--max-iter", v, 1, 100000, &cfg->opt.max_iter);
@@ -160,7 +159,7 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
         return 0;
     case O_OMEGA: return tsc_cli_option_number(PROG, "--omega-max", v, 0.001, 20.0, NULL, &cfg->omega_max_rad_s);
     case O_LOOP:
-        if (tsc_cli_option_u32(PROG, "--loop-hz", v, 10, 1000, &u) != 0) return -1;
+        if (tsc_cli_option_u32(PROG, "--loop-hz", v, 10, 1000, &u) != 0) return TSC_CLI_EVALUE;
         cfg->loop_rate_hz = (uint16_t)u;
         return 0;
     case O_GAINS: return parse_gains(v, cfg);
@@ -169,7 +168,7 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
     case O_SEPARATION: return tsc_cli_option_number(PROG, "--separation-m", v, 0.0, 10.0, NULL, &cfg->separation_m);
     case O_MARGIN: return tsc_cli_option_number(PROG, "--margin-m", v, 0.0, 1.0, NULL, &cfg->margin_m);
     case O_WATCHDOG:
-        if (tsc_cli_option_u32(PROG, "--watchdog-ms", v, 50, 60000, &u) != 0) return -1;
+        if (tsc_cli_option_u32(PROG, "--watchdog-ms", v, 50, 60000, &u) != 0) return TSC_CLI_EVALUE;
         cfg->watchdog_ms = (uint16_t)u;
         return 0;
     case O_LOST: return parse_ms("--lost-timeout", v, 0.2, 3600.0, &cfg->lost_timeout_ms);
@@ -182,7 +181,7 @@ static int parse_option(int c, const char *v, tsc_dispatch_opts_t *o)
     case O_KEY_FILE: o->key_file = v; return 0;
     case O_INSECURE: o->insecure = true; return 0;
     default:
-        return -1;
+        return TSC_CLI_EVALUE;
     }
 }
 
@@ -224,7 +223,7 @@ int tsc_dispatch_parse(int argc, char **argv, tsc_dispatch_opts_t *o)
             return usage_error(optopt != 0 ? "option '%s' needs a value" : "unknown option '%s'", name);
         }
         if (parse_option(c, optarg, o) != 0) {
-            return EXIT_USAGE;
+            return TSC_CLI_EVALUE;
         }
     }
     if (optind < argc) {

@@ -7,8 +7,8 @@
 
 #include "dispatch/tsc_dispatch.h"
 
-#define TSC_DISPATCH_EXIT_USAGE 2
-#define TSC_DISPATCH_HELP 3 /* --help was printed */
+#define TSC_DISPATCH_EXIT_USAGE 2 /* tsc-dispatch's exit status for bad usage or input */
+#define TSC_DISPATCH_HELP 3       /* tsc_dispatch_parse's outcome: --help was printed */
 
 typedef struct {
     const char *can;
@@ -29,7 +29,8 @@ typedef struct {
 
 
 /* Parses argv. Returns 0 to run, TSC_DISPATCH_HELP after printing --help to stdout, or
- * TSC_DISPATCH_EXIT_USAGE after a message on stderr. */
+ * TSC_CLI_EVALUE (port/linux/tsc_cli.h) after a message on stderr (tsc-dispatch then exits
+ * with TSC_DISPATCH_EXIT_USAGE). */
 int tsc_dispatch_parse(int argc, char **argv, tsc_dispatch_opts_t *o);
 
 #endif

@@ -20,17 +20,17 @@ static int reserve(tsc_dispatch_clients_t *c, size_t n)
     }
     double *x = realloc(c->x_m, cap * sizeof(double));
     if (x == NULL) {
-        return -1;
+        return TSC_DISPATCH_ENOMEM;
     }
     c->x_m = x;
     double *y = realloc(c->y_m, cap * sizeof(double));
     if (y == NULL) {
-        return -1;
+        return TSC_DISPATCH_ENOMEM;
     }
     c->y_m = y;
     double *w = realloc(c->w, cap * sizeof(double));
     if (w == NULL) {
-        return -1;
+        return TSC_DISPATCH_ENOMEM;
     }
     c->w = w;
     c->cap = cap;
@@ -59,21 +59,22 @@ int tsc_dispatch_clients_parse(const char *buf, size_t len, const char *file, ts
 {
     memset(out, 0, sizeof *out);
     tsc_csv_clients_t csv;
-    if (tsc_csv_parse_clients(buf, len, file, &csv, err, err_size) != TSC_CSV_OK) {
-        return -1;
+    const int csv_rc = tsc_csv_parse_clients(buf, len, file, &csv, err, err_size);
+    if (csv_rc != TSC_CSV_OK) {
+        return csv_rc == TSC_CSV_ENOMEM ? TSC_DISPATCH_ENOMEM : TSC_DISPATCH_EPARSE;
     }
     int rc = 0;
     for (size_t j = 0; j < csv.n; j++) {
         if (fabs(csv.x_m[j]) > TSC_DISPATCH_CLIENT_LIMIT_M || fabs(csv.y_m[j]) > TSC_DISPATCH_CLIENT_LIMIT_M) {
             snprintf(err, err_size, "%s:%zu: client (%g, %g) is outside the bus range of +-%g m", file,
                      j + 2u, csv.x_m[j], csv.y_m[j], TSC_DISPATCH_CLIENT_LIMIT_M);
-            rc = -1;
+            rc = TSC_DISPATCH_EPARSE;
             break;
         }
     }
     if (rc == 0 && reserve(out, csv.n) != 0) {
         snprintf(err, err_size, "%s: out of memory", file);
-        rc = -1;
+        rc = TSC_DISPATCH_ENOMEM;
     }
     if (rc == 0) {
         memcpy(out->x_m, csv.x_m, csv.n * sizeof(double));
@@ -94,7 +95,7 @@ int tsc_dispatch_clients_copy(tsc_dispatch_clients_t *dst, const tsc_dispatch_cl
     memset(dst, 0, sizeof *dst);
     if (reserve(dst, src->n) != 0) {
         tsc_dispatch_clients_free(dst);
-        return -1;
+        return TSC_DISPATCH_ENOMEM;
     }
     if (src->n > 0u) {
         memcpy(dst->x_m, src->x_m, src->n * sizeof(double));
@@ -140,19 +141,19 @@ static int number(const char *s, double *v)
     char *end = NULL;
     errno = 0;
     *v = strtod(s, &end);
-    return (errno == 0 && end != s && *end == '\0' && isfinite(*v)) ? 0 : -1;
+    return (errno == 0 && end != s && *end == '\0' && isfinite(*v)) ? 0 : TSC_DISPATCH_EPARSE;
 }
 
 static int coords(char **words, tsc_dispatch_cmd_t *cmd, char *err, size_t err_size)
 {
     if (number(words[0], &cmd->x_m) != 0 || number(words[1], &cmd->y_m) != 0) {
         snprintf(err, err_size, "'%s %s' is not two numbers (metres)", words[0], words[1]);
-        return -1;
+        return TSC_DISPATCH_EPARSE;
     }
     if (fabs(cmd->x_m) > TSC_DISPATCH_CLIENT_LIMIT_M || fabs(cmd->y_m) > TSC_DISPATCH_CLIENT_LIMIT_M) {
         snprintf(err, err_size, "(%g, %g) is outside the bus range of +-%g m", cmd->x_m, cmd->y_m,
                  TSC_DISPATCH_CLIENT_LIMIT_M);
-        return -1;
+        return TSC_DISPATCH_EPARSE;
     }
     return 0;
 }
@@ -161,15 +162,15 @@ static int parse_add(char **words, size_t n, tsc_dispatch_cmd_t *cmd, char *err,
 {
     if (n != 3u && n != 4u) {
         snprintf(err, err_size, "usage: add X Y [W]");
-        return -1;
+        return TSC_DISPATCH_EPARSE;
     }
     if (coords(words + 1, cmd, err, err_size) != 0) {
-        return -1;
+        return TSC_DISPATCH_EPARSE;
     }
     cmd->w = 1.0;
     if (n == 4u && (number(words[3], &cmd->w) != 0 || !(cmd->w > 0.0))) {
         snprintf(err, err_size, "weight '%s' is not a number > 0", words[3]);
-        return -1;
+        return TSC_DISPATCH_EPARSE;
     }
     cmd->kind = TSC_DISPATCH_CMD_ADD;
     return 0;
@@ -183,7 +184,7 @@ static int parse_remove(char **words, size_t n, tsc_dispatch_cmd_t *cmd, char *e
         unsigned long long i = strtoull(words[1], &end, 10);
         if (errno != 0 || end == words[1] || *end != '\0' || words[1][0] == '-') {
             snprintf(err, err_size, "'%s' is not a client index (0, 1, ...)", words[1]);
-            return -1;
+            return TSC_DISPATCH_EPARSE;
         }
         cmd->kind = TSC_DISPATCH_CMD_REMOVE_INDEX;
         cmd->index = (size_t)i;
@@ -194,7 +195,7 @@ static int parse_remove(char **words, size_t n, tsc_dispatch_cmd_t *cmd, char *e
         return coords(words + 1, cmd, err, err_size);
     }
     snprintf(err, err_size, "usage: remove INDEX | remove X Y");
-    return -1;
+    return TSC_DISPATCH_EPARSE;
 }
 
 static int parse_gone(char **words, size_t n, tsc_dispatch_cmd_t *cmd, char *err, size_t err_size)
@@ -205,7 +206,7 @@ static int parse_gone(char **words, size_t n, tsc_dispatch_cmd_t *cmd, char *err
     if (n != 2u || errno != 0 || end == words[1] || *end != '\0' || words[1][0] == '-' || node < 1ul ||
         node > 127ul) {
         snprintf(err, err_size, "usage: gone N (a robot's node id, 1..127)");
-        return -1;
+        return TSC_DISPATCH_EPARSE;
     }
     cmd->kind = TSC_DISPATCH_CMD_GONE;
     cmd->index = (size_t)node;
@@ -219,7 +220,7 @@ int tsc_dispatch_cmd_parse(const char *line, tsc_dispatch_cmd_t *cmd, char *err,
     size_t len = strlen(line);
     if (len >= sizeof buf) {
         snprintf(err, err_size, "line too long (%zu characters)", len);
-        return -1;
+        return TSC_DISPATCH_EPARSE;
     }
     memcpy(buf, line, len + 1u);
     char *words[CMD_WORDS];
@@ -229,7 +230,7 @@ int tsc_dispatch_cmd_parse(const char *line, tsc_dispatch_cmd_t *cmd, char *err,
     }
     if (n > CMD_WORDS) {
         snprintf(err, err_size, "too many words");
-        return -1;
+        return TSC_DISPATCH_EPARSE;
     }
     if (strcmp(words[0], "add") == 0) {
         return parse_add(words, n, cmd, err, err_size);
@@ -241,7 +242,7 @@ int tsc_dispatch_cmd_parse(const char *line, tsc_dispatch_cmd_t *cmd, char *err,
         return parse_gone(words, n, cmd, err, err_size);
     }
     snprintf(err, err_size, "unknown command '%s' (add X Y [W], remove INDEX, remove X Y, gone N)", words[0]);
-    return -1;
+    return TSC_DISPATCH_EPARSE;
 }
 
 static void remove_at(tsc_dispatch_clients_t *c, size_t i)
@@ -263,7 +264,7 @@ static int nearest(const tsc_dispatch_clients_t *c, double x, double y, size_t *
             *best = j;
         }
     }
-    return best_d <= TSC_DISPATCH_CLIENT_MATCH_M ? 0 : -1;
+    return best_d <= TSC_DISPATCH_CLIENT_MATCH_M ? 0 : TSC_DISPATCH_EREFUSED;
 }
 
 int tsc_dispatch_cmd_apply(const tsc_dispatch_cmd_t *cmd, tsc_dispatch_clients_t *c, char *msg, size_t msg_size)
@@ -273,7 +274,7 @@ int tsc_dispatch_cmd_apply(const tsc_dispatch_cmd_t *cmd, tsc_dispatch_clients_t
     case TSC_DISPATCH_CMD_ADD:
         if (reserve(c, c->n + 1u) != 0) {
             snprintf(msg, msg_size, "out of memory");
-            return -1;
+            return TSC_DISPATCH_ENOMEM;
         }
         c->x_m[c->n] = cmd->x_m;
         c->y_m[c->n] = cmd->y_m;
@@ -286,23 +287,23 @@ int tsc_dispatch_cmd_apply(const tsc_dispatch_cmd_t *cmd, tsc_dispatch_clients_t
         if (cmd->kind == TSC_DISPATCH_CMD_REMOVE_INDEX) {
             if (cmd->index >= c->n) {
                 snprintf(msg, msg_size, "no client %zu (there are %zu: 0..%zu)", cmd->index, c->n, c->n - 1u);
-                return -1;
+                return TSC_DISPATCH_EREFUSED;
             }
             i = cmd->index;
         } else if (nearest(c, cmd->x_m, cmd->y_m, &i) != 0) {
             snprintf(msg, msg_size, "no client within %g m of (%.3f, %.3f)", TSC_DISPATCH_CLIENT_MATCH_M, cmd->x_m,
                      cmd->y_m);
-            return -1;
+            return TSC_DISPATCH_EREFUSED;
         }
         if (c->n == 1u) {
             snprintf(msg, msg_size, "cannot remove the last client");
-            return -1;
+            return TSC_DISPATCH_EREFUSED;
         }
         snprintf(msg, msg_size, "removed client %zu at (%.3f, %.3f)", i, c->x_m[i], c->y_m[i]);
         remove_at(c, i);
         return 0;
     default:
         snprintf(msg, msg_size, "nothing to do");
-        return -1;
+        return TSC_DISPATCH_EINVAL;
     }
 }

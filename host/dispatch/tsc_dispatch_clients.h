@@ -18,6 +18,8 @@
 #include <stdbool.h>
 #include <stddef.h>
 
+#include "dispatch/tsc_dispatch_err.h"
+
 #define TSC_DISPATCH_CLIENT_LIMIT_M 500.0
 #define TSC_DISPATCH_CLIENT_MATCH_M 0.01
 #define TSC_DISPATCH_CLIENTS_ERR_MAX 320u
@@ -45,11 +47,13 @@ typedef struct {
 } tsc_dispatch_cmd_t;
 
 /* Parses a whole clients file held in buf (file names it in messages). Returns 0 and fills
- * *out (which must be empty or freed), or -1 with "FILE:LINE: ..." or "FILE: ..." in err. */
+ * *out (which must be empty or freed), or TSC_DISPATCH_EPARSE (bad text, a client outside the
+ * bus range) or TSC_DISPATCH_ENOMEM with "FILE:LINE: ..." or "FILE: ..." in err; *out is then
+ * empty. */
 int tsc_dispatch_clients_parse(const char *buf, size_t len, const char *file, tsc_dispatch_clients_t *out,
                           char *err, size_t err_size);
 
-/* Deep copy; returns 0 or -1 (out of memory, *dst empty). */
+/* Deep copy; returns 0 or TSC_DISPATCH_ENOMEM (*dst empty). */
 int tsc_dispatch_clients_copy(tsc_dispatch_clients_t *dst, const tsc_dispatch_clients_t *src);
 
 /* True if both sets hold the same clients in the same order. */
@@ -62,12 +66,14 @@ void tsc_dispatch_clients_free(tsc_dispatch_clients_t *c);
  * NAN for an empty set. Cost O(n). */
 double tsc_dispatch_mean_arrival_s(const tsc_dispatch_clients_t *c, double H_s);
 
-/* Parses one command line. Returns 0 (cmd filled; NONE for blank lines), or -1 with the
- * reason in err. */
+/* Parses one command line. Returns 0 (cmd filled; NONE for blank lines), or
+ * TSC_DISPATCH_EPARSE with the reason in err. */
 int tsc_dispatch_cmd_parse(const char *line, tsc_dispatch_cmd_t *cmd, char *err, size_t err_size);
 
 /* Applies a command to the set. Returns 0 with what was done in msg ("added client 200 at
- * (1.000, 2.000) w 1"), or -1 with the reason (set unchanged). */
+ * (1.000, 2.000) w 1"), or with the reason in msg (set unchanged): TSC_DISPATCH_EREFUSED (no
+ * such client, or the last one), TSC_DISPATCH_EINVAL (not a client edit: NONE, GONE) or
+ * TSC_DISPATCH_ENOMEM. */
 int tsc_dispatch_cmd_apply(const tsc_dispatch_cmd_t *cmd, tsc_dispatch_clients_t *c, char *msg, size_t msg_size);
 
 #endif

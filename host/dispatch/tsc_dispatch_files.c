@@ -11,12 +11,14 @@
 
 #define PROG "tsc-dispatch"
 
-static char *read_file(const char *path, size_t *len, char *err, size_t err_size)
+/* The whole file into *out (malloc); 0, TSC_DISPATCH_EIO or TSC_DISPATCH_ENOMEM with the
+ * message in err. */
+static int read_file(const char *path, char **out, size_t *len, char *err, size_t err_size)
 {
     FILE *f = fopen(path, "rb");
     if (f == NULL) {
         snprintf(err, err_size, "cannot open %s: %s", path, strerror(errno));
-        return NULL;
+        return TSC_DISPATCH_EIO;
     }
     size_t cap = 1u << 16, n = 0u;
     char *buf = malloc(cap);
@@ -39,20 +41,22 @@ static char *read_file(const char *path, size_t *len, char *err, size_t err_size
     if (buf == NULL || bad) {
         snprintf(err, err_size, "cannot read %s%s", path, buf == NULL ? ": out of memory" : "");
         free(buf);
-        return NULL;
+        return buf == NULL ? TSC_DISPATCH_ENOMEM : TSC_DISPATCH_EIO;
     }
+    *out = buf;
     *len = n;
-    return buf;
+    return 0;
 }
 
 int tsc_dispatch_load_clients(const char *path, tsc_dispatch_clients_t *out, char *err, size_t err_size)
 {
     size_t len = 0u;
-    char *buf = read_file(path, &len, err, err_size);
-    if (buf == NULL) {
-        return -1;
+    char *buf = NULL;
+    int rc = read_file(path, &buf, &len, err, err_size);
+    if (rc != 0) {
+        return rc;
     }
-    int rc = tsc_dispatch_clients_parse(buf, len, path, out, err, err_size);
+    rc = tsc_dispatch_clients_parse(buf, len, path, out, err, err_size);
     free(buf);
     return rc;
 }
@@ -61,24 +65,25 @@ int tsc_dispatch_load_speeds(const char *path, tsc_dispatch_t *d)
 {
     char err[TSC_CSV_ERR_MAX];
     size_t len = 0u;
-    char *buf = read_file(path, &len, err, sizeof err);
-    if (buf == NULL) {
+    char *buf = NULL;
+    int rc = read_file(path, &buf, &len, err, sizeof err);
+    if (rc != 0) {
         fprintf(stderr, PROG ": %s\n", err);
-        return -1;
+        return rc;
     }
     tsc_csv_robots_t rb;
-    int rc = tsc_csv_parse_robots(buf, len, path, &rb, err, sizeof err);
+    rc = tsc_csv_parse_robots(buf, len, path, &rb, err, sizeof err);
     free(buf);
     if (rc != TSC_CSV_OK) {
         fprintf(stderr, PROG ": %s\n", err);
-        return -1;
+        return rc == TSC_CSV_ENOMEM ? TSC_DISPATCH_ENOMEM : TSC_DISPATCH_EPARSE;
     }
     for (size_t i = 0; i < rb.n && rc == 0; i++) {
         if (rb.id[i] < TSC_NODE_ID_MIN || rb.id[i] > TSC_NODE_ID_MAX ||
             tsc_dispatch_set_speed(d, (uint8_t)rb.id[i], rb.speed_m_s[i]) != 0) {
             fprintf(stderr, PROG ": %s: robot %u: the id must be a node id 1..127 and the speed in [0.001, 2] m/s\n",
                     path, (unsigned)rb.id[i]);
-            rc = -1;
+            rc = TSC_DISPATCH_EPARSE;
         }
     }
     tsc_csv_robots_free(&rb);
@@ -91,7 +96,7 @@ static int make_dir(const char *path)
     size_t len = strlen(path);
     if (len == 0u || len >= sizeof buf) {
         errno = ENAMETOOLONG;
-        return -1;
+        return TSC_DISPATCH_EIO;
     }
     memcpy(buf, path, len + 1u);
     for (size_t i = 1; i <= len; i++) {
@@ -99,7 +104,7 @@ static int make_dir(const char *path)
             char keep = buf[i];
             buf[i] = '\0';
             if (mkdir(buf, 0777) != 0 && errno != EEXIST) {
-                return -1;
+                return TSC_DISPATCH_EIO;
             }
             buf[i] = keep;
         }
@@ -115,7 +120,7 @@ int tsc_dispatch_logs_open(tsc_dispatch_logs_t *l, const char *dir)
     }
     if (make_dir(dir) != 0) {
         fprintf(stderr, PROG ": --log %s: cannot create it: %s\n", dir, strerror(errno));
-        return -1;
+        return TSC_DISPATCH_EIO;
     }
     snprintf(l->dir, sizeof l->dir, "%s", dir);
     snprintf(l->traj_tmp, sizeof l->traj_tmp, "%s/.trajectories.csv.%ld", dir, (long)getpid());
@@ -124,7 +129,7 @@ int tsc_dispatch_logs_open(tsc_dispatch_logs_t *l, const char *dir)
     l->bus = fopen(l->bus_tmp, "w");
     if (l->traj == NULL || l->bus == NULL) {
         fprintf(stderr, PROG ": --log %s: cannot write there: %s\n", dir, strerror(errno));
-        return -1;
+        return TSC_DISPATCH_EIO;
     }
     tsc_dispatch_log_traj_header(l->traj);
     return 0;
@@ -134,11 +139,10 @@ static int finish_file(FILE *f, const char *tmp, const char *dir, const char *na
 {
     char path[4200];
     snprintf(path, sizeof path, "%s/%s", dir, name);
-    int rc = fflush(f) == 0 && fsync(fileno(f)) == 0 ? 0 : -1;
-    rc |= fclose(f) == 0 ? 0 : -1;
-    if (rc == 0 && rename(tmp, path) != 0) {
-        rc = -1;
-    }
+    bool ok = fflush(f) == 0 && fsync(fileno(f)) == 0;
+    ok = fclose(f) == 0 && ok;
+    ok = ok && rename(tmp, path) == 0;
+    const int rc = ok ? 0 : TSC_DISPATCH_EIO;
     if (rc != 0) {
         fprintf(stderr, PROG ": cannot write %s: %s\n", path, strerror(errno));
         unlink(tmp);
@@ -151,18 +155,20 @@ int tsc_dispatch_logs_close(tsc_dispatch_logs_t *l, const tsc_dispatch_t *d, con
     if (l->dir[0] == '\0') {
         return 0;
     }
-    int rc = finish_file(l->traj, l->traj_tmp, l->dir, "trajectories.csv");
-    rc |= finish_file(l->bus, l->bus_tmp, l->dir, "bus.log");
+    const int traj_rc = finish_file(l->traj, l->traj_tmp, l->dir, "trajectories.csv");
+    const int bus_rc = finish_file(l->bus, l->bus_tmp, l->dir, "bus.log");
     char tmp[4200];
     snprintf(tmp, sizeof tmp, "%s/.summary.json.%ld", l->dir, (long)getpid());
     FILE *f = fopen(tmp, "w");
-    if (f == NULL || tsc_dispatch_log_summary(f, d, meta) != 0) {
+    int rc = f != NULL ? tsc_dispatch_log_summary(f, d, meta) : TSC_DISPATCH_EIO;
+    if (rc != 0) {
         fprintf(stderr, PROG ": cannot write %s/summary.json: %s\n", l->dir, strerror(errno));
         if (f != NULL) {
             fclose(f);
         }
         unlink(tmp);
-        return -1;
+        return rc;
     }
-    return rc | finish_file(f, tmp, l->dir, "summary.json");
+    rc = finish_file(f, tmp, l->dir, "summary.json");
+    return traj_rc != 0 ? traj_rc : bus_rc != 0 ? bus_rc : rc;
 }

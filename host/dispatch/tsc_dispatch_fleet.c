@@ -360,7 +360,7 @@ static void nack_event(tsc_dispatch_t *d, const tsc_dispatch_robot_t *r, uint64_
     }
 }
 
-static const char *then_text(tsc_dispatch_link_result_t res)
+static const char *then_text(int res)
 {
     switch (res) {
     case TSC_DISPATCH_LINK_RETRY: return "retrying after the backoff";
@@ -383,7 +383,7 @@ static void on_ack(tsc_dispatch_t *d, tsc_dispatch_robot_t *r, const tsc_ack_msg
         nack_event(d, r, now_us, out, "a TSC_POSE_FIX", &tsc_pose_fix_desc, m->result, m->bad_signal, "ignored");
         return;
     }
-    tsc_dispatch_link_result_t res = tsc_dispatch_link_on_ack(&r->link, now_us, m);
+    const int res = tsc_dispatch_link_on_ack(&r->link, now_us, m);
     char what[64];
     if (m->function == TSC_ESTOP_FUNCTION) {
         snprintf(what, sizeof what, "TSC_ESTOP CLEAR");
@@ -408,7 +408,7 @@ static void on_ack(tsc_dispatch_t *d, tsc_dispatch_robot_t *r, const tsc_ack_msg
 static void on_waypoint_ack(tsc_dispatch_t *d, tsc_dispatch_robot_t *r, const tsc_waypoint_ack_msg_t *m, uint64_t now_us,
                             tsc_dispatch_out_t *out)
 {
-    tsc_dispatch_link_result_t res = tsc_dispatch_link_on_waypoint_ack(&r->link, now_us, m);
+    const int res = tsc_dispatch_link_on_waypoint_ack(&r->link, now_us, m);
     if (res == TSC_DISPATCH_LINK_IGNORED) {
         return;
     }

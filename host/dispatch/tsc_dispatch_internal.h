@@ -24,7 +24,7 @@ static inline bool tsc_dispatch_in_range(double v, double lo, double hi)
 }
 
 /* tsc_dispatch.c */
-int tsc_dispatch_grow(void **p, size_t *cap, size_t need, size_t elem); /* 0, or -1 out of memory */
+int tsc_dispatch_grow(void **p, size_t *cap, size_t need, size_t elem); /* 0, or TSC_DISPATCH_ENOMEM */
 void tsc_dispatch_out_begin(tsc_dispatch_out_t *out);
 void tsc_dispatch_out_end(const tsc_dispatch_t *d, tsc_dispatch_out_t *out);
 /* An event into the record and into out. */

@@ -74,7 +74,7 @@ int tsc_dispatch_job_seed(tsc_dispatch_job_t *job, const tsc_dispatch_cert_t *c,
     if (job->pi == NULL || (c->n > 0u && job->pi0 == NULL)) {
         free(job->pi0);
         job->pi0 = NULL;
-        return -1;
+        return TSC_DISPATCH_ENOMEM;
     }
     for (size_t j = 0; job->pi0 != NULL && j < job->n; j++) {
         const tsc_dispatch_dual_t key = {job->cx_m[j], job->cy_m[j], 0.0};

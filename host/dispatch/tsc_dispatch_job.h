@@ -19,6 +19,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "dispatch/tsc_dispatch_err.h"
 #include "opt/tsc_opt.h"
 #include "opt/tsc_opt_cert.h"
 
@@ -74,7 +75,7 @@ typedef struct {
 void tsc_dispatch_cert_free(tsc_dispatch_cert_t *c);
 
 /* Gives the job its certificate budget and the stored duals of the clients it shares with
- * them (same position). Returns 0, or -1 out of memory (the job then runs without them).
+ * them (same position). Returns 0, or TSC_DISPATCH_ENOMEM (the job then runs without them).
  * Cost O(n log n). */
 int tsc_dispatch_job_seed(tsc_dispatch_job_t *job, const tsc_dispatch_cert_t *c, double certify_s);
 
@@ -91,7 +92,9 @@ tsc_dispatch_job_t *tsc_dispatch_job_new(size_t n, size_t m);
 void tsc_dispatch_job_free(tsc_dispatch_job_t *job);
 
 /* Runs the optimizer on the job's inputs (cfg as given: the core sets max_iter 1 for a
- * paper step). Returns job->status. Pure apart from its own work buffer (malloc). */
+ * paper step). Returns job->status: the optimizer's TSC_OPT_OK, TSC_OPT_EINVAL or
+ * TSC_OPT_ENOMEM (also when the work buffer cannot be allocated). Pure apart from its own
+ * work buffer (malloc). */
 int tsc_dispatch_job_run(tsc_dispatch_job_t *job);
 
 #endif

@@ -49,7 +49,7 @@ int tsc_dispatch_link_push(tsc_dispatch_link_t *l, bool final, double x_m, doubl
 {
     if (!l->have_epoch || l->n_wp >= TSC_DISPATCH_LINK_WP_MAX ||
         (l->n_wp > 0u && l->wp[l->n_wp - 1u].final)) {
-        return -1;
+        return TSC_DISPATCH_EFULL;
     }
     tsc_dispatch_wp_t *w = &l->wp[l->n_wp];
     w->seq = l->n_wp;
@@ -186,21 +186,21 @@ uint64_t tsc_dispatch_link_next_due(const tsc_dispatch_link_t *l)
     return (kind != l->sent_kind || key != l->sent_key) ? 0u : l->due_us;
 }
 
-static tsc_dispatch_link_result_t accepted(tsc_dispatch_link_t *l)
+static int accepted(tsc_dispatch_link_t *l)
 {
     forget_in_flight(l);
     return TSC_DISPATCH_LINK_ACCEPTED;
 }
 
 /* Retry the command in flight after the current backoff, which then doubles. */
-static tsc_dispatch_link_result_t retry(tsc_dispatch_link_t *l, uint64_t now_us)
+static int retry(tsc_dispatch_link_t *l, uint64_t now_us)
 {
     l->due_us = now_us + (uint64_t)l->rto_ms * US_PER_MS;
     l->rto_ms = doubled(l, l->rto_ms);
     return TSC_DISPATCH_LINK_RETRY;
 }
 
-tsc_dispatch_link_result_t tsc_dispatch_link_on_ack(tsc_dispatch_link_t *l, uint64_t now_us, const tsc_ack_msg_t *ack)
+int tsc_dispatch_link_on_ack(tsc_dispatch_link_t *l, uint64_t now_us, const tsc_ack_msg_t *ack)
 {
     tsc_dispatch_link_kind_t kind;
     uint8_t key = 0u;
@@ -234,8 +234,7 @@ tsc_dispatch_link_result_t tsc_dispatch_link_on_ack(tsc_dispatch_link_t *l, uint
     }
 }
 
-tsc_dispatch_link_result_t tsc_dispatch_link_on_waypoint_ack(tsc_dispatch_link_t *l, uint64_t now_us,
-                                                   const tsc_waypoint_ack_msg_t *ack)
+int tsc_dispatch_link_on_waypoint_ack(tsc_dispatch_link_t *l, uint64_t now_us, const tsc_waypoint_ack_msg_t *ack)
 {
     if (l->sent_kind != TSC_DISPATCH_LINK_WAYPOINT || !l->have_epoch || ack->plan_epoch != l->epoch ||
         ack->seq != l->sent_key || l->n_acked >= l->n_wp || l->wp[l->n_acked].seq != l->sent_key) {

@@ -21,6 +21,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "dispatch/tsc_dispatch_err.h"
 #include "tsc_proto.h"
 
 #define TSC_DISPATCH_LINK_PAGES 5u     /* TSC_CONFIG pages 0..4 */
@@ -34,7 +35,8 @@ typedef struct {
     double y_m;
 } tsc_dispatch_wp_t;
 
-/* What an answer did to the channel. */
+/* What an answer did to the channel: the non-negative outcome tsc_dispatch_link_on_ack and
+ * tsc_dispatch_link_on_waypoint_ack return (an answer is data, never a failure of the call). */
 typedef enum {
     TSC_DISPATCH_LINK_IGNORED = 0,  /* matches nothing in flight */
     TSC_DISPATCH_LINK_ACCEPTED,     /* OK or DUPLICATE: the command is done */
@@ -42,7 +44,7 @@ typedef enum {
     TSC_DISPATCH_LINK_REWOUND,      /* OUT_OF_ORDER: waypoints resent from seq 0 */
     TSC_DISPATCH_LINK_STALE,        /* STALE_EPOCH: the robot holds a newer epoch; waypoints dropped */
     TSC_DISPATCH_LINK_REFUSED       /* any other refusal: the command is dropped */
-} tsc_dispatch_link_result_t;
+} tsc_dispatch_link_outcome_t;
 
 /* What the command in flight is. */
 typedef enum {
@@ -102,8 +104,8 @@ void tsc_dispatch_link_configure(tsc_dispatch_link_t *l, const tsc_config_msg_t 
 /* Start a new epoch: every waypoint of the previous one is dropped, acknowledged or not. */
 void tsc_dispatch_link_new_epoch(tsc_dispatch_link_t *l, uint16_t epoch);
 
-/* Append a waypoint to the current epoch. Returns its seq, or -1 if there is no epoch, the
- * epoch already has its final waypoint, or seq 127 is used. */
+/* Append a waypoint to the current epoch. Returns its seq (>= 0), or TSC_DISPATCH_EFULL if
+ * there is no epoch, the epoch already has its final waypoint, or seq 127 is used. */
 int tsc_dispatch_link_push(tsc_dispatch_link_t *l, bool final, double x_m, double y_m);
 
 /* Drop all pending work (the robot is lost or excluded). Counters stay. */
@@ -124,11 +126,12 @@ bool tsc_dispatch_link_poll(tsc_dispatch_link_t *l, uint64_t now_us, tsc_dispatc
 /* Earliest time poll has something to do, UINT64_MAX if nothing is pending. */
 uint64_t tsc_dispatch_link_next_due(const tsc_dispatch_link_t *l);
 
-/* A TSC_ACK from this node (CLEAR and configuration answers). */
-tsc_dispatch_link_result_t tsc_dispatch_link_on_ack(tsc_dispatch_link_t *l, uint64_t now_us, const tsc_ack_msg_t *ack);
+/* A TSC_ACK from this node (CLEAR and configuration answers). Returns its
+ * tsc_dispatch_link_outcome_t (never negative). */
+int tsc_dispatch_link_on_ack(tsc_dispatch_link_t *l, uint64_t now_us, const tsc_ack_msg_t *ack);
 
-/* A TSC_WAYPOINT_ACK from this node. */
-tsc_dispatch_link_result_t tsc_dispatch_link_on_waypoint_ack(tsc_dispatch_link_t *l, uint64_t now_us,
-                                                   const tsc_waypoint_ack_msg_t *ack);
+/* A TSC_WAYPOINT_ACK from this node. Returns its tsc_dispatch_link_outcome_t (never
+ * negative). */
+int tsc_dispatch_link_on_waypoint_ack(tsc_dispatch_link_t *l, uint64_t now_us, const tsc_waypoint_ack_msg_t *ack);
 
 #endif

@@ -197,7 +197,7 @@ int tsc_dispatch_log_summary(FILE *f, const tsc_dispatch_t *d, const tsc_dispatc
     uint8_t *assign = malloc(n > 0u ? n : 1u);
     size_t counts[TSC_DISPATCH_NODES];
     if (assign == NULL) {
-        return -1;
+        return TSC_DISPATCH_ENOMEM;
     }
     double H = tsc_dispatch_assignment(d, assign, counts);
     fputs("{\n  \"scenario\": ", f);
@@ -249,7 +249,7 @@ int tsc_dispatch_log_summary(FILE *f, const tsc_dispatch_t *d, const tsc_dispatc
     put_events(f, d);
     fputs("}\n", f);
     free(assign);
-    return ferror(f) ? -1 : 0;
+    return ferror(f) ? TSC_DISPATCH_EIO : 0;
 }
 
 size_t tsc_dispatch_log_candump(char *buf, size_t size, double wall_s, const char *iface, const tsc_can_frame_t *f)

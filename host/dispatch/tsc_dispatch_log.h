@@ -45,7 +45,8 @@ typedef struct {
     long contacts;         /* footprint contacts (the simulator's), < 0: unknown */
 } tsc_dispatch_log_meta_t;
 
-/* Writes summary.json to f. Returns 0, or -1 if a write failed. Cost O(n m + record). */
+/* Writes summary.json to f. Returns 0, TSC_DISPATCH_EIO if a write failed (ferror) or
+ * TSC_DISPATCH_ENOMEM (nothing written). Cost O(n m + record). */
 int tsc_dispatch_log_summary(FILE *f, const tsc_dispatch_t *d, const tsc_dispatch_log_meta_t *meta);
 
 /* One candump -L line (with '\n') into buf; returns its length (truncated to size - 1). */

@@ -516,51 +516,62 @@ static void final_report(app_t *a, uint64_t now_us)
            a->logs.dir[0] != '\0' ? ", logs in " : "", a->logs.dir, a->paused_s);
 }
 
+/* A failure of setup: the exit status tsc-dispatch ends with goes to a->exit_code, the
+ * failed call's code is returned. */
+static int setup_failed(app_t *a, int exit_status, int rc)
+{
+    a->exit_code = exit_status;
+    return rc;
+}
+
+/* Returns 0, or the code of the call that failed (after its message) with the exit status in
+ * a->exit_code. */
 static int setup(app_t *a, const tsc_dispatch_opts_t *o)
 {
     char err[512];
     memset(a, 0, sizeof *a);
     a->o = o;
     a->can.fd = -1;
-    if (tsc_dispatch_load_clients(o->clients, &a->clients, err, sizeof err) != 0) {
+    int rc = tsc_dispatch_load_clients(o->clients, &a->clients, err, sizeof err);
+    if (rc != 0) {
         fprintf(stderr, PROG ": %s\n", err);
-        return TSC_DISPATCH_EXIT_USAGE;
+        return setup_failed(a, TSC_DISPATCH_EXIT_USAGE, rc);
     }
     (void)mtime_changed(a);
     a->d = tsc_dispatch_new(&o->cfg, &a->clients, err, sizeof err);
     if (a->d == NULL) {
         fprintf(stderr, PROG ": %s\n", err);
-        return TSC_DISPATCH_EXIT_USAGE;
+        return setup_failed(a, TSC_DISPATCH_EXIT_USAGE, TSC_DISPATCH_EINVAL);
     }
-    if (o->robots_file != NULL && tsc_dispatch_load_speeds(o->robots_file, a->d) != 0) {
-        return TSC_DISPATCH_EXIT_USAGE;
+    if (o->robots_file != NULL && (rc = tsc_dispatch_load_speeds(o->robots_file, a->d)) != 0) {
+        return setup_failed(a, TSC_DISPATCH_EXIT_USAGE, rc);
     }
     if (o->key_file != NULL) {
         static tsc_dispatch_sec_t sec;
         tsc_sec_keys_t keys;
         uint8_t seed[TSC_SEC_SEED_LEN];
-        if (tsc_keyfile_load(o->key_file, TSC_SEC_HOST, &keys, err, sizeof err) != TSC_KEYFILE_OK ||
-            tsc_keyfile_random(seed, sizeof seed, err, sizeof err) != TSC_KEYFILE_OK) {
+        if ((rc = tsc_keyfile_load(o->key_file, TSC_SEC_HOST, &keys, err, sizeof err)) != TSC_KEYFILE_OK ||
+            (rc = tsc_keyfile_random(seed, sizeof seed, err, sizeof err)) != TSC_KEYFILE_OK) {
             fprintf(stderr, PROG ": --key-file: %s\n", err);
-            return TSC_DISPATCH_EXIT_USAGE;
+            return setup_failed(a, TSC_DISPATCH_EXIT_USAGE, rc);
         }
-        if (tsc_dispatch_sec_init(&sec, &keys, seed) != TSC_SEC_OK) {
+        if ((rc = tsc_dispatch_sec_init(&sec, &keys, seed)) != TSC_SEC_OK) {
             fprintf(stderr, PROG ": --key-file %s: cannot start authentication\n", o->key_file);
-            return TSC_DISPATCH_EXIT_FAIL;
+            return setup_failed(a, TSC_DISPATCH_EXIT_FAIL, rc);
         }
         a->sec = &sec;
     }
-    if (tsc_can_linux_open(&a->can, o->can, 0u, TSC_CAN_LINUX_MONITOR, err, sizeof err) != 0) {
+    if ((rc = tsc_can_linux_open(&a->can, o->can, 0u, TSC_CAN_LINUX_MONITOR, err, sizeof err)) != 0) {
         fprintf(stderr, PROG ": %s\n", err);
-        return TSC_DISPATCH_EXIT_FAIL;
+        return setup_failed(a, TSC_DISPATCH_EXIT_FAIL, rc);
     }
-    if (tsc_dispatch_logs_open(&a->logs, o->log_dir) != 0) {
-        return TSC_DISPATCH_EXIT_USAGE;
+    if ((rc = tsc_dispatch_logs_open(&a->logs, o->log_dir)) != 0) {
+        return setup_failed(a, TSC_DISPATCH_EXIT_USAGE, rc);
     }
     int p[2];
     if (pipe(p) != 0) {
         fprintf(stderr, PROG ": pipe: %s\n", strerror(errno));
-        return TSC_DISPATCH_EXIT_FAIL;
+        return setup_failed(a, TSC_DISPATCH_EXIT_FAIL, TSC_DISPATCH_EIO);
     }
     planner_g.pipe_rd = p[0];
     planner_g.pipe_wr = p[1];
@@ -592,11 +603,10 @@ int main(int argc, char **argv)
     static tsc_dispatch_opts_t o;
     int rc = tsc_dispatch_parse(argc, argv, &o);
     if (rc != 0) {
-        return rc == TSC_DISPATCH_HELP ? 0 : rc;
+        return rc == TSC_DISPATCH_HELP ? 0 : TSC_DISPATCH_EXIT_USAGE;
     }
     static app_t a;
-    rc = setup(&a, &o);
-    if (rc == 0) {
+    if (setup(&a, &o) == 0) {
         if (!o.quiet) {
             fprintf(stderr, PROG ": %s mode, %s method, %zu clients, waiting for %u robots on %s (speed-up %g)\n",
                     tsc_dispatch_mode_name(o.cfg.mode), tsc_opt_method_name(o.cfg.opt.method), a.clients.n,
@@ -626,8 +636,8 @@ int main(int argc, char **argv)
         } else if (a.sec == NULL && !o.quiet) {
             fprintf(stderr, PROG ": ran INSECURE (--insecure): no frame was authenticated\n");
         }
-        rc = a.exit_code;
     }
+    rc = a.exit_code; /* setup's failure, or the run's */
     tsc_can_linux_close(&a.can);
     tsc_dispatch_free(a.d);
     tsc_dispatch_clients_free(&a.clients);

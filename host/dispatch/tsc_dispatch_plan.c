@@ -667,7 +667,7 @@ int tsc_dispatch_set_clients(tsc_dispatch_t *d, uint64_t now_us, const tsc_dispa
 {
     tsc_dispatch_out_begin(out);
     tsc_dispatch_clients_t copy;
-    int rc = clients->n > 0u ? tsc_dispatch_clients_copy(&copy, clients) : -1;
+    int rc = clients->n > 0u ? tsc_dispatch_clients_copy(&copy, clients) : TSC_DISPATCH_EINVAL;
     if (rc == 0) {
         tsc_dispatch_clients_free(&d->clients);
         d->clients = copy;

@@ -45,7 +45,8 @@ typedef struct {
  * TSC_SEC_OK or TSC_SEC_EARG. */
 int tsc_dispatch_sec_init(tsc_dispatch_sec_t *s, const tsc_sec_keys_t *keys, const uint8_t *seed);
 
-/* out[0..return) is f as it goes on the bus, with its authenticator; < 0 on failure. */
+/* out[0..return) is f as it goes on the bus, with its authenticator; a negative TSC_SEC_* code
+ * on failure. */
 int tsc_dispatch_sec_seal(tsc_dispatch_sec_t *s, const tsc_can_frame_t *f, tsc_can_frame_t out[TSC_SEC_SEAL_MAX]);
 
 /* tsc_sec_rx, then the TSC_ACK check above (a stale answer gives 0). */

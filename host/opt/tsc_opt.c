@@ -135,5 +135,5 @@ int tsc_opt_method_parse(const char *name, tsc_opt_method_t *method)
             return 0;
         }
     }
-    return -1;
+    return TSC_OPT_EINVAL;
 }

@@ -155,7 +155,7 @@ uint32_t tsc_opt_median(const tsc_opt_clients_t *clients, double tol_rel, uint32
 /* "paper", "exact", "global"; NULL for an unknown method. */
 const char *tsc_opt_method_name(tsc_opt_method_t method);
 
-/* Parses a method name; returns 0 and sets *method, or -1. */
+/* Parses a method name; returns 0 and sets *method, or TSC_OPT_EINVAL. */
 int tsc_opt_method_parse(const char *name, tsc_opt_method_t *method);
 
 #endif

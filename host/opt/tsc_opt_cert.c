@@ -181,7 +181,7 @@ static bool rehash(cg_t *g)
 }
 
 /* Adds a set (sorted members) with its median; *idx gets its index. Returns 1 if new, 0 if
- * known, -1 out of memory. */
+ * known, or TSC_OPT_CERT_ENOMEM. */
 static int set_add(cg_t *g, const uint32_t *mem, size_t len, double mx, double my, double M,
                    size_t *idx)
 {
@@ -198,14 +198,14 @@ static int set_add(cg_t *g, const uint32_t *mem, size_t len, double mx, double m
         return 0;
     }
     if ((g->n_sets + 1u) * 2u > g->hcap && !rehash(g)) {
-        return -1;
+        return TSC_OPT_CERT_ENOMEM;
     }
     if (!grow((void **)&g->sets, &g->cap_sets, g->n_sets + 1u, sizeof *g->sets) ||
         !grow((void **)&g->mem, &g->cap_mem, g->n_mem + len, sizeof *g->mem)) {
-        return -1;
+        return TSC_OPT_CERT_ENOMEM;
     }
     if (!grow((void **)&g->has_col, &g->cap_has, (g->n_sets + 1u) * g->K, 1u)) {
-        return -1;
+        return TSC_OPT_CERT_ENOMEM;
     }
     memset(g->has_col + g->n_sets * g->K, 0, g->K);
     memcpy(g->mem + g->n_mem, mem, len * sizeof *mem);
@@ -252,10 +252,10 @@ static int lp_add_col(cg_t *g, size_t set, uint32_t k)
         !grow((void **)&g->p_obj, &cap_p, g->p_n + 2u, sizeof *g->p_obj) ||
         !grow((void **)&g->p_rows, &g->cap_pnnz, nnz, sizeof *g->p_rows) ||
         !grow((void **)&g->p_el, &cap_nnz, nnz, sizeof *g->p_el)) {
-        return -1;
+        return TSC_OPT_CERT_ENOMEM;
     }
     if (!grow((void **)&g->has_col, &g->cap_has, (set + 1u) * g->K, 1u)) {
-        return -1;
+        return TSC_OPT_CERT_ENOMEM;
     }
     g->col_set[g->n_cols] = set;
     g->col_k[g->n_cols] = k;
@@ -555,7 +555,7 @@ static double price_all(cg_t *g)
 
 /* Adds the candidate sets of the last pricing as columns, each for every class where it prices
  * out (at pi_lp or pi_sep) and for its own. Returns the columns with negative reduced cost at
- * the LP's duals, or -1 out of memory. */
+ * the LP's duals, or TSC_OPT_CERT_ENOMEM. */
 static int add_candidates(cg_t *g)
 {
     int useful = 0;
@@ -565,7 +565,7 @@ static int add_candidates(cg_t *g)
             size_t idx;
             if (set_add(g, cd->mem + v * g->n, cd->len[v], cd->mx[v], cd->my[v], cd->M[v], &idx) <
                 0) {
-                return -1;
+                return TSC_OPT_CERT_ENOMEM;
             }
             for (uint32_t q = 0; q < (uint32_t)g->K; q++) {
                 const cset_t *s = &g->sets[idx];
@@ -575,7 +575,7 @@ static int add_candidates(cg_t *g)
                 const double r_lp = reduced(g, s, q, g->pi_lp, g->mu);
                 if (q == (uint32_t)k || r_lp < 0.0 || reduced(g, s, q, g->pi_sep, NULL) < 0.0) {
                     if (lp_add_col(g, idx, q) != 0) {
-                        return -1;
+                        return TSC_OPT_CERT_ENOMEM;
                     }
                     useful += r_lp < -g->tol_abs ? 1 : 0;
                 }
@@ -588,7 +588,8 @@ static int add_candidates(cg_t *g)
 /* ---- the integer search ---------------------------------------------------------------- */
 
 /* Robots onto the medians of the chosen columns (chosen [n_cols]; an idle robot stays at its
- * start), polished by exact; replaces (px, py, *H) if that beats *H. -1 out of memory. */
+ * start), polished by exact; replaces (px, py, *H) if that beats *H. Returns 0 or
+ * TSC_OPT_CERT_ENOMEM. */
 static int adopt(cg_t *g, const tsc_opt_robots_t *r, const char *chosen, double *px, double *py,
                  double *H, bool *improved)
 {
@@ -600,7 +601,7 @@ static int adopt(cg_t *g, const tsc_opt_robots_t *r, const char *chosen, double 
     tsc_opt_config_default(&ec, TSC_OPT_EXACT);
     const size_t ws = tsc_opt_work_size(&ec, g->n, m);
     void *work = malloc(ws);
-    int status = q != NULL && assign != NULL && count != NULL && work != NULL ? 0 : -1;
+    int status = q != NULL && assign != NULL && count != NULL && work != NULL ? 0 : TSC_OPT_CERT_ENOMEM;
     if (status == 0) {
         double *qx = q, *qy = q + m, *fx = qy + m, *fy = fx + m;
         char used[TSC_OPT_MAX_ROBOTS];
@@ -638,12 +639,12 @@ static int adopt(cg_t *g, const tsc_opt_robots_t *r, const char *chosen, double 
 }
 
 /* The best plan the columns hold (CBC on the restricted master, cut off at the caller's H),
- * polished by exact; replaces (px, py, *H) if lower. Returns -1 out of memory. */
+ * polished by exact; replaces (px, py, *H) if lower. Returns 0 or TSC_OPT_CERT_ENOMEM. */
 static int search_plan(cg_t *g, const tsc_opt_robots_t *r, double *px,
                        double *py, double *H, bool *improved)
 {
     if (!lp_flush(g)) {
-        return -1;
+        return TSC_OPT_CERT_ENOMEM;
     }
     const size_t cols = g->n_cols, rows = g->n + g->K;
     size_t nnz = 0;
@@ -655,7 +656,7 @@ static int search_plan(cg_t *g, const tsc_opt_robots_t *r, double *px,
     double *val = malloc((nnz + 3u * cols + 2u * rows) * sizeof *val);
     Cbc_Model *mip = Cbc_newModel();
     char *chosen = malloc(cols + 1u);
-    int status = -1;
+    int status = TSC_OPT_CERT_ENOMEM;
     if (start == NULL || index == NULL || val == NULL || mip == NULL || chosen == NULL) {
         goto out;
     }
@@ -845,7 +846,7 @@ static int seed_columns(cg_t *g, const tsc_opt_robots_t *r, const double *px, co
     const size_t n = g->n;
     uint32_t *mem = malloc(n * sizeof *mem);
     double *s = malloc(3u * n * sizeof *s);
-    int rc = mem != NULL && s != NULL ? 0 : -1;
+    int rc = mem != NULL && s != NULL ? 0 : TSC_OPT_CERT_ENOMEM;
     for (size_t i = 0; i < r->m && rc == 0; i++) {
         size_t len = 0;
         for (size_t j = 0; j < n; j++) {
@@ -859,7 +860,7 @@ static int seed_columns(cg_t *g, const tsc_opt_robots_t *r, const double *px, co
         double mx = px[i], my = py[i];
         const double M = set_median(g->c, mem, len, s, s + n, s + 2u * n, &mx, &my);
         size_t idx;
-        rc = set_add(g, mem, len, mx, my, M, &idx) < 0 ? -1 : 0;
+        rc = set_add(g, mem, len, mx, my, M, &idx) < 0 ? TSC_OPT_CERT_ENOMEM : 0;
         for (uint32_t k = 0; k < (uint32_t)g->K && rc == 0; k++) {
             rc = lp_add_col(g, idx, k);
         }
@@ -903,12 +904,13 @@ static void keep_best(cg_t *g, double Ls, double *L)
 
 /* Subgradient ascent on L from the stability center (Polyak steps towards H, halved after
  * SUB_STALL rounds without a better bound): cheap rounds (a pricing, no LP) that bring the
- * center near the optimum before the LP takes over; their sets become columns too. */
+ * center near the optimum before the LP takes over; their sets become columns too. Returns 0
+ * or TSC_OPT_CERT_ENOMEM. */
 static int subgradient(cg_t *g, double H, double tol, double *L, uint32_t *iter)
 {
     double *sg = malloc(g->n * sizeof *sg);
     if (sg == NULL) {
-        return -1;
+        return TSC_OPT_CERT_ENOMEM;
     }
     double theta = 1.0, Lcur = *L;
     unsigned stall = 0, halvings = 0;
@@ -948,7 +950,7 @@ static int subgradient(cg_t *g, double H, double tol, double *L, uint32_t *iter)
         keep_best(g, Lcur, L);
         if (add_candidates(g) < 0) {
             free(sg);
-            return -1;
+            return TSC_OPT_CERT_ENOMEM;
         }
     }
     free(sg);
@@ -961,7 +963,7 @@ typedef struct {
 } cg_stats_t;
 
 /* Column generation on the box-stabilized master with Wentges smoothing, until proven, the LP
- * optimum, max_iter or the deadline. Returns -1 out of memory. */
+ * optimum, max_iter or the deadline. Returns 0 or TSC_OPT_CERT_ENOMEM. */
 static int column_generation(cg_t *g, double H, double tol, double *L, uint32_t *iter,
                              cg_stats_t *st)
 {
@@ -972,7 +974,7 @@ static int column_generation(cg_t *g, double H, double tol, double *L, uint32_t 
     while (!(H <= (*L > 0.0 ? *L : 0.0) * (1.0 + tol)) && *iter < g->cfg->max_iter &&
            !over(g, g->deadline_s)) {
         if (!lp_set_box(g, delta)) {
-            return -1;
+            return TSC_OPT_CERT_ENOMEM;
         }
         if (!lp_solve(g)) {
             break;
@@ -994,7 +996,7 @@ static int column_generation(cg_t *g, double H, double tol, double *L, uint32_t 
         (*iter)++;
         const int useful = add_candidates(g);
         if (useful < 0) {
-            return -1;
+            return TSC_OPT_CERT_ENOMEM;
         }
         if (useful > 0) {
             misprice = 0;
@@ -1036,12 +1038,12 @@ static int node_push(cg_t *g, nodes_t *t, const uint8_t *excl, const double *pi,
                      bool solved)
 {
     if (t->n >= NODES_MAX || !grow((void **)&t->v, &t->cap, t->n + 1u, sizeof *t->v)) {
-        return -1;
+        return TSC_OPT_CERT_ENOMEM;
     }
     node_t nd = {bound, malloc(g->K * g->n), malloc(g->n * sizeof(double)), solved};
     if (nd.excl == NULL || nd.pi == NULL) {
         node_free(&nd);
-        return -1;
+        return TSC_OPT_CERT_ENOMEM;
     }
     if (excl != NULL) {
         memcpy(nd.excl, excl, g->K * g->n);
@@ -1084,7 +1086,7 @@ static bool pick_branch(const cg_t *g, double *cover, size_t *bj, uint32_t *bk)
 /* Branch and price from the converged root: branches on "class k serves client j" or not,
  * best bound first, until every open node is within tolerance of the best plan *Hb (whose
  * positions bx, by it improves when an integral node beats it), the budget or max_iter. *LB
- * gets the least bound of the leaves. Returns -1 out of memory. */
+ * gets the least bound of the leaves. Returns 0 or TSC_OPT_CERT_ENOMEM. */
 static int branch_and_price(cg_t *g, const tsc_opt_robots_t *r, double *bx, double *by,
                             double *Hb, bool *better, double tol, uint32_t *iter, double *LB,
                             size_t *nodes)
@@ -1092,7 +1094,7 @@ static int branch_and_price(cg_t *g, const tsc_opt_robots_t *r, double *bx, doub
     nodes_t t = {NULL, 0, 0};
     double *cover = malloc(g->K * g->n * sizeof *cover);
     char *chosen = NULL;
-    int rc = cover != NULL ? node_push(g, &t, NULL, g->pi_stab, *LB, true) : -1;
+    int rc = cover != NULL ? node_push(g, &t, NULL, g->pi_stab, *LB, true) : TSC_OPT_CERT_ENOMEM;
     double closed = HUGE_VAL; /* least bound of the leaves closed */
     while (rc == 0 && t.n > 0u) {
         size_t at = 0;
@@ -1111,7 +1113,7 @@ static int branch_and_price(cg_t *g, const tsc_opt_robots_t *r, double *bx, doub
             memcpy(g->pi_stab, nd.pi, g->n * sizeof *g->pi_stab);
             memcpy(g->pi_sep, nd.pi, g->n * sizeof *g->pi_sep);
             if (!lp_apply_node(g)) {
-                rc = -1;
+                rc = TSC_OPT_CERT_ENOMEM;
                 node_free(&nd);
                 break;
             }
@@ -1119,7 +1121,7 @@ static int branch_and_price(cg_t *g, const tsc_opt_robots_t *r, double *bx, doub
             (*iter)++;
             cg_stats_t st = {0u, false};
             if (add_candidates(g) < 0 || column_generation(g, *Hb, tol, &L, iter, &st) != 0) {
-                rc = -1;
+                rc = TSC_OPT_CERT_ENOMEM;
                 node_free(&nd);
                 break;
             }
@@ -1140,7 +1142,7 @@ static int branch_and_price(cg_t *g, const tsc_opt_robots_t *r, double *bx, doub
         if (!pick_branch(g, cover, &j, &k)) { /* an integral node: its plan */
             chosen = chosen != NULL ? chosen : malloc(g->n_cols + 1u);
             char *grown = realloc(chosen, g->n_cols + 1u);
-            rc = grown != NULL ? 0 : -1;
+            rc = grown != NULL ? 0 : TSC_OPT_CERT_ENOMEM;
             chosen = grown;
             const double *z = Clp_getColSolution(g->lp) + 2u * g->n;
             for (size_t col = 0; rc == 0 && col < g->n_cols; col++) {

@@ -32,7 +32,7 @@
 typedef enum {
     TSC_CSV_OK = 0,
     TSC_CSV_EPARSE = -1, /* bad input; the message is in err */
-    TSC_CSV_ENOMEM = -2
+    TSC_CSV_ENOMEM = -2  /* an allocation failed */
 } tsc_csv_status_t;
 
 typedef enum { TSC_CSV_CLIENTS = 0, TSC_CSV_ROBOTS = 1 } tsc_csv_kind_t;
@@ -92,8 +92,8 @@ void tsc_csv_take_robots(tsc_csv_reader_t *r, tsc_csv_robots_t *out);
 /* Frees whatever the reader still holds; safe after any call. */
 void tsc_csv_free(tsc_csv_reader_t *r);
 
-/* One buffer at once: init, feed, finish, take. On error *out is empty and err (size
- * err_size, may be NULL) holds the message. */
+/* One buffer at once: init, feed, finish, take. Returns TSC_CSV_OK, or TSC_CSV_EPARSE or
+ * TSC_CSV_ENOMEM with *out empty and the message in err (size err_size, may be NULL). */
 int tsc_csv_parse_clients(const char *buf, size_t len, const char *file, tsc_csv_clients_t *out,
                           char *err, size_t err_size);
 int tsc_csv_parse_robots(const char *buf, size_t len, const char *file, tsc_csv_robots_t *out,

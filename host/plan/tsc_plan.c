@@ -20,6 +20,7 @@
 #define COUNT_MAX 1000000u
 #define CERT_SECONDS_MAX 1e6
 #define THREADS_MAX 64u
+#define ARGS_HELP 1 /* parse_args: --help asked for */
 
 static const char USAGE[] =
     "usage: tsc-plan --clients CLIENTS.csv --robots ROBOTS.csv [--method paper|exact|global]\n"
@@ -46,7 +47,7 @@ static unsigned online_cpus(void)
     return n < 1 ? 1u : (n > (long)THREADS_MAX ? THREADS_MAX : (unsigned)n);
 }
 
-/* Returns 0 to run, 2 on a usage error, 3 for --help. */
+/* Returns 0 to run, ARGS_HELP for --help, or TSC_CLI_EVALUE after a message on err. */
 static int parse_args(int argc, char **argv, args_t *a, FILE *err)
 {
     memset(a, 0, sizeof *a);
@@ -56,7 +57,7 @@ static int parse_args(int argc, char **argv, args_t *a, FILE *err)
     for (int k = 1; k < argc; k++) {
         const char *opt = argv[k];
         if (strcmp(opt, "--help") == 0 || strcmp(opt, "-h") == 0) {
-            return 3;
+            return ARGS_HELP;
         }
         if (strcmp(opt, "--certify") == 0) {
             a->certify = true;
@@ -64,7 +65,7 @@ static int parse_args(int argc, char **argv, args_t *a, FILE *err)
         }
         if (k + 1 >= argc) {
             fprintf(err, "tsc-plan: %s needs a value\n%s", opt, USAGE);
-            return 2;
+            return TSC_CLI_EVALUE;
         }
         const char *val = argv[++k];
         uint64_t v = 0;
@@ -93,16 +94,16 @@ static int parse_args(int argc, char **argv, args_t *a, FILE *err)
             a->certify = true;
         } else {
             fprintf(err, "tsc-plan: unknown option %s\n%s", opt, USAGE);
-            return 2;
+            return TSC_CLI_EVALUE;
         }
         if (bad) {
             fprintf(err, "tsc-plan: bad value for %s: \"%s\"\n%s", opt, val, USAGE);
-            return 2;
+            return TSC_CLI_EVALUE;
         }
     }
     if (a->clients == NULL || a->robots == NULL) {
         fprintf(err, "tsc-plan: --clients and --robots are required\n%s", USAGE);
-        return 2;
+        return TSC_CLI_EVALUE;
     }
     return 0;
 }
@@ -193,12 +194,13 @@ static void progress_end(const progress_t *p, FILE *err)
     }
 }
 
+/* Returns 0, TSC_PLAN_EIO or the reader's code, after a message on err. */
 static int read_csv(const char *path, tsc_csv_reader_t *r, progress_t *p, FILE *err)
 {
     FILE *f = fopen(path, "rb");
     if (f == NULL) {
         fprintf(err, "tsc-plan: cannot open %s: %s\n", path, strerror(errno));
-        return -1;
+        return TSC_PLAN_EIO;
     }
     struct stat st;
     const double total = fstat(fileno(f), &st) == 0 ? (double)st.st_size : 0.0;
@@ -220,7 +222,7 @@ static int read_csv(const char *path, tsc_csv_reader_t *r, progress_t *p, FILE *
     fclose(f);
     if (rc == TSC_CSV_OK && read_error) {
         fprintf(err, "tsc-plan: cannot read %s\n", path);
-        return -1;
+        return TSC_PLAN_EIO;
     }
     if (rc == TSC_CSV_OK) {
         rc = tsc_csv_finish(r);
@@ -228,19 +230,20 @@ static int read_csv(const char *path, tsc_csv_reader_t *r, progress_t *p, FILE *
     if (rc != TSC_CSV_OK) {
         fprintf(err, "tsc-plan: %s\n", rc == TSC_CSV_ENOMEM && r->err[0] == '\0'
                                            ? "out of memory" : r->err);
-        return -1;
+        return rc;
     }
     return 0;
 }
 
-/* Writes the plan to path through a temporary file renamed into place. */
+/* Writes the plan to path through a temporary file renamed into place. Returns 0,
+ * TSC_PLAN_ENOMEM or TSC_PLAN_EIO, after a message on err. */
 static int write_atomic(const char *path, const tsc_plan_json_t *plan, FILE *err)
 {
     const size_t len = strlen(path);
     char *tmp = malloc(len + 12u);
     if (tmp == NULL) {
         fprintf(err, "tsc-plan: out of memory\n");
-        return -1;
+        return TSC_PLAN_ENOMEM;
     }
     memcpy(tmp, path, len);
     memcpy(tmp + len, ".tmp.XXXXXX", 12u);
@@ -249,17 +252,16 @@ static int write_atomic(const char *path, const tsc_plan_json_t *plan, FILE *err
     const mode_t mask = umask(0);
     (void)umask(mask);
     FILE *f = fd >= 0 && fchmod(fd, 0666 & ~mask) == 0 ? fdopen(fd, "w") : NULL;
-    int rc = f != NULL ? tsc_plan_json_write(f, plan) : -1;
+    bool ok = f != NULL && tsc_plan_json_write(f, plan) == TSC_PLAN_JSON_OK;
     if (f != NULL) {
-        rc |= fflush(f) != 0 ? -1 : 0;
-        rc |= fsync(fileno(f)) != 0 ? -1 : 0;
-        rc |= fclose(f) != 0 ? -1 : 0;
+        ok = fflush(f) == 0 && ok;
+        ok = fsync(fileno(f)) == 0 && ok;
+        ok = fclose(f) == 0 && ok;
     } else if (fd >= 0) {
         close(fd);
     }
-    if (rc == 0 && rename(tmp, path) != 0) {
-        rc = -1;
-    }
+    ok = ok && rename(tmp, path) == 0;
+    const int rc = ok ? TSC_PLAN_OK : TSC_PLAN_EIO;
     if (rc != 0) {
         fprintf(err, "tsc-plan: cannot write %s: %s\n", path, strerror(errno));
         if (fd >= 0) {
@@ -297,14 +299,15 @@ static double cert_clock_s(void *ctx)
 }
 
 /* The certificate of res's plan; a better plan it finds replaces res's (global only: paper
- * and exact are reported as they ran). Prints the summary line. */
+ * and exact are reported as they ran). Prints the summary line. Returns 0, or the
+ * certificate's code after a message on err. */
 static int certify(const args_t *a, const tsc_opt_clients_t *c, const tsc_opt_robots_t *r,
                    tsc_opt_result_t *res, tsc_opt_cert_result_t *cert, FILE *err)
 {
     if (c->n > TSC_OPT_CERT_MAX_CLIENTS) {
         fprintf(err, "tsc-plan: --certify: %zu clients, at most %u supported\n", c->n,
                 TSC_OPT_CERT_MAX_CLIENTS);
-        return -1;
+        return TSC_OPT_CERT_ETOOBIG;
     }
     tsc_opt_cert_config_t cc;
     tsc_opt_cert_config_default(&cc);
@@ -316,7 +319,7 @@ static int certify(const args_t *a, const tsc_opt_clients_t *c, const tsc_opt_ro
     if (rc != TSC_OPT_CERT_OK) {
         fprintf(err, "tsc-plan: --certify: %s\n",
                 rc == TSC_OPT_CERT_ENOMEM ? "out of memory" : "the certificate refused the input");
-        return -1;
+        return rc;
     }
     if (cert->improved) { /* the better plan: its assignment, H and single waypoint */
         res->H_s = tsc_opt_cost(c, r, res->final_x_m, res->final_y_m, res->assign, res->count);
@@ -341,6 +344,8 @@ static int certify(const args_t *a, const tsc_opt_clients_t *c, const tsc_opt_ro
     return 0;
 }
 
+/* Optimizes (and certifies) and writes the plan. Returns 0, or the code of the step that
+ * failed (the optimizer's, the certificate's, TSC_PLAN_*) after a message on err. */
 static int plan(const args_t *a, const tsc_csv_clients_t *cl, const tsc_csv_robots_t *rb,
                 progress_t *p, FILE *out, FILE *err)
 {
@@ -348,7 +353,7 @@ static int plan(const args_t *a, const tsc_csv_clients_t *cl, const tsc_csv_robo
     if (m > TSC_OPT_MAX_ROBOTS) {
         fprintf(err, "tsc-plan: %s: %zu robots, at most %u supported\n", a->robots, m,
                 TSC_OPT_MAX_ROBOTS);
-        return 1;
+        return TSC_OPT_EINVAL;
     }
     const size_t rows = tsc_opt_rows(&a->cfg);
     const size_t work_size = tsc_opt_work_size(&a->cfg, n, m);
@@ -356,12 +361,11 @@ static int plan(const args_t *a, const tsc_csv_clients_t *cl, const tsc_csv_robo
                    malloc(m * sizeof(double)), malloc(m * sizeof(double)),
                    malloc(rows * m * sizeof(double)), malloc(rows * m * sizeof(double)),
                    malloc(rows * sizeof(double)), malloc(work_size)};
-    int status = 1;
     if (b.assign == NULL || b.count == NULL || b.final_x == NULL || b.final_y == NULL ||
         b.way_x == NULL || b.way_y == NULL || b.trace == NULL || b.work == NULL) {
         fprintf(err, "tsc-plan: out of memory\n");
         buffers_free(&b);
-        return 1;
+        return TSC_PLAN_ENOMEM;
     }
     const tsc_opt_clients_t c = {n, cl->x_m, cl->y_m, cl->w};
     const tsc_opt_robots_t r = {m, rb->x_m, rb->y_m, rb->speed_m_s};
@@ -373,38 +377,38 @@ static int plan(const args_t *a, const tsc_csv_clients_t *cl, const tsc_csv_robo
         cfg.progress = progress_solve;
         cfg.progress_ctx = &ps;
     }
-    const int rc = tsc_opt_solve(&cfg, &c, &r, b.work, work_size, &res);
+    int rc = tsc_opt_solve(&cfg, &c, &r, b.work, work_size, &res);
     progress_end(p, err);
     tsc_opt_cert_result_t cert;
     if (rc != TSC_OPT_OK) {
         fprintf(err, "tsc-plan: optimizer refused the input (%d)\n", rc);
-    } else if (a->certify && certify(a, &c, &r, &res, &cert, err) != 0) {
-        status = 1;
-    } else {
+    } else if (a->certify) {
+        rc = certify(a, &c, &r, &res, &cert, err);
+    }
+    if (rc == 0) {
         const tsc_plan_json_t pj = {a->cfg.method, &res, n, m, rb->id, rb->speed_m_s,
                                     rb->x_m, rb->y_m, a->certify ? &cert : NULL};
         if (a->out != NULL) {
-            status = write_atomic(a->out, &pj, err) == 0 ? 0 : 1;
-        } else if (tsc_plan_json_write(out, &pj) == 0 && fflush(out) == 0) {
-            status = 0;
-        } else {
+            rc = write_atomic(a->out, &pj, err);
+        } else if (tsc_plan_json_write(out, &pj) != TSC_PLAN_JSON_OK || fflush(out) != 0) {
             fprintf(err, "tsc-plan: cannot write the plan\n");
+            rc = TSC_PLAN_EIO;
         }
     }
     buffers_free(&b);
-    return status;
+    return rc;
 }
 
 int tsc_plan_main(int argc, char **argv, FILE *out, FILE *err)
 {
     args_t a;
     const int pa = parse_args(argc, argv, &a, err);
-    if (pa == 3) {
+    if (pa == ARGS_HELP) {
         fputs(USAGE, out);
         return 0;
     }
     if (pa != 0) {
-        return pa;
+        return 2;
     }
     tsc_csv_reader_t *r = malloc(sizeof *r);
     if (r == NULL) {
@@ -423,7 +427,7 @@ int tsc_plan_main(int argc, char **argv, FILE *out, FILE *err)
         tsc_csv_init(r, TSC_CSV_CLIENTS, a.clients);
         if (read_csv(a.clients, r, &p, err) == 0) {
             tsc_csv_take_clients(r, &cl);
-            status = plan(&a, &cl, &rb, &p, out, err);
+            status = plan(&a, &cl, &rb, &p, out, err) == 0 ? 0 : 1;
         }
     }
     tsc_csv_free(r);

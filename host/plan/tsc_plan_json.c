@@ -101,5 +101,5 @@ int tsc_plan_json_write(FILE *f, const tsc_plan_json_t *p)
     fputs("  ],\n  \"assignment\": [\n    ", f);
     put_assignment(f, p);
     fputs("\n  ]\n}\n", f);
-    return ferror(f) ? -1 : 0;
+    return ferror(f) ? TSC_PLAN_JSON_EIO : TSC_PLAN_JSON_OK;
 }

@@ -18,6 +18,11 @@
 #include "opt/tsc_opt.h"
 #include "opt/tsc_opt_cert.h"
 
+typedef enum {
+    TSC_PLAN_JSON_OK = 0,
+    TSC_PLAN_JSON_EIO = -1 /* a write to the stream failed (ferror) */
+} tsc_plan_json_status_t;
+
 typedef struct {
     tsc_opt_method_t method;
     const tsc_opt_result_t *res;
@@ -30,7 +35,8 @@ typedef struct {
     const tsc_opt_cert_result_t *cert; /* NULL: no certificate */
 } tsc_plan_json_t;
 
-/* Writes the plan to f. Returns 0, or -1 if a write failed (ferror). Cost O(n + m * rows). */
+/* Writes the plan to f. Returns TSC_PLAN_JSON_OK, or TSC_PLAN_JSON_EIO if a write failed.
+ * Cost O(n + m * rows). */
 int tsc_plan_json_write(FILE *f, const tsc_plan_json_t *p);
 
 #endif

@@ -107,6 +107,8 @@ static void sim_seed(uint32_t run_seed, uint8_t node, uint8_t seed[TSC_SEC_SEED_
     }
 }
 
+/* Robot i's rig; returns 0, TSC_SIM_ENODE (its configuration or keys refused) or
+ * TSC_SIM_EPLANT. */
 static int init_rig(tsc_sim_t *s, size_t i)
 {
     const tsc_sim_robot_t *r = &s->robots[i];
@@ -132,7 +134,7 @@ static int init_rig(tsc_sim_t *s, size_t i)
     tsc_sec_keys_t keys;
     if (s->cfg.authenticate) {
         if (tsc_sec_derive(s->cfg.fleet_key, r->node_id, &keys) != TSC_SEC_OK) {
-            return -1;
+            return TSC_SIM_ENODE;
         }
         sim_seed(s->cfg.plant_seed, r->node_id, nc.sec_seed);
         nc.keys = &keys;
@@ -170,7 +172,7 @@ tsc_sim_t *tsc_sim_new(const tsc_sim_config_t *cfg, const tsc_dispatch_clients_t
         const int rc = init_rig(s, i);
         if (rc != 0) {
             snprintf(err, err_size, "robot %u: the %s refuses its configuration (speed %g m/s)",
-                     robots[i].node_id, rc == -1 ? "node" : "plant", robots[i].speed_m_s);
+                     robots[i].node_id, rc == TSC_SIM_EPLANT ? "plant" : "node", robots[i].speed_m_s);
             tsc_sim_free(s);
             return NULL;
         }
@@ -627,7 +629,7 @@ int tsc_sim_run(tsc_sim_t *s)
         s->stats.outbox_dropped += s->rigs[i].outbox_dropped;
     }
     if (s->oom) {
-        return -1;
+        return TSC_SIM_ENOMEM;
     }
     const bool stopped = !s->cfg.stop || d == NULL || (d->finished && d->exit_code == TSC_DISPATCH_EXIT_OK);
     return s->deployed && stopped ? 0 : 1;

@@ -153,7 +153,7 @@ void tsc_sim_free(tsc_sim_t *s);
 
 /* Runs until the dispatcher finished, or deployment + settle_s (+ the stop when cfg->stop),
  * or max_time_s. Returns 0 when deployed (and, with stop, the stop confirmed), 1 when not,
- * -1 when out of memory. Call once. Cost: per loop period m robot ticks and m plant steps,
+ * TSC_SIM_ENOMEM when out of memory. Call once. Cost: per loop period m robot ticks and m plant steps,
  * plus the dispatcher's calls and its planning jobs. */
 int tsc_sim_run(tsc_sim_t *s);
 

@@ -18,6 +18,7 @@
 
 #define PROG "tsc-sim"
 #define EXIT_USAGE 2
+#define PARSE_HELP 1 /* parse: --help was printed */
 
 static const char USAGE[] =
     "usage: " PROG " --clients CLIENTS.csv --robots ROBOTS.csv [options]\n"
@@ -65,7 +66,7 @@ static int usage_error(const char *what, const char *value)
 {
     fprintf(stderr, PROG ": %s%s%s (see --help)\n", what, value != NULL ? ": " : "",
             value != NULL ? value : "");
-    return EXIT_USAGE;
+    return TSC_CLI_EVALUE;
 }
 
 enum {
@@ -97,7 +98,7 @@ static int option(int c, const char *v, options_t *o)
                    ? 0 : usage_error("--method: not global, exact or paper", v);
     case O_RESTARTS: return tsc_cli_option_u32(PROG, "--restarts", v, 1, 100000, &d->opt.restarts);
     case O_SEED:
-        if (tsc_cli_option_u32(PROG, "--seed", v, 0, 4294967295u, &u) != 0) return -1;
+        if (tsc_cli_option_u32(PROG, "--seed", v, 0, 4294967295u, &u) != 0) return TSC_CLI_EVALUE;
         d->opt.seed = u;
         return 0;
     case O_MAX_ITER: return tsc_cli_option_u32(PROG, "--max-iter", v, 1, 100000, &d->opt.max_iter);
@@ -110,7 +111,9 @@ static int option(int c, const char *v, options_t *o)
         }
         return usage_error("--profile: not kobuki or unicycle", v);
     case O_OMEGA:
-        if (tsc_cli_option_number(PROG, "--omega-max", v, 0.001, 20.0, NULL, &d->omega_max_rad_s) != 0) return -1;
+        if (tsc_cli_option_number(PROG, "--omega-max", v, 0.001, 20.0, NULL, &d->omega_max_rad_s) != 0) {
+            return TSC_CLI_EVALUE;
+        }
         s->unicycle_omega_max_rad_s = d->omega_max_rad_s;
         return 0;
     case O_ARRIVAL: return tsc_cli_option_number(PROG, "--arrival", v, 0.001, 1.0, NULL, &d->arrival_radius_m);
@@ -136,11 +139,11 @@ static int option(int c, const char *v, options_t *o)
     case O_SAMPLE: return tsc_cli_option_number(PROG, "--sample", v, 0.001, 3600.0, NULL, &s->sample_period_s);
     case O_SETTLE: return tsc_cli_option_number(PROG, "--settle", v, 0.0, 3600.0, NULL, &s->settle_s);
     case O_MAX_TIME: return tsc_cli_option_number(PROG, "--max-time", v, 0.001, 1e6, NULL, &s->max_time_s);
-    default: return -1;
+    default: return TSC_CLI_EVALUE;
     }
 }
 
-/* Returns 0 to run, 3 after --help, or an exit status. */
+/* Returns 0 to run, PARSE_HELP after --help, or TSC_CLI_EVALUE after a message. */
 static int parse(int argc, char **argv, options_t *o)
 {
     static const struct option longs[] = {
@@ -169,13 +172,13 @@ static int parse(int argc, char **argv, options_t *o)
     while ((c = getopt_long(argc, argv, "h", longs, NULL)) != -1) {
         if (c == O_HELP || c == 'h') {
             fputs(USAGE, stdout);
-            return 3;
+            return PARSE_HELP;
         }
         if (c == '?' || c == ':') {
             return usage_error("unknown option or missing value", argv[optind - 1]);
         }
         if (option(c, optarg, o) != 0) {
-            return EXIT_USAGE;
+            return TSC_CLI_EVALUE;
         }
     }
     if (optind < argc) {
@@ -195,12 +198,13 @@ static int parse(int argc, char **argv, options_t *o)
 
 /* ---- input ---------------------------------------------------------------------------- */
 
-static char *slurp(const char *path, size_t *len)
+/* The whole file into *out (malloc). Returns 0, or TSC_SIM_EIO after a message. */
+static int slurp(const char *path, char **out, size_t *len)
 {
     FILE *f = fopen(path, "rb");
     if (f == NULL) {
         fprintf(stderr, PROG ": cannot open %s: %s\n", path, strerror(errno));
-        return NULL;
+        return TSC_SIM_EIO;
     }
     size_t cap = 1u << 16, n = 0u;
     char *buf = malloc(cap);
@@ -217,42 +221,45 @@ static char *slurp(const char *path, size_t *len)
     if (bad) {
         fprintf(stderr, PROG ": cannot read %s\n", path);
         free(buf);
-        return NULL;
+        return TSC_SIM_EIO;
     }
+    *out = buf;
     *len = n;
-    return buf;
+    return 0;
 }
 
+/* Returns 0, or after a message the code of the step that failed: slurp's, the clients
+ * parser's (TSC_DISPATCH_*), the CSV reader's, or TSC_SIM_EINVAL for robots out of range. */
 static int load(const options_t *o, tsc_dispatch_clients_t *clients, tsc_sim_robot_t *robots,
                 size_t *m)
 {
     char err[TSC_CSV_ERR_MAX];
     size_t len = 0u;
-    char *buf = slurp(o->clients, &len);
-    if (buf == NULL) {
-        return -1;
+    char *buf = NULL;
+    int rc = slurp(o->clients, &buf, &len);
+    if (rc != 0) {
+        return rc;
     }
-    int rc = tsc_dispatch_clients_parse(buf, len, o->clients, clients, err, sizeof err);
+    rc = tsc_dispatch_clients_parse(buf, len, o->clients, clients, err, sizeof err);
     free(buf);
     if (rc != 0) {
         fprintf(stderr, PROG ": %s\n", err);
-        return -1;
+        return rc;
     }
-    buf = slurp(o->robots, &len);
-    if (buf == NULL) {
-        return -1;
+    if ((rc = slurp(o->robots, &buf, &len)) != 0) {
+        return rc;
     }
     tsc_csv_robots_t rb;
     rc = tsc_csv_parse_robots(buf, len, o->robots, &rb, err, sizeof err);
     free(buf);
     if (rc != TSC_CSV_OK) {
         fprintf(stderr, PROG ": %s\n", err);
-        return -1;
+        return rc;
     }
-    rc = rb.n <= TSC_SIM_ROBOTS_MAX ? 0 : -1;
+    rc = rb.n <= TSC_SIM_ROBOTS_MAX ? 0 : TSC_SIM_EINVAL;
     for (size_t i = 0; i < rb.n && rc == 0; i++) {
         if (rb.id[i] < TSC_NODE_ID_MIN || rb.id[i] > TSC_NODE_ID_MAX) {
-            rc = -1;
+            rc = TSC_SIM_EINVAL;
         }
         robots[i] = (tsc_sim_robot_t){.node_id = (uint8_t)rb.id[i], .x_m = rb.x_m[i], .y_m = rb.y_m[i],
                                       .theta_rad = rb.theta_rad[i], .speed_m_s = rb.speed_m_s[i],
@@ -292,10 +299,17 @@ static FILE *open_in(const char *dir, const char *name)
     return f;
 }
 
+/* Closes f; 0, or TSC_SIM_EIO if a write to it or the close failed. */
 static int close_ok(FILE *f)
 {
     const int bad = ferror(f);
-    return (fclose(f) != 0 || bad) ? -1 : 0;
+    return (fclose(f) != 0 || bad) ? TSC_SIM_EIO : 0;
+}
+
+/* The first failure of two steps. */
+static int first_error(int rc, int rc2)
+{
+    return rc != 0 ? rc : rc2;
 }
 
 static int write_truth(const tsc_sim_t *s, const char *dir)
@@ -305,7 +319,7 @@ static int write_truth(const tsc_sim_t *s, const char *dir)
     if (t == NULL || h == NULL) {
         if (t != NULL) fclose(t);
         if (h != NULL) fclose(h);
-        return -1;
+        return TSC_SIM_EIO;
     }
     fputs("t,id,x,y,theta,state\n", t);
     fputs("t,H_true_s\n", h);
@@ -318,29 +332,30 @@ static int write_truth(const tsc_sim_t *s, const char *dir)
                     p.y_m, p.theta_rad, tsc_sim_sample_state(s, k, i));
         }
     }
-    return close_ok(t) | close_ok(h);
+    const int t_rc = close_ok(t);
+    return first_error(t_rc, close_ok(h));
 }
 
 static int write_logs(const tsc_sim_t *s, const options_t *o)
 {
     FILE *traj = open_in(o->out, "trajectories.csv");
     FILE *sum = open_in(o->out, "summary.json");
-    int rc = traj != NULL && sum != NULL ? 0 : -1;
+    int rc = traj != NULL && sum != NULL ? 0 : TSC_SIM_EIO;
     if (traj != NULL) {
         tsc_dispatch_log_traj_header(traj);
         for (size_t k = 0; k < tsc_sim_rows(s); k++) {
             tsc_dispatch_log_traj_row(traj, tsc_sim_row(s, k));
         }
-        rc |= close_ok(traj);
+        rc = first_error(rc, close_ok(traj));
     }
     if (sum != NULL) {
         const tsc_sim_stats_t st = tsc_sim_stats(s);
         const tsc_dispatch_log_meta_t meta = {o->scenario, "sim", (double)NAN, (uint64_t)(st.end_s * 1e6 + 0.5),
                                          &st.closest, (long)st.contacts};
-        rc |= tsc_dispatch_log_summary(sum, tsc_sim_dispatcher(s), &meta);
-        rc |= close_ok(sum);
+        rc = first_error(rc, tsc_dispatch_log_summary(sum, tsc_sim_dispatcher(s), &meta));
+        rc = first_error(rc, close_ok(sum));
     }
-    return rc | write_truth(s, o->out);
+    return first_error(rc, write_truth(s, o->out));
 }
 
 /* ---- progress ------------------------------------------------------------------------- */
@@ -388,7 +403,7 @@ int main(int argc, char **argv)
     options_t o;
     const int prc = parse(argc, argv, &o);
     if (prc != 0) {
-        return prc == 3 ? 0 : prc;
+        return prc == PARSE_HELP ? 0 : EXIT_USAGE;
     }
     static tsc_sim_robot_t robots[TSC_SIM_ROBOTS_MAX];
     tsc_dispatch_clients_t clients = {0};

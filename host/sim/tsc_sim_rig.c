@@ -52,10 +52,10 @@ int tsc_sim_rig_init(tsc_sim_rig_t *r, const tsc_node_config_t *node,
 {
     memset(r, 0, sizeof *r);
     if (tsc_robot_init(&r->robot, node) != TSC_WIRE_RESULT_OK) {
-        return -1;
+        return TSC_SIM_ENODE;
     }
     if (tsc_plant_init(&r->plant, plant) != TSC_PLANT_OK) {
-        return -2;
+        return TSC_SIM_EPLANT;
     }
     r->port = (tsc_port_t){r, can_recv, can_send, can_health, &r->plant, base_read, base_write, NULL};
     r->now_us = t0_us;

@@ -19,6 +19,7 @@
 
 #include "robot/tsc_robot.h"
 #include "sil/tsc_plant.h"
+#include "sim/tsc_sim_err.h"
 
 #define TSC_SIM_INBOX_MAX 256u   /* frames waiting for the robot (a socket's buffer) */
 #define TSC_SIM_OUTBOX_MAX 64u   /* frames sent by the robot since the last take */
@@ -40,8 +41,8 @@ typedef struct {
 
 /* Node configuration and plant configuration (each checked by its own module; the plant's
  * start pose is the true pose, the node's start_pose what odometry starts from). The first
- * tick is at t0_us. Returns 0, -1 if the node refuses its configuration, -2 if the plant
- * refuses its. Cost O(1). */
+ * tick is at t0_us. Returns 0, TSC_SIM_ENODE if the node refuses its configuration,
+ * TSC_SIM_EPLANT if the plant refuses its. Cost O(1). */
 int tsc_sim_rig_init(tsc_sim_rig_t *r, const tsc_node_config_t *node,
                      const tsc_plant_config_t *plant, uint64_t t0_us);
 

@@ -32,8 +32,8 @@
 typedef enum {
     TSC_TRAFFIC_OK = 0,
     TSC_TRAFFIC_EINVAL = -1,   /* a setting or a robot out of range */
-    TSC_TRAFFIC_ENOMEM = -2
-} tsc_traffic_result_t;
+    TSC_TRAFFIC_ENOMEM = -2    /* the planner's work buffer could not be allocated */
+} tsc_traffic_status_t;
 
 typedef struct {
     double margin_m;           /* D_ij = r_i + r_j + margin_m ... */

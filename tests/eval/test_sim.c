@@ -91,10 +91,10 @@ START_TEST(rig_refuses_bad_configurations)
     tsc_plant_config_t pc;
     tsc_plant_config_default(&pc, TSC_PROFILE_KOBUKI);
     nc.reg.speed_m_s = 0.8f; /* beyond the Kobuki's turning authority */
-    ck_assert_int_eq(tsc_sim_rig_init(&rig, &nc, &pc, 0u), -1);
+    ck_assert_int_eq(tsc_sim_rig_init(&rig, &nc, &pc, 0u), TSC_SIM_ENODE);
     tsc_node_config_default(&nc, 5u);
     pc.substep_s = 0.0;
-    ck_assert_int_eq(tsc_sim_rig_init(&rig, &nc, &pc, 0u), -2);
+    ck_assert_int_eq(tsc_sim_rig_init(&rig, &nc, &pc, 0u), TSC_SIM_EPLANT);
 }
 END_TEST
 

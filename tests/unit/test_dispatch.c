@@ -180,7 +180,7 @@ START_TEST(test_link_config_nacks)
 END_TEST
 
 static void ack_seq(tsc_dispatch_link_t *l, uint64_t t, uint16_t e, uint8_t seq, uint8_t result,
-                    tsc_dispatch_link_result_t want)
+                    tsc_dispatch_link_outcome_t want)
 {
     tsc_waypoint_ack_msg_t a = wp_ack(e, seq, result);
     ck_assert_int_eq(tsc_dispatch_link_on_waypoint_ack(l, t, &a), want);
@@ -190,12 +190,12 @@ START_TEST(test_link_waypoints_rules)
 {
     tsc_dispatch_link_t l;
     tsc_dispatch_link_init(&l, 9u, 100u, 1600u);
-    ck_assert_int_eq(tsc_dispatch_link_push(&l, false, 1.0, 2.0), -1); /* no epoch yet */
+    ck_assert_int_eq(tsc_dispatch_link_push(&l, false, 1.0, 2.0), TSC_DISPATCH_EFULL); /* no epoch yet */
     tsc_dispatch_link_new_epoch(&l, 7u);
     ck_assert_int_eq(tsc_dispatch_link_push(&l, false, 1.0, 2.0), 0);
     ck_assert_int_eq(tsc_dispatch_link_push(&l, false, 1.5, 2.5), 1);
     ck_assert_int_eq(tsc_dispatch_link_push(&l, true, 2.0, 3.0), 2);
-    ck_assert_int_eq(tsc_dispatch_link_push(&l, false, 9.0, 9.0), -1); /* after the final one */
+    ck_assert_int_eq(tsc_dispatch_link_push(&l, false, 9.0, 9.0), TSC_DISPATCH_EFULL); /* after the final one */
     tsc_dispatch_link_tx_t tx;
     ck_assert(tsc_dispatch_link_poll(&l, 0u, &tx));
     tsc_waypoint_msg_t m;
@@ -265,7 +265,7 @@ START_TEST(test_link_new_epoch_and_refusals)
     for (int k = 0; k < 128; k++) {
         ck_assert_int_eq(tsc_dispatch_link_push(&l, false, 0.0, 0.0), k);
     }
-    ck_assert_int_eq(tsc_dispatch_link_push(&l, true, 0.0, 0.0), -1);
+    ck_assert_int_eq(tsc_dispatch_link_push(&l, true, 0.0, 0.0), TSC_DISPATCH_EFULL);
 }
 END_TEST
 
@@ -833,10 +833,10 @@ START_TEST(test_clients_file_and_commands)
     ck_assert(c.w[2] == 1.0);
     const char bad[] = "x,y\n1,2\n3,abc\n";
     tsc_dispatch_clients_t c2;
-    ck_assert_int_eq(tsc_dispatch_clients_parse(bad, strlen(bad), "bad.csv", &c2, err, sizeof err), -1);
+    ck_assert_int_eq(tsc_dispatch_clients_parse(bad, strlen(bad), "bad.csv", &c2, err, sizeof err), TSC_DISPATCH_EPARSE);
     ck_assert_ptr_nonnull(strstr(err, "bad.csv:3"));
     const char far[] = "x,y\n1,2\n600,4\n";
-    ck_assert_int_eq(tsc_dispatch_clients_parse(far, strlen(far), "far.csv", &c2, err, sizeof err), -1);
+    ck_assert_int_eq(tsc_dispatch_clients_parse(far, strlen(far), "far.csv", &c2, err, sizeof err), TSC_DISPATCH_EPARSE);
     ck_assert_ptr_nonnull(strstr(err, "far.csv:3"));
     ck_assert_ptr_nonnull(strstr(err, "bus range"));
 
@@ -856,29 +856,29 @@ START_TEST(test_clients_file_and_commands)
     ck_assert_uint_eq(c.n, 2u);
     ck_assert(c.x_m[1] == 7.0);
     ck_assert_int_eq(tsc_dispatch_cmd_parse("remove 9", &cmd, msg, sizeof msg), 0);
-    ck_assert_int_eq(tsc_dispatch_cmd_apply(&cmd, &c, msg, sizeof msg), -1);
+    ck_assert_int_eq(tsc_dispatch_cmd_apply(&cmd, &c, msg, sizeof msg), TSC_DISPATCH_EREFUSED);
     ck_assert_ptr_nonnull(strstr(msg, "no client 9"));
     ck_assert_int_eq(tsc_dispatch_cmd_parse("remove 1 1", &cmd, msg, sizeof msg), 0);
-    ck_assert_int_eq(tsc_dispatch_cmd_apply(&cmd, &c, msg, sizeof msg), -1);
-    ck_assert_int_eq(tsc_dispatch_cmd_parse("add 1", &cmd, msg, sizeof msg), -1);
-    ck_assert_int_eq(tsc_dispatch_cmd_parse("add 1 2 -1", &cmd, msg, sizeof msg), -1);
-    ck_assert_int_eq(tsc_dispatch_cmd_parse("add 1 nan", &cmd, msg, sizeof msg), -1);
-    ck_assert_int_eq(tsc_dispatch_cmd_parse("add 1 501", &cmd, msg, sizeof msg), -1);
-    ck_assert_int_eq(tsc_dispatch_cmd_parse("remove -1", &cmd, msg, sizeof msg), -1);
-    ck_assert_int_eq(tsc_dispatch_cmd_parse("jump 1 2", &cmd, msg, sizeof msg), -1);
+    ck_assert_int_eq(tsc_dispatch_cmd_apply(&cmd, &c, msg, sizeof msg), TSC_DISPATCH_EREFUSED);
+    ck_assert_int_eq(tsc_dispatch_cmd_parse("add 1", &cmd, msg, sizeof msg), TSC_DISPATCH_EPARSE);
+    ck_assert_int_eq(tsc_dispatch_cmd_parse("add 1 2 -1", &cmd, msg, sizeof msg), TSC_DISPATCH_EPARSE);
+    ck_assert_int_eq(tsc_dispatch_cmd_parse("add 1 nan", &cmd, msg, sizeof msg), TSC_DISPATCH_EPARSE);
+    ck_assert_int_eq(tsc_dispatch_cmd_parse("add 1 501", &cmd, msg, sizeof msg), TSC_DISPATCH_EPARSE);
+    ck_assert_int_eq(tsc_dispatch_cmd_parse("remove -1", &cmd, msg, sizeof msg), TSC_DISPATCH_EPARSE);
+    ck_assert_int_eq(tsc_dispatch_cmd_parse("jump 1 2", &cmd, msg, sizeof msg), TSC_DISPATCH_EPARSE);
     ck_assert_ptr_nonnull(strstr(msg, "unknown command"));
     ck_assert_int_eq(tsc_dispatch_cmd_parse("gone 12", &cmd, msg, sizeof msg), 0);
     ck_assert_int_eq(cmd.kind, TSC_DISPATCH_CMD_GONE);
     ck_assert_uint_eq(cmd.index, 12u);
-    ck_assert_int_eq(tsc_dispatch_cmd_apply(&cmd, &c, msg, sizeof msg), -1); /* not a client edit */
+    ck_assert_int_eq(tsc_dispatch_cmd_apply(&cmd, &c, msg, sizeof msg), TSC_DISPATCH_EINVAL); /* not a client edit */
     const char *bad_gone[] = {"gone", "gone 0", "gone 128", "gone -3", "gone 2x", "gone 1 2"};
     for (size_t i = 0; i < sizeof bad_gone / sizeof bad_gone[0]; i++) {
-        ck_assert_int_eq(tsc_dispatch_cmd_parse(bad_gone[i], &cmd, msg, sizeof msg), -1);
+        ck_assert_int_eq(tsc_dispatch_cmd_parse(bad_gone[i], &cmd, msg, sizeof msg), TSC_DISPATCH_EPARSE);
         ck_assert_ptr_nonnull(strstr(msg, "gone N"));
     }
     ck_assert_int_eq(tsc_dispatch_cmd_parse("remove 0", &cmd, msg, sizeof msg), 0);
     ck_assert_int_eq(tsc_dispatch_cmd_apply(&cmd, &c, msg, sizeof msg), 0);
-    ck_assert_int_eq(tsc_dispatch_cmd_apply(&cmd, &c, msg, sizeof msg), -1); /* the last one stays */
+    ck_assert_int_eq(tsc_dispatch_cmd_apply(&cmd, &c, msg, sizeof msg), TSC_DISPATCH_EREFUSED); /* the last one stays */
     ck_assert_ptr_nonnull(strstr(msg, "last client"));
     tsc_dispatch_clients_free(&c);
 }

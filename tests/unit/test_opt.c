@@ -679,7 +679,7 @@ START_TEST(method_names_round_trip)
         ck_assert_int_eq(m, ALL[k]);
     }
     tsc_opt_method_t m;
-    ck_assert_int_eq(tsc_opt_method_parse("lloyd", &m), -1);
+    ck_assert_int_eq(tsc_opt_method_parse("lloyd", &m), TSC_OPT_EINVAL);
     ck_assert_ptr_null(tsc_opt_method_name((tsc_opt_method_t)7));
 }
 END_TEST

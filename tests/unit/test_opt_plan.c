@@ -253,7 +253,7 @@ START_TEST(json_numbers_are_shortest_round_trip)
     const tsc_plan_json_t p = {TSC_OPT_EXACT, &res, 3, 1, id, sp, sx, sy, NULL};
     char buf[2048];
     FILE *f = fmemopen(buf, sizeof buf, "w");
-    ck_assert_int_eq(tsc_plan_json_write(f, &p), 0);
+    ck_assert_int_eq(tsc_plan_json_write(f, &p), TSC_PLAN_JSON_OK);
     fclose(f);
     ck_assert_ptr_nonnull(strstr(buf, "\"H\": 7.5,"));
     ck_assert_ptr_nonnull(strstr(buf, "\"mean_arrival_s\": 2.5,"));

@@ -142,10 +142,10 @@ static size_t set_find(const cg_t *g, const uint32_t *mem, size_t len, uint64_t 
     }
 }
 
-static bool grow(void **p, size_t *cap, size_t need, size_t elem)
+static int grow(void **p, size_t *cap, size_t need, size_t elem)
 {
     if (need <= *cap) {
-        return true;
+        return 0;
     }
     size_t c = *cap > 0u ? *cap : 64u;
     while (c < need) {
@@ -153,19 +153,19 @@ static bool grow(void **p, size_t *cap, size_t need, size_t elem)
     }
     void *q = realloc(*p, c * elem);
     if (q == NULL) {
-        return false;
+        return TSC_OPT_CERT_ENOMEM;
     }
     *p = q;
     *cap = c;
-    return true;
+    return 0;
 }
 
-static bool rehash(cg_t *g)
+static int rehash(cg_t *g)
 {
     const size_t cap = g->hcap > 0u ? 2u * g->hcap : 1024u;
     uint32_t *t = calloc(cap, sizeof *t);
     if (t == NULL) {
-        return false;
+        return TSC_OPT_CERT_ENOMEM;
     }
     for (size_t i = 0; i < g->n_sets; i++) {
         size_t k = g->sets[i].hash & (cap - 1u);
@@ -177,7 +177,7 @@ static bool rehash(cg_t *g)
     free(g->htab);
     g->htab = t;
     g->hcap = cap;
-    return true;
+    return 0;
 }
 
 /* Adds a set (sorted members) with its median; *idx gets its index. Returns 1 if new, 0 if
@@ -197,14 +197,14 @@ static int set_add(cg_t *g, const uint32_t *mem, size_t len, double mx, double m
         *idx = k;
         return 0;
     }
-    if ((g->n_sets + 1u) * 2u > g->hcap && !rehash(g)) {
+    if ((g->n_sets + 1u) * 2u > g->hcap && rehash(g) != 0) {
         return TSC_OPT_CERT_ENOMEM;
     }
-    if (!grow((void **)&g->sets, &g->cap_sets, g->n_sets + 1u, sizeof *g->sets) ||
-        !grow((void **)&g->mem, &g->cap_mem, g->n_mem + len, sizeof *g->mem)) {
+    if (grow((void **)&g->sets, &g->cap_sets, g->n_sets + 1u, sizeof *g->sets) != 0 ||
+        grow((void **)&g->mem, &g->cap_mem, g->n_mem + len, sizeof *g->mem) != 0) {
         return TSC_OPT_CERT_ENOMEM;
     }
-    if (!grow((void **)&g->has_col, &g->cap_has, (g->n_sets + 1u) * g->K, 1u)) {
+    if (grow((void **)&g->has_col, &g->cap_has, (g->n_sets + 1u) * g->K, 1u) != 0) {
         return TSC_OPT_CERT_ENOMEM;
     }
     memset(g->has_col + g->n_sets * g->K, 0, g->K);
@@ -246,15 +246,15 @@ static int lp_add_col(cg_t *g, size_t set, uint32_t k)
     const cset_t *s = &g->sets[set];
     size_t cap_k = g->cap_cols, cap_p = g->cap_p, cap_nnz = g->cap_pnnz;
     const size_t nnz = g->p_nnz + s->len + 1u;
-    if (!grow((void **)&g->col_set, &g->cap_cols, g->n_cols + 1u, sizeof *g->col_set) ||
-        !grow((void **)&g->col_k, &cap_k, g->n_cols + 1u, sizeof *g->col_k) ||
-        !grow((void **)&g->p_start, &g->cap_p, g->p_n + 2u, sizeof *g->p_start) ||
-        !grow((void **)&g->p_obj, &cap_p, g->p_n + 2u, sizeof *g->p_obj) ||
-        !grow((void **)&g->p_rows, &g->cap_pnnz, nnz, sizeof *g->p_rows) ||
-        !grow((void **)&g->p_el, &cap_nnz, nnz, sizeof *g->p_el)) {
+    if (grow((void **)&g->col_set, &g->cap_cols, g->n_cols + 1u, sizeof *g->col_set) != 0 ||
+        grow((void **)&g->col_k, &cap_k, g->n_cols + 1u, sizeof *g->col_k) != 0 ||
+        grow((void **)&g->p_start, &g->cap_p, g->p_n + 2u, sizeof *g->p_start) != 0 ||
+        grow((void **)&g->p_obj, &cap_p, g->p_n + 2u, sizeof *g->p_obj) != 0 ||
+        grow((void **)&g->p_rows, &g->cap_pnnz, nnz, sizeof *g->p_rows) != 0 ||
+        grow((void **)&g->p_el, &cap_nnz, nnz, sizeof *g->p_el) != 0) {
         return TSC_OPT_CERT_ENOMEM;
     }
-    if (!grow((void **)&g->has_col, &g->cap_has, (set + 1u) * g->K, 1u)) {
+    if (grow((void **)&g->has_col, &g->cap_has, (set + 1u) * g->K, 1u) != 0) {
         return TSC_OPT_CERT_ENOMEM;
     }
     g->col_set[g->n_cols] = set;
@@ -274,14 +274,14 @@ static int lp_add_col(cg_t *g, size_t set, uint32_t k)
 }
 
 /* Hands the pending columns to the LP. */
-static bool lp_flush(cg_t *g)
+static int lp_flush(cg_t *g)
 {
     if (g->p_n == 0u) {
-        return true;
+        return 0;
     }
     double *lo = calloc(2u * g->p_n, sizeof *lo);
     if (lo == NULL) {
-        return false;
+        return TSC_OPT_CERT_ENOMEM;
     }
     double *hi = lo + g->p_n;
     for (size_t q = 0; q < g->p_n; q++) {
@@ -292,12 +292,12 @@ static bool lp_flush(cg_t *g)
     g->n_lp += g->p_n;
     g->p_n = 0;
     g->p_nnz = 0;
-    return true;
+    return 0;
 }
 
 /* The box around the stability center: column +e_j costing pi_j + delta bounds pi_j above,
  * column -e_j costing -(pi_j - delta) below (du Merle et al.'s stabilization, hard box). */
-static bool lp_add_box(cg_t *g)
+static int lp_add_box(cg_t *g)
 {
     const size_t n = g->n;
     int *start = malloc((2u * n + 1u) * sizeof *start);
@@ -319,19 +319,19 @@ static bool lp_add_box(cg_t *g)
     free(start);
     free(rows);
     free(el);
-    return ok;
+    return ok ? 0 : TSC_OPT_CERT_ENOMEM;
 }
 
 /* Moves the box to pi_stab +- delta. */
-static bool lp_set_box(cg_t *g, double delta)
+static int lp_set_box(cg_t *g, double delta)
 {
-    if (!lp_flush(g)) {
-        return false;
+    if (lp_flush(g) != 0) {
+        return TSC_OPT_CERT_ENOMEM;
     }
     const size_t n = g->n, total = 2u * n + g->n_lp;
     double *obj = malloc(total * sizeof *obj);
     if (obj == NULL) {
-        return false;
+        return TSC_OPT_CERT_ENOMEM;
     }
     memcpy(obj, Clp_getObjCoefficients(g->lp), total * sizeof *obj);
     for (size_t j = 0; j < n; j++) {
@@ -340,10 +340,10 @@ static bool lp_set_box(cg_t *g, double delta)
     }
     Clp_chgObjCoefficients(g->lp, obj);
     free(obj);
-    return true;
+    return 0;
 }
 
-static bool lp_init(cg_t *g)
+static int lp_init(cg_t *g)
 {
     const size_t rows = g->n + g->K;
     g->lp = Clp_newModel();
@@ -364,13 +364,13 @@ static bool lp_init(cg_t *g)
     }
     free(b);
     free(starts);
-    return ok && lp_add_box(g);
+    return ok ? lp_add_box(g) : TSC_OPT_CERT_ENOMEM;
 }
 
 /* Solves the master; pi_lp, mu and z_lp from its optimum. False if there is none. */
 static bool lp_solve(cg_t *g)
 {
-    if (!lp_flush(g)) {
+    if (lp_flush(g) != 0) {
         return false;
     }
     (void)Clp_primal(g->lp, 0); /* warm: the last basis stays primal feasible */
@@ -431,14 +431,14 @@ static bool compatible(const cg_t *g, const cset_t *s, uint32_t k)
 }
 
 /* Bars the node's incompatible columns (upper bound 0), frees the rest. */
-static bool lp_apply_node(cg_t *g)
+static int lp_apply_node(cg_t *g)
 {
-    if (!lp_flush(g)) {
-        return false;
+    if (lp_flush(g) != 0) {
+        return TSC_OPT_CERT_ENOMEM;
     }
     const size_t total = 2u * g->n + g->n_lp;
-    if (!grow((void **)&g->ub, &g->cap_ub, total, sizeof *g->ub)) {
-        return false;
+    if (grow((void **)&g->ub, &g->cap_ub, total, sizeof *g->ub) != 0) {
+        return TSC_OPT_CERT_ENOMEM;
     }
     for (size_t q = 0; q < 2u * g->n; q++) {
         g->ub[q] = LP_INF;
@@ -448,7 +448,7 @@ static bool lp_apply_node(cg_t *g)
             compatible(g, &g->sets[g->col_set[col]], g->col_k[col]) ? LP_INF : 0.0;
     }
     Clp_chgColumnUpper(g->lp, g->ub);
-    return true;
+    return 0;
 }
 
 /* ---- pricing ----------------------------------------------------------------------------- */
@@ -643,7 +643,7 @@ static int adopt(cg_t *g, const tsc_opt_robots_t *r, const char *chosen, double 
 static int search_plan(cg_t *g, const tsc_opt_robots_t *r, double *px,
                        double *py, double *H, bool *improved)
 {
-    if (!lp_flush(g)) {
+    if (lp_flush(g) != 0) {
         return TSC_OPT_CERT_ENOMEM;
     }
     const size_t cols = g->n_cols, rows = g->n + g->K;
@@ -790,7 +790,7 @@ static void cg_free(cg_t *g)
     free(g->pi_lp);
 }
 
-static bool cg_alloc(cg_t *g)
+static int cg_alloc(cg_t *g)
 {
     const size_t n = g->n;
     g->pi_lp = malloc((3u * n + 2u * STARTS_MAX) * sizeof(double));
@@ -798,8 +798,8 @@ static bool cg_alloc(cg_t *g)
     g->pim = malloc((size_t)g->threads * 2u * n * sizeof *g->pim);
     g->cand = calloc(g->K, sizeof *g->cand);
     if (g->pi_lp == NULL || g->pricer == NULL || g->pim == NULL ||
-        g->cand == NULL || !rehash(g)) {
-        return false;
+        g->cand == NULL || rehash(g) != 0) {
+        return TSC_OPT_CERT_ENOMEM;
     }
     g->pi_stab = g->pi_lp + n;
     g->pi_sep = g->pi_stab + n;
@@ -807,17 +807,17 @@ static bool cg_alloc(cg_t *g)
     g->start_y = g->start_x + STARTS_MAX;
     for (unsigned t = 0; t < g->threads; t++) {
         if (tsc_opt_pricer_init(&g->pricer[t], n) != TSC_OPT_CERT_OK) {
-            return false;
+            return TSC_OPT_CERT_ENOMEM;
         }
     }
     for (size_t k = 0; k < g->K; k++) {
         g->cand[k].mem = malloc(CANDS * n * sizeof(uint32_t));
         g->cand[k].probe_g = malloc((n + 1u) * sizeof(double));
         if (g->cand[k].mem == NULL || g->cand[k].probe_g == NULL) {
-            return false;
+            return TSC_OPT_CERT_ENOMEM;
         }
     }
-    return true;
+    return 0;
 }
 
 /* Robots of equal speed form one class. */
@@ -973,7 +973,7 @@ static int column_generation(cg_t *g, double H, double tol, double *L, uint32_t 
     uint32_t misprice = 0;
     while (!(H <= (*L > 0.0 ? *L : 0.0) * (1.0 + tol)) && *iter < g->cfg->max_iter &&
            !over(g, g->deadline_s)) {
-        if (!lp_set_box(g, delta)) {
+        if (lp_set_box(g, delta) != 0) {
             return TSC_OPT_CERT_ENOMEM;
         }
         if (!lp_solve(g)) {
@@ -1037,7 +1037,7 @@ static void node_free(node_t *nd)
 static int node_push(cg_t *g, nodes_t *t, const uint8_t *excl, const double *pi, double bound,
                      bool solved)
 {
-    if (t->n >= NODES_MAX || !grow((void **)&t->v, &t->cap, t->n + 1u, sizeof *t->v)) {
+    if (t->n >= NODES_MAX || grow((void **)&t->v, &t->cap, t->n + 1u, sizeof *t->v) != 0) {
         return TSC_OPT_CERT_ENOMEM;
     }
     node_t nd = {bound, malloc(g->K * g->n), malloc(g->n * sizeof(double)), solved};
@@ -1112,7 +1112,7 @@ static int branch_and_price(cg_t *g, const tsc_opt_robots_t *r, double *bx, doub
             g->excl = nd.excl;
             memcpy(g->pi_stab, nd.pi, g->n * sizeof *g->pi_stab);
             memcpy(g->pi_sep, nd.pi, g->n * sizeof *g->pi_sep);
-            if (!lp_apply_node(g)) {
+            if (lp_apply_node(g) != 0) {
                 rc = TSC_OPT_CERT_ENOMEM;
                 node_free(&nd);
                 break;
@@ -1213,7 +1213,7 @@ int tsc_opt_cert_run(const tsc_opt_cert_config_t *cfg, const tsc_opt_clients_t *
     uint32_t *assign = malloc(n * sizeof *assign);
     int status = TSC_OPT_CERT_ENOMEM;
     bool have_stab = false;
-    if (assign == NULL || !cg_alloc(&g) || !lp_init(&g)) {
+    if (assign == NULL || cg_alloc(&g) != 0 || lp_init(&g) != 0) {
         goto done;
     }
     double H = tsc_opt_cost(clients, robots, px_m, py_m, assign, NULL);

@@ -231,19 +231,19 @@ void tsc_sim_free(tsc_sim_t *s)
 
 /* ---- the bus and the host ------------------------------------------------------------- */
 
-static bool grow(void **p, size_t *cap, size_t need, size_t elem)
+static int grow(void **p, size_t *cap, size_t need, size_t elem)
 {
     if (need <= *cap) {
-        return true;
+        return 0;
     }
     const size_t cap2 = *cap < 64u ? 64u : 2u * *cap;
     void *q = realloc(*p, cap2 * elem);
     if (q == NULL) {
-        return false;
+        return TSC_SIM_ENOMEM;
     }
     *p = q;
     *cap = cap2;
-    return true;
+    return 0;
 }
 
 /* A uniform draw in [0, 1) (splitmix64). */
@@ -299,7 +299,7 @@ static void handle(tsc_sim_t *s, uint64_t now_us)
         host_send(s, now_us, &o->tx[k]);
     }
     for (size_t k = 0; k < o->n_rows; k++) {
-        if (!grow((void **)&s->rows, &s->cap_rows, s->n_rows + 1u, sizeof s->rows[0])) {
+        if (grow((void **)&s->rows, &s->cap_rows, s->n_rows + 1u, sizeof s->rows[0]) != 0) {
             s->oom = true;
             break;
         }
@@ -459,10 +459,10 @@ static double true_H(const tsc_sim_t *s, const double *px, const double *py, uin
 }
 
 /* Room for one more sample in the three parallel arrays. */
-static bool grow_samples(tsc_sim_t *s)
+static int grow_samples(tsc_sim_t *s)
 {
     if (s->n_samples < s->cap_samples) {
-        return true;
+        return 0;
     }
     const size_t cap = s->cap_samples < 256u ? 256u : 2u * s->cap_samples;
     tsc_sim_sample_t *a = realloc(s->samples, cap * sizeof *a);
@@ -472,16 +472,16 @@ static bool grow_samples(tsc_sim_t *s)
     uint8_t *c = realloc(s->states, cap * s->m * sizeof *c);
     s->states = c != NULL ? c : s->states;
     if (a == NULL || b == NULL || c == NULL) {
-        return false;
+        return TSC_SIM_ENOMEM;
     }
     s->cap_samples = cap;
-    return true;
+    return 0;
 }
 
 static void sample(tsc_sim_t *s, uint64_t now_us)
 {
     const size_t k = s->n_samples;
-    if (!grow_samples(s)) {
+    if (grow_samples(s) != 0) {
         s->oom = true;
         return;
     }

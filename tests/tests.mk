@@ -53,8 +53,12 @@ lint-py-style: | $(PY)
 	@$(VENV)/bin/mypy --config-file tools/pyproject.toml tools/tsc_tools tools/vcan
 	@echo "lint-py-style: tools/ clean under ruff and mypy"
 
-LINT_TARGETS += lint-c lint-proto lint-py lint-layers lint-py-style
-.PHONY: lint-c lint-proto lint-py lint-layers lint-py-style
+## lint-docs: Markdown links resolve, nothing refers outside the repository, each measured figure in one file
+lint-docs:
+	@python3 tests/lint/docs.py
+
+LINT_TARGETS += lint-c lint-proto lint-py lint-layers lint-py-style lint-docs
+.PHONY: lint-c lint-proto lint-py lint-layers lint-py-style lint-docs
 
 # The throwaway fleet key of the tests on vcan (never committed: build/ is git-ignored).
 TEST_KEY := $(BUILD)/test-fleet.key

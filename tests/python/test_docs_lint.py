@@ -1,0 +1,63 @@
+"""The docs rules (tests/lint/docs.py): the repository follows them, and planted violations
+(a broken link, a missing heading, a reference outside the repository, a figure in two files)
+are refused with file:line."""
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+DOCS = ROOT / "tests" / "lint" / "docs.py"
+
+
+def run(root: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(DOCS), "--root", str(root)], capture_output=True, text=True)
+
+
+def plant(root: Path, files: dict) -> None:
+    for rel, text in files.items():
+        p = root / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(text)
+
+
+def test_the_repository_follows_the_rules():
+    r = run(ROOT)
+    assert r.returncode == 0, r.stderr
+    assert "each figure in one place" in r.stdout
+
+
+def test_links_to_files_and_headings_pass(tmp_path):
+    plant(tmp_path, {"README.md": "See [the node](firmware/README.md#node-tsc_nodeh) and [here](#use).\n## Use\n",
+                     "firmware/README.md": "# firmware\n## Node (`tsc_node.h`)\nThe step costs 1.0013x.\n"})
+    r = run(tmp_path)
+    assert r.returncode == 0, r.stderr
+
+
+def test_a_broken_link_and_a_missing_heading_are_refused(tmp_path):
+    plant(tmp_path, {"README.md": "intro\n[gone](host/README.md) and [where](tools/README.md#nowhere)\n",
+                     "tools/README.md": "# tools\n"})
+    r = run(tmp_path)
+    assert r.returncode == 1
+    assert "README.md:2: link to host/README.md: no such file" in r.stderr
+    assert "README.md:2: link to tools/README.md#nowhere: no heading '#nowhere' in tools/README.md" in r.stderr
+
+
+def test_references_outside_the_repository_are_refused(tmp_path):
+    plant(tmp_path, {"firmware/core/tsc_reg.h": "/* as corrected in DESIGN section 3 */\n",
+                     "host/README.md": "# host\nSee ../shared/notes for why.\nFixed in issue 12.\n"})
+    r = run(tmp_path)
+    assert r.returncode == 1
+    assert "firmware/core/tsc_reg.h:1: refers outside the repository: 'DESIGN section'" in r.stderr
+    assert "host/README.md:2: refers outside the repository: '../shared'" in r.stderr
+    assert "host/README.md:3: refers outside the repository: 'issue 12'" in r.stderr
+
+
+def test_a_figure_in_two_files_is_refused_and_a_constant_is_not(tmp_path):
+    plant(tmp_path, {"README.md": "# top\nH is 555.68 s; the ratio 0.30x; 2578.33 ticks a turn.\n",
+                     "tests/demo/README.md": "# demo\n\nH 555.68 s, 0.30x of the budget, 2578.33 ticks.\n"})
+    r = run(tmp_path)
+    assert r.returncode == 1
+    assert "figure 555.68 stands in 2 files (README.md, tests/demo/README.md)" in r.stderr
+    assert "figure 0.30 stands in 2 files" in r.stderr
+    assert "2578.33" not in r.stderr
+    assert r.stderr.count("stands in") == 2, r.stderr

@@ -32,9 +32,14 @@ fuzz_objs = $(patsubst %.c,$(FUZZ_DIR)/obj/%.o,$(1))
 $(FUZZ_DIR)/obj/firmware/%.o: FUZZ_XCFLAGS += -fno-math-errno
 $(FUZZ_DIR)/obj/$(MONOCYPHER_DIR)/%.o: FUZZ_CFLAGS := $(CSTD) -O1 -g $(FUZZ_SANFLAGS) -w
 
+# Coverage (and comparison tracing) for the code under test only: the harnesses' own checks,
+# loops over every byte of the stream, would take most of the time and guide nothing.
+FUZZ_COV := -fsanitize=fuzzer-no-link
+$(FUZZ_DIR)/obj/$(FUZZ_SRC)/%.o: FUZZ_COV := -fsanitize=fuzzer-no-link -fno-sanitize-coverage=trace-cmp
+
 $(FUZZ_DIR)/obj/%.o: %.c | $(GEN_HEADERS)
 	@mkdir -p $(@D)
-	$(FUZZ_CC) $(CPPFLAGS) $(call layer_inc,$<) $(FUZZ_CFLAGS) $(FUZZ_XCFLAGS) -fsanitize=fuzzer-no-link -MMD -MP -c $< -o $@
+	$(FUZZ_CC) $(CPPFLAGS) $(call layer_inc,$<) $(FUZZ_CFLAGS) $(FUZZ_XCFLAGS) $(FUZZ_COV) -MMD -MP -c $< -o $@
 
 define fuzz_target
 $(FUZZ_DIR)/$(1): $(call fuzz_objs,$(FUZZ_SRCS_$(1)))

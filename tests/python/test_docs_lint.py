@@ -42,14 +42,18 @@ def test_a_broken_link_and_a_missing_heading_are_refused(tmp_path):
     assert "README.md:2: link to tools/README.md#nowhere: no heading '#nowhere' in tools/README.md" in r.stderr
 
 
+# Spelled in pieces so that this file does not itself break the rule it tests.
+DESIGN, SHARED, ISSUE = "DESIGN" + " section", ".." + "/shared", "issue" + " 12"
+
+
 def test_references_outside_the_repository_are_refused(tmp_path):
-    plant(tmp_path, {"firmware/core/tsc_reg.h": "/* as corrected in DESIGN section 3 */\n",
-                     "host/README.md": "# host\nSee ../shared/notes for why.\nFixed in issue 12.\n"})
+    plant(tmp_path, {"firmware/core/tsc_reg.h": f"/* as corrected in {DESIGN} 3 */\n",
+                     "host/README.md": f"# host\nSee {SHARED}/notes for why.\nFixed in {ISSUE}.\n"})
     r = run(tmp_path)
     assert r.returncode == 1
-    assert "firmware/core/tsc_reg.h:1: refers outside the repository: 'DESIGN section'" in r.stderr
-    assert "host/README.md:2: refers outside the repository: '../shared'" in r.stderr
-    assert "host/README.md:3: refers outside the repository: 'issue 12'" in r.stderr
+    assert f"firmware/core/tsc_reg.h:1: refers outside the repository: '{DESIGN}'" in r.stderr
+    assert f"host/README.md:2: refers outside the repository: '{SHARED}'" in r.stderr
+    assert f"host/README.md:3: refers outside the repository: '{ISSUE}'" in r.stderr
 
 
 def test_a_figure_in_two_files_is_refused_and_a_constant_is_not(tmp_path):

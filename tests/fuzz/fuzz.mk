@@ -15,7 +15,7 @@ FUZZ_CFLAGS       := $(CSTD) $(WARN) -O1 -g $(FUZZ_SANFLAGS)
 FUZZ_TARGETS := fuzz_node fuzz_kobuki fuzz_proto fuzz_csv
 FUZZ_BINS    := $(addprefix $(FUZZ_DIR)/,$(FUZZ_TARGETS))
 
-FUZZ_SRCS_fuzz_node   := $(FUZZ_SRC)/fuzz_node.c $(FW_CORE_SRCS) $(PROTO_SRCS)
+FUZZ_SRCS_fuzz_node   := $(FUZZ_SRC)/fuzz_node.c $(FW_CORE_SRCS)
 FUZZ_SRCS_fuzz_kobuki := $(FUZZ_SRC)/fuzz_kobuki.c $(KOBUKI_SRCS)
 FUZZ_SRCS_fuzz_proto  := $(FUZZ_SRC)/fuzz_proto.c $(PROTO_SRCS)
 FUZZ_SRCS_fuzz_csv    := $(FUZZ_SRC)/fuzz_csv.c $(TSC_CSV_SRCS)
@@ -26,23 +26,33 @@ FUZZ_MAX_LEN_fuzz_kobuki := 2048
 FUZZ_MAX_LEN_fuzz_proto  := 16
 FUZZ_MAX_LEN_fuzz_csv    := 4096
 
+# What a target links but does not aim at (fuzz_proto aims at the codec): edge coverage only.
+FUZZ_LINKED_fuzz_node := $(PROTO_SRCS)
+
 fuzz_objs = $(patsubst %.c,$(FUZZ_DIR)/obj/%.o,$(1))
+fuzz_linked_objs = $(patsubst %.c,$(FUZZ_DIR)/obj-linked/%.o,$(1))
 
 # The same per-tree flags as the gcc build: the firmware is float-only without errno.
 $(FUZZ_DIR)/obj/firmware/%.o: FUZZ_XCFLAGS += -fno-math-errno
-$(FUZZ_DIR)/obj/$(MONOCYPHER_DIR)/%.o: FUZZ_CFLAGS := $(CSTD) -O1 -g $(FUZZ_SANFLAGS) -w
+$(FUZZ_DIR)/obj/$(MONOCYPHER_DIR)/%.o $(FUZZ_DIR)/obj-linked/$(MONOCYPHER_DIR)/%.o: FUZZ_CFLAGS := $(CSTD) -O1 -g $(FUZZ_SANFLAGS) -w
 
-# Coverage (and comparison tracing) for the code under test only: the harnesses' own checks,
-# loops over every byte of the stream, would take most of the time and guide nothing.
+# Comparison tracing (which lets libFuzzer solve magic values) for the code under test only:
+# the harnesses' checks loop over every byte and took most of the time while guiding nothing,
+# and so did the codec's range checks on every frame the node sends. Edges stay everywhere.
 FUZZ_COV := -fsanitize=fuzzer-no-link
-$(FUZZ_DIR)/obj/$(FUZZ_SRC)/%.o: FUZZ_COV := -fsanitize=fuzzer-no-link -fno-sanitize-coverage=trace-cmp
+FUZZ_COV_EDGES := -fsanitize=fuzzer-no-link -fno-sanitize-coverage=trace-cmp
+$(FUZZ_DIR)/obj/$(FUZZ_SRC)/%.o: FUZZ_COV := $(FUZZ_COV_EDGES)
 
 $(FUZZ_DIR)/obj/%.o: %.c | $(GEN_HEADERS)
 	@mkdir -p $(@D)
 	$(FUZZ_CC) $(CPPFLAGS) $(call layer_inc,$<) $(FUZZ_CFLAGS) $(FUZZ_XCFLAGS) $(FUZZ_COV) -MMD -MP -c $< -o $@
 
+$(FUZZ_DIR)/obj-linked/%.o: %.c | $(GEN_HEADERS)
+	@mkdir -p $(@D)
+	$(FUZZ_CC) $(CPPFLAGS) $(call layer_inc,$<) $(FUZZ_CFLAGS) $(FUZZ_XCFLAGS) $(FUZZ_COV_EDGES) -MMD -MP -c $< -o $@
+
 define fuzz_target
-$(FUZZ_DIR)/$(1): $(call fuzz_objs,$(FUZZ_SRCS_$(1)))
+$(FUZZ_DIR)/$(1): $(call fuzz_objs,$(FUZZ_SRCS_$(1))) $(call fuzz_linked_objs,$(FUZZ_LINKED_$(1)))
 	@mkdir -p $$(@D)
 	$$(FUZZ_CC) $$(FUZZ_CFLAGS) -fsanitize=fuzzer -o $$@ $$^ $$(LDLIBS)
 endef

@@ -821,6 +821,31 @@ START_TEST(test_set_clients_replans)
 }
 END_TEST
 
+/* The core's refusals return their TSC_DISPATCH_E* code and change nothing. */
+START_TEST(test_core_refusals_return_their_codes)
+{
+    fx_t fx;
+    fx_new(&fx, 1u, TSC_DISPATCH_MODE_DIRECT);
+    ck_assert_int_eq(tsc_dispatch_set_speed(fx.d, 0u, 0.5), TSC_DISPATCH_EINVAL); /* no node 0 */
+    ck_assert_int_eq(tsc_dispatch_set_speed(fx.d, 3u, 5.0), TSC_DISPATCH_EINVAL); /* beyond 2 m/s */
+    ck_assert(!fx.d->robots[3].speed_given);
+    ck_assert_int_eq(tsc_dispatch_set_speed(fx.d, 3u, 0.5), 0);
+    ck_assert(fx.d->robots[3].speed_given);
+    ck_assert_int_eq(tsc_dispatch_forget(fx.d, fx.now, 0u, &out_g), TSC_DISPATCH_EINVAL);
+    ck_assert_int_eq(tsc_dispatch_forget(fx.d, fx.now, 128u, &out_g), TSC_DISPATCH_EINVAL);
+    ck_assert_uint_eq(out_g.n_events, 0u);
+    const tsc_dispatch_clients_t none = {0};
+    ck_assert_int_eq(tsc_dispatch_set_clients(fx.d, fx.now, &none, "test", &out_g), TSC_DISPATCH_EINVAL);
+    ck_assert_uint_eq(fx.d->clients.n, 20u);
+    tsc_dispatch_mode_t mode = TSC_DISPATCH_MODE_DIRECT;
+    ck_assert_int_eq(tsc_dispatch_mode_parse("lloyd", &mode), TSC_DISPATCH_EINVAL);
+    ck_assert_int_eq(mode, TSC_DISPATCH_MODE_DIRECT);
+    ck_assert_int_eq(tsc_dispatch_mode_parse("paper", &mode), 0);
+    ck_assert_int_eq(mode, TSC_DISPATCH_MODE_PAPER);
+    tsc_dispatch_free(fx.d);
+}
+END_TEST
+
 /* ---- clients and commands ------------------------------------------------------------- */
 
 START_TEST(test_clients_file_and_commands)
@@ -1389,6 +1414,7 @@ static Suite *suite(void)
     tcase_add_test(core, test_paper_mode_step_waits_for_arrival);
     tcase_add_test(core, test_paper_mode_stall_ends_at_the_best_iterate);
     tcase_add_test(core, test_set_clients_replans);
+    tcase_add_test(core, test_core_refusals_return_their_codes);
     tcase_add_test(core, test_clients_file_and_commands);
     tcase_add_test(core, test_candump_line);
     tcase_add_test(core, test_certificate_duals_follow_the_clients);

@@ -10,6 +10,7 @@
 #ifndef TSC_MAC_H
 #define TSC_MAC_H
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -24,9 +25,9 @@ typedef enum {
     TSC_MAC_EFAIL = -2  /* the library refused (libsodium failed to initialise) */
 } tsc_mac_err_t;
 
-/* The argument rules below, shared by both backends. */
-static inline int tsc_mac_args_ok(const uint8_t *out, size_t out_len, const uint8_t *key, size_t key_len,
-                                  const uint8_t *msg, size_t msg_len)
+/* Whether the arguments keep the rules below; shared by both backends. */
+static inline bool tsc_mac_args_ok(const uint8_t *out, size_t out_len, const uint8_t *key, size_t key_len,
+                                   const uint8_t *msg, size_t msg_len)
 {
     return out != NULL && out_len >= TSC_MAC_OUT_MIN && out_len <= TSC_MAC_OUT_MAX &&
            (key_len == 0u || (key != NULL && key_len >= TSC_MAC_KEY_MIN && key_len <= TSC_MAC_KEY_MAX)) &&

@@ -42,6 +42,7 @@ static bool same_bytes(const uint8_t *a, const uint8_t *b, size_t n)
 
 /* ---- keys ----------------------------------------------------------------------------- */
 
+/* The value of hex digit c, or TSC_SEC_EKEY for any other character. */
 static int hex_value(char c)
 {
     if (c >= '0' && c <= '9') {
@@ -53,7 +54,7 @@ static int hex_value(char c)
     if (c >= 'A' && c <= 'F') {
         return c - 'A' + 10;
     }
-    return -1;
+    return TSC_SEC_EKEY;
 }
 
 int tsc_sec_parse_key(const char *text, size_t len, uint8_t key[TSC_SEC_KEY_LEN], size_t *bad_at)
@@ -61,7 +62,7 @@ int tsc_sec_parse_key(const char *text, size_t len, uint8_t key[TSC_SEC_KEY_LEN]
     uint8_t k[TSC_SEC_KEY_LEN];
     size_t at = 0u;
     for (; at < TSC_SEC_KEY_HEX_LEN; at++) {
-        int v = at < len ? hex_value(text[at]) : -1;
+        int v = at < len ? hex_value(text[at]) : TSC_SEC_EKEY;
         if (v < 0) {
             break;
         }

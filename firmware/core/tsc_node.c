@@ -55,18 +55,38 @@ void tsc_node_config_default(tsc_node_config_t *cfg, uint8_t node_id)
     memset(cfg->sec_seed, 0, sizeof cfg->sec_seed);
 }
 
-static uint8_t reg_reason(tsc_reg_result_t r)
+/* The regulator's refusal as the node's. */
+static int reg_code(int rc)
 {
-    switch (r) {
-    case TSC_REG_OK: return TSC_WIRE_RESULT_OK;
-    case TSC_REG_ERR_P_RANGE: return TSC_WIRE_RESULT_P_OUT_OF_RANGE;
-    case TSC_REG_ERR_Q_RANGE: return TSC_WIRE_RESULT_Q_OUT_OF_RANGE;
-    case TSC_REG_ERR_K_RANGE: return TSC_WIRE_RESULT_K_OUT_OF_RANGE;
-    case TSC_REG_ERR_ETA_RANGE: return TSC_WIRE_RESULT_ETA_OUT_OF_RANGE;
-    case TSC_REG_ERR_SPEED_RANGE: return TSC_WIRE_RESULT_SPEED_OUT_OF_RANGE;
-    case TSC_REG_ERR_OMEGA_MAX_RANGE: return TSC_WIRE_RESULT_OMEGA_MAX_OUT_OF_RANGE;
-    case TSC_REG_ERR_NO_TURNING: return TSC_WIRE_RESULT_NO_TURN_AUTHORITY;
-    default: return TSC_WIRE_RESULT_OUT_OF_RANGE;
+    switch (rc) {
+    case TSC_REG_OK: return TSC_NODE_OK;
+    case TSC_REG_EP_RANGE: return TSC_NODE_EP_RANGE;
+    case TSC_REG_EQ_RANGE: return TSC_NODE_EQ_RANGE;
+    case TSC_REG_EK_RANGE: return TSC_NODE_EK_RANGE;
+    case TSC_REG_EETA_RANGE: return TSC_NODE_EETA_RANGE;
+    case TSC_REG_ESPEED_RANGE: return TSC_NODE_ESPEED_RANGE;
+    case TSC_REG_EOMEGA_MAX_RANGE: return TSC_NODE_EOMEGA_MAX_RANGE;
+    case TSC_REG_ENO_TURNING: return TSC_NODE_ENO_TURNING;
+    default: return TSC_NODE_ERANGE;
+    }
+}
+
+uint8_t tsc_node_wire_result(int rc)
+{
+    switch (rc) {
+    case TSC_NODE_OK: return TSC_WIRE_RESULT_OK;
+    case TSC_NODE_ERANGE: return TSC_WIRE_RESULT_OUT_OF_RANGE;
+    case TSC_NODE_EP_RANGE: return TSC_WIRE_RESULT_P_OUT_OF_RANGE;
+    case TSC_NODE_EQ_RANGE: return TSC_WIRE_RESULT_Q_OUT_OF_RANGE;
+    case TSC_NODE_EK_RANGE: return TSC_WIRE_RESULT_K_OUT_OF_RANGE;
+    case TSC_NODE_EETA_RANGE: return TSC_WIRE_RESULT_ETA_OUT_OF_RANGE;
+    case TSC_NODE_ESPEED_RANGE: return TSC_WIRE_RESULT_SPEED_OUT_OF_RANGE;
+    case TSC_NODE_EOMEGA_MAX_RANGE: return TSC_WIRE_RESULT_OMEGA_MAX_OUT_OF_RANGE;
+    case TSC_NODE_ENO_TURNING: return TSC_WIRE_RESULT_NO_TURN_AUTHORITY;
+    case TSC_NODE_ELOOP_RATE_RANGE: return TSC_WIRE_RESULT_LOOP_RATE_OUT_OF_RANGE;
+    case TSC_NODE_EPERIOD_RANGE: return TSC_WIRE_RESULT_PERIOD_OUT_OF_RANGE;
+    case TSC_NODE_EBUSY: return TSC_WIRE_RESULT_BUSY;
+    default: return TSC_WIRE_RESULT_OUT_OF_RANGE; /* no other code exists */
     }
 }
 
@@ -97,50 +117,50 @@ static bool period_ok(uint16_t period_ms)
     return period_ms >= 10u && period_ms <= 10000u;
 }
 
-uint8_t tsc_node_config_check(const tsc_node_config_t *cfg)
+int tsc_node_config_check(const tsc_node_config_t *cfg)
 {
     if (cfg->node_id < TSC_NODE_ID_MIN || cfg->node_id > TSC_NODE_ID_MAX) {
-        return TSC_WIRE_RESULT_OUT_OF_RANGE;
+        return TSC_NODE_ERANGE;
     }
-    uint8_t reason = reg_reason(tsc_reg_validate(&cfg->reg));
-    if (reason != TSC_WIRE_RESULT_OK) {
-        return reason;
+    int rc = reg_code(tsc_reg_validate(&cfg->reg));
+    if (rc != TSC_NODE_OK) {
+        return rc;
     }
     if (cfg->loop_rate_hz < TSC_NODE_LOOP_HZ_MIN || cfg->loop_rate_hz > TSC_NODE_LOOP_HZ_MAX) {
-        return TSC_WIRE_RESULT_LOOP_RATE_OUT_OF_RANGE;
+        return TSC_NODE_ELOOP_RATE_RANGE;
     }
     /* The watchdog is checked once per loop period: it needs two of them to mean anything. */
     uint32_t loop_ms = 1000u / cfg->loop_rate_hz;
     if (cfg->heartbeat_timeout_ms < 50u || cfg->heartbeat_timeout_ms > 60000u ||
         cfg->heartbeat_timeout_ms < 2u * loop_ms || cfg->base_timeout_ms < 2u * loop_ms) {
-        return TSC_WIRE_RESULT_PERIOD_OUT_OF_RANGE;
+        return TSC_NODE_EPERIOD_RANGE;
     }
     if (!period_ok(cfg->pose_period_ms) || !period_ok(cfg->status_period_ms) ||
         !period_ok(cfg->heartbeat_period_ms) || !period_ok(cfg->diag_period_ms)) {
-        return TSC_WIRE_RESULT_PERIOD_OUT_OF_RANGE;
+        return TSC_NODE_EPERIOD_RANGE;
     }
     if (!isfinite(cfg->start_pose.x_m) || !isfinite(cfg->start_pose.y_m) ||
         !isfinite(cfg->start_pose.theta_rad)) {
-        return TSC_WIRE_RESULT_OUT_OF_RANGE;
+        return TSC_NODE_ERANGE;
     }
     tsc_safety_params_t sp = safety_params(cfg);
     if (tsc_safety_validate(&sp) != TSC_SAFETY_OK || cfg->peer_forget_ms < cfg->heartbeat_timeout_ms) {
-        return TSC_WIRE_RESULT_OUT_OF_RANGE;
+        return TSC_NODE_ERANGE;
     }
-    return TSC_WIRE_RESULT_OK;
+    return TSC_NODE_OK;
 }
 
-uint8_t tsc_node_init(tsc_node_t *n, const tsc_node_config_t *cfg)
+int tsc_node_init(tsc_node_t *n, const tsc_node_config_t *cfg)
 {
-    uint8_t reason = tsc_node_config_check(cfg);
-    if (reason != TSC_WIRE_RESULT_OK) {
-        return reason;
+    int rc = tsc_node_config_check(cfg);
+    if (rc != TSC_NODE_OK) {
+        return rc;
     }
     tsc_odom_config_t odom_cfg;
     tsc_odom_config_kobuki(&odom_cfg);
     tsc_odom_t odom;
     if (tsc_odom_init(&odom, &odom_cfg, &cfg->start_pose) != TSC_ODOM_OK) {
-        return TSC_WIRE_RESULT_OUT_OF_RANGE;
+        return TSC_NODE_ERANGE;
     }
     memset(n, 0, sizeof *n); /* every flag, counter and timer starts at zero or false */
     n->cfg = *cfg;
@@ -159,12 +179,12 @@ uint8_t tsc_node_init(tsc_node_t *n, const tsc_node_config_t *cfg)
                                .nonces = n->sec_nonces, .n_nonces = TSC_NODE_SEC_NONCES,
                                .answer_gap_ms = TSC_NODE_SYNC_GAP_MS};
         if (tsc_sec_init(&n->sec, &sc) != TSC_SEC_OK) {
-            return TSC_WIRE_RESULT_OUT_OF_RANGE;
+            return TSC_NODE_ERANGE;
         }
         n->secure = true;
     }
     n->cfg.keys = NULL; /* copied into n->sec: the caller's key storage is not kept */
-    return TSC_WIRE_RESULT_OK;
+    return TSC_NODE_OK;
 }
 
 uint32_t tsc_node_loop_period_us(const tsc_node_t *n)
@@ -324,7 +344,8 @@ static uint8_t wpq_reason(int rc)
     case TSC_WPQ_ESTALE_EPOCH: return TSC_WIRE_RESULT_STALE_EPOCH;
     case TSC_WPQ_EOUT_OF_ORDER: return TSC_WIRE_RESULT_OUT_OF_ORDER;
     case TSC_WPQ_EFULL: return TSC_WIRE_RESULT_QUEUE_FULL;
-    default: return TSC_WIRE_RESULT_AFTER_FINAL; /* TSC_WPQ_EAFTER_FINAL, the last refusal */
+    case TSC_WPQ_EAFTER_FINAL: return TSC_WIRE_RESULT_AFTER_FINAL;
+    default: return TSC_WIRE_RESULT_OUT_OF_RANGE; /* tsc_wpq_offer returns no other code */
     }
 }
 
@@ -372,16 +393,16 @@ static void on_waypoint(tsc_node_t *n, const tsc_can_frame_t *f, tsc_node_out_t 
     send_waypoint_ack(n, out, m.plan_epoch, m.seq, reason, 0u);
 }
 
-/* Applies one configuration page to a copy of the configuration; returns the result and the
- * signal to blame. */
-static uint8_t config_apply(tsc_node_t *n, const tsc_config_msg_t *m, uint8_t *bad_signal)
+/* Applies one configuration page to a copy of the configuration; returns TSC_NODE_OK or the
+ * refusal code, and the signal to blame. */
+static int config_apply(tsc_node_t *n, const tsc_config_msg_t *m, uint8_t *bad_signal)
 {
     tsc_node_config_t c = n->cfg;
     bool moving = n->state == TSC_NODE_TRACKING;
     switch (m->page) {
     case TSC_WIRE_PAGE_MOTION:
         if (moving) {
-            return TSC_WIRE_RESULT_BUSY;
+            return TSC_NODE_EBUSY;
         }
         c.reg.speed_m_s = m->speed_m_s;
         c.reg.profile = (tsc_profile_t)m->profile;
@@ -390,7 +411,7 @@ static uint8_t config_apply(tsc_node_t *n, const tsc_config_msg_t *m, uint8_t *b
         break;
     case TSC_WIRE_PAGE_GAINS:
         if (moving) {
-            return TSC_WIRE_RESULT_BUSY;
+            return TSC_NODE_EBUSY;
         }
         c.reg.p = m->p;
         c.reg.q = m->q;
@@ -412,20 +433,20 @@ static uint8_t config_apply(tsc_node_t *n, const tsc_config_msg_t *m, uint8_t *b
         c.min_separation_m = m->min_separation_m;
         break;
     }
-    uint8_t result = tsc_node_config_check(&c);
-    switch (result) {
-    case TSC_WIRE_RESULT_OK: n->cfg = c; break;
-    case TSC_WIRE_RESULT_P_OUT_OF_RANGE: *bad_signal = TSC_CONFIG_SIG_P; break;
-    case TSC_WIRE_RESULT_Q_OUT_OF_RANGE: *bad_signal = TSC_CONFIG_SIG_Q; break;
-    case TSC_WIRE_RESULT_K_OUT_OF_RANGE: *bad_signal = TSC_CONFIG_SIG_K_1_S; break;
-    case TSC_WIRE_RESULT_ETA_OUT_OF_RANGE: *bad_signal = TSC_CONFIG_SIG_ETA; break;
-    case TSC_WIRE_RESULT_LOOP_RATE_OUT_OF_RANGE: *bad_signal = TSC_CONFIG_SIG_LOOP_RATE_HZ; break;
-    case TSC_WIRE_RESULT_OMEGA_MAX_OUT_OF_RANGE: *bad_signal = TSC_CONFIG_SIG_OMEGA_MAX_RAD_S; break;
-    case TSC_WIRE_RESULT_SPEED_OUT_OF_RANGE:
-    case TSC_WIRE_RESULT_NO_TURN_AUTHORITY: *bad_signal = TSC_CONFIG_SIG_SPEED_M_S; break;
+    int rc = tsc_node_config_check(&c);
+    switch (rc) {
+    case TSC_NODE_OK: n->cfg = c; break;
+    case TSC_NODE_EP_RANGE: *bad_signal = TSC_CONFIG_SIG_P; break;
+    case TSC_NODE_EQ_RANGE: *bad_signal = TSC_CONFIG_SIG_Q; break;
+    case TSC_NODE_EK_RANGE: *bad_signal = TSC_CONFIG_SIG_K_1_S; break;
+    case TSC_NODE_EETA_RANGE: *bad_signal = TSC_CONFIG_SIG_ETA; break;
+    case TSC_NODE_ELOOP_RATE_RANGE: *bad_signal = TSC_CONFIG_SIG_LOOP_RATE_HZ; break;
+    case TSC_NODE_EOMEGA_MAX_RANGE: *bad_signal = TSC_CONFIG_SIG_OMEGA_MAX_RAD_S; break;
+    case TSC_NODE_ESPEED_RANGE:
+    case TSC_NODE_ENO_TURNING: *bad_signal = TSC_CONFIG_SIG_SPEED_M_S; break;
     default: break;
     }
-    return result;
+    return rc;
 }
 
 static void on_config(tsc_node_t *n, const tsc_can_frame_t *f, tsc_node_out_t *out)
@@ -444,11 +465,11 @@ static void on_config(tsc_node_t *n, const tsc_can_frame_t *f, tsc_node_out_t *o
         return;
     }
     uint8_t bad_signal = 0u;
-    uint8_t result = config_apply(n, &m, &bad_signal);
-    if (result != TSC_WIRE_RESULT_OK) {
+    int result = config_apply(n, &m, &bad_signal);
+    if (result != TSC_NODE_OK) {
         n->frames_refused++;
     }
-    send_ack(n, out, TSC_CONFIG_FUNCTION, page, result, bad_signal);
+    send_ack(n, out, TSC_CONFIG_FUNCTION, page, tsc_node_wire_result(result), bad_signal);
 }
 
 static void on_pose_fix(tsc_node_t *n, const tsc_can_frame_t *f, tsc_node_out_t *out)

@@ -81,6 +81,25 @@
 #define TSC_NODE_KOBUKI_BRAKE_M_S2 0.25f
 #define TSC_NODE_KOBUKI_TURN_ACCEL_RAD_S2 3.0f
 
+/* Why a configuration is refused (negative, returned as int). A refused TSC_CONFIG is nacked
+ * with tsc_node_wire_result() of its code. */
+typedef enum {
+    TSC_NODE_OK = 0,
+    TSC_NODE_ERANGE = -1,            /* a value out of range with no more specific reason: node
+                                        id, start pose, safety settings, peer forget time, keys,
+                                        regulator profile, law, arrival radius or non-finite value */
+    TSC_NODE_EP_RANGE = -2,          /* regulator p (TSC_REG_EP_RANGE) */
+    TSC_NODE_EQ_RANGE = -3,          /* regulator q (TSC_REG_EQ_RANGE) */
+    TSC_NODE_EK_RANGE = -4,          /* regulator k (TSC_REG_EK_RANGE) */
+    TSC_NODE_EETA_RANGE = -5,        /* regulator eta (TSC_REG_EETA_RANGE) */
+    TSC_NODE_ESPEED_RANGE = -6,      /* cruise speed (TSC_REG_ESPEED_RANGE) */
+    TSC_NODE_EOMEGA_MAX_RANGE = -7,  /* unicycle omega_max (TSC_REG_EOMEGA_MAX_RANGE) */
+    TSC_NODE_ENO_TURNING = -8,       /* no turning authority at this speed (TSC_REG_ENO_TURNING) */
+    TSC_NODE_ELOOP_RATE_RANGE = -9,  /* loop rate outside TSC_NODE_LOOP_HZ_MIN..MAX */
+    TSC_NODE_EPERIOD_RANGE = -10,    /* a telemetry period, the heartbeat or base timeout */
+    TSC_NODE_EBUSY = -11             /* a motion or gains page while tracking (TSC_CONFIG only) */
+} tsc_node_err_t;
+
 typedef enum {
     TSC_NODE_BOOT = TSC_WIRE_STATE_BOOT,
     TSC_NODE_IDLE = TSC_WIRE_STATE_IDLE,
@@ -223,12 +242,18 @@ typedef struct {
  * avoidance on with a 0.05 m margin, silent peers avoided for 60 s. */
 void tsc_node_config_default(tsc_node_config_t *cfg, uint8_t node_id);
 
-/* Checks a configuration: TSC_WIRE_RESULT_OK or the refusal reason (a TSC_WIRE_RESULT_*). */
-uint8_t tsc_node_config_check(const tsc_node_config_t *cfg);
+/* Checks a configuration: TSC_NODE_OK or the refusal reason, a TSC_NODE_E* code other than
+ * TSC_NODE_EBUSY. Cost: a few dozen comparisons. */
+int tsc_node_config_check(const tsc_node_config_t *cfg);
 
-/* Initialises *n in BOOT. Returns TSC_WIRE_RESULT_OK, or the reason cfg is refused (then *n
- * must not be stepped). */
-uint8_t tsc_node_init(tsc_node_t *n, const tsc_node_config_t *cfg);
+/* Initialises *n in BOOT. Returns TSC_NODE_OK, or the reason cfg is refused (then *n must not
+ * be stepped): a code of tsc_node_config_check, or TSC_NODE_ERANGE for keys the
+ * authentication engine refuses. */
+int tsc_node_init(tsc_node_t *n, const tsc_node_config_t *cfg);
+
+/* The TSC_ACK.Result (TSC_WIRE_RESULT_*) a TSC_NODE_E* code is nacked with, OK for
+ * TSC_NODE_OK; also how a program names a refusal (tsc_wire_result_name). */
+uint8_t tsc_node_wire_result(int rc);
 
 /* One loop step at time now_us (monotonic, microseconds; must not go backwards).
  * Fills *out completely. Cost: O(n_rx + 4) frames, one regulator step. */

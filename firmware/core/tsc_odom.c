@@ -44,8 +44,7 @@ void tsc_odom_config_kobuki(tsc_odom_config_t *cfg)
     cfg->max_turn_rad = 0.5f;
 }
 
-tsc_odom_result_t tsc_odom_init(tsc_odom_t *o, const tsc_odom_config_t *cfg,
-                                const tsc_pose_t *start)
+int tsc_odom_init(tsc_odom_t *o, const tsc_odom_config_t *cfg, const tsc_pose_t *start)
 {
     if (!positive_finite(cfg->tick_rad) || !positive_finite(cfg->wheel_radius_m) ||
         !positive_finite(cfg->wheelbase_m) || !gate_valid(cfg->max_step_m) ||
@@ -107,7 +106,7 @@ static void advance_arc(tsc_pose_t *pose, float ds_m, float dtheta_rad)
     pose->theta_rad = wrap_rad(pose->theta_rad + dtheta_rad);
 }
 
-tsc_odom_result_t tsc_odom_update(tsc_odom_t *o, const tsc_odom_sample_t *s)
+int tsc_odom_update(tsc_odom_t *o, const tsc_odom_sample_t *s)
 {
     if (!o->have_ref) {
         o->ref = *s;
@@ -115,7 +114,7 @@ tsc_odom_result_t tsc_odom_update(tsc_odom_t *o, const tsc_odom_sample_t *s)
         o->have_held = false;
         return TSC_ODOM_INITIALISED;
     }
-    tsc_odom_result_t result = TSC_ODOM_OK;
+    int result = TSC_ODOM_OK;
     step_t st = step_between(&o->cfg, &o->ref, s);
     if (!plausible(&o->cfg, &st)) {
         const bool follows_held = o->have_held;
@@ -135,8 +134,7 @@ tsc_odom_result_t tsc_odom_update(tsc_odom_t *o, const tsc_odom_sample_t *s)
     return result;
 }
 
-tsc_odom_result_t tsc_odom_fix(tsc_odom_t *o, float x_m, float y_m, bool has_theta,
-                               float theta_rad, float gain)
+int tsc_odom_fix(tsc_odom_t *o, float x_m, float y_m, bool has_theta, float theta_rad, float gain)
 {
     if (!isfinite(x_m) || !isfinite(y_m) || !(gain >= 0.0f && gain <= 1.0f) ||
         (has_theta && !isfinite(theta_rad))) {

@@ -12,6 +12,7 @@
 
 #include "core/tsc_types.h"
 
+/* Outcomes (non-negative) and the error code (negative) of the functions below, as int. */
 typedef enum {
     TSC_ODOM_OK = 0,
     TSC_ODOM_INITIALISED = 1, /* first sample: references taken, pose unchanged */
@@ -51,10 +52,9 @@ typedef struct {
 void tsc_odom_config_kobuki(tsc_odom_config_t *cfg);
 
 /* Starts at `start` (theta wrapped to (-pi, pi]); the first sample only takes references.
- * Returns TSC_ODOM_EINVAL (state untouched) if tick, radius or wheelbase is not finite and
- * > 0, a gate is negative or not finite, or the start pose is not finite. */
-tsc_odom_result_t tsc_odom_init(tsc_odom_t *o, const tsc_odom_config_t *cfg,
-                                const tsc_pose_t *start);
+ * Returns TSC_ODOM_OK, or TSC_ODOM_EINVAL (state untouched) if tick, radius or wheelbase is
+ * not finite and > 0, a gate is negative or not finite, or the start pose is not finite. */
+int tsc_odom_init(tsc_odom_t *o, const tsc_odom_config_t *cfg, const tsc_pose_t *start);
 
 /* Advances the pose by one sample; feed every feedback packet. Wheel travel is
  * (int16_t)(curr - last) ticks, heading change the gyro increment wrapped to +-180 deg (or
@@ -67,15 +67,14 @@ tsc_odom_result_t tsc_odom_init(tsc_odom_t *o, const tsc_odom_config_t *cfg,
  * sample (the motion across the gap is lost), the step from it is applied, and REBASED is
  * returned. Returns TSC_ODOM_INITIALISED on the first sample, TSC_ODOM_OK normally.
  * Cost: O(1). */
-tsc_odom_result_t tsc_odom_update(tsc_odom_t *o, const tsc_odom_sample_t *s);
+int tsc_odom_update(tsc_odom_t *o, const tsc_odom_sample_t *s);
 
 /* Folds in an external pose fix: p += gain * (fix - p) on x and y, and, if has_theta, on the
  * heading along the shorter way round. gain in [0, 1]: 0 ignores the fix, 1 replaces the
  * estimate. Encoder and gyro references are kept, so later samples continue from the fixed
- * pose. Returns TSC_ODOM_EINVAL (pose untouched) for a non-finite value or a gain outside
- * [0, 1]. Cost: O(1). */
-tsc_odom_result_t tsc_odom_fix(tsc_odom_t *o, float x_m, float y_m, bool has_theta,
-                               float theta_rad, float gain);
+ * pose. Returns TSC_ODOM_OK, or TSC_ODOM_EINVAL (pose untouched) for a non-finite value or a
+ * gain outside [0, 1]. Cost: O(1). */
+int tsc_odom_fix(tsc_odom_t *o, float x_m, float y_m, bool has_theta, float theta_rad, float gain);
 
 /* Current pose estimate, theta in (-pi, pi]. */
 tsc_pose_t tsc_odom_pose(const tsc_odom_t *o);

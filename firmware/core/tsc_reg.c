@@ -34,59 +34,59 @@ static bool params_finite(const tsc_reg_params_t *prm)
 }
 
 /* Comparisons are written so that they fail for NaN as well. */
-static tsc_reg_result_t validate_gains(const tsc_reg_params_t *prm)
+static int validate_gains(const tsc_reg_params_t *prm)
 {
     if (!(prm->p > 0.5f && prm->p < 1.0f)) {
-        return TSC_REG_ERR_P_RANGE;
+        return TSC_REG_EP_RANGE;
     }
     if (!(prm->q > 1.0f && prm->q <= TSC_REG_Q_MAX)) {
-        return TSC_REG_ERR_Q_RANGE;
+        return TSC_REG_EQ_RANGE;
     }
     if (!(prm->k >= 0.0f && prm->k <= TSC_REG_K_MAX)) {
-        return TSC_REG_ERR_K_RANGE;
+        return TSC_REG_EK_RANGE;
     }
     if (!(prm->eta > 0.0f && prm->eta < 1.0f)) {
-        return TSC_REG_ERR_ETA_RANGE;
+        return TSC_REG_EETA_RANGE;
     }
     return TSC_REG_OK;
 }
 
-static tsc_reg_result_t validate_base(const tsc_reg_params_t *prm)
+static int validate_base(const tsc_reg_params_t *prm)
 {
     const bool kobuki = prm->profile == TSC_PROFILE_KOBUKI;
     if (!kobuki && prm->profile != TSC_PROFILE_UNICYCLE) {
-        return TSC_REG_ERR_PROFILE;
+        return TSC_REG_EPROFILE;
     }
     const float speed_max = kobuki ? TSC_REG_KOBUKI_WHEEL_MAX_M_S : TSC_REG_UNICYCLE_SPEED_MAX_M_S;
     if (!(prm->speed_m_s > 0.0f && prm->speed_m_s <= speed_max)) {
-        return TSC_REG_ERR_SPEED_RANGE;
+        return TSC_REG_ESPEED_RANGE;
     }
     if (!kobuki &&
         !(prm->omega_max_rad_s > 0.0f && prm->omega_max_rad_s <= TSC_REG_OMEGA_MAX_LIMIT_RAD_S)) {
-        return TSC_REG_ERR_OMEGA_MAX_RANGE;
+        return TSC_REG_EOMEGA_MAX_RANGE;
     }
     const float w = tsc_reg_omega_max_rad_s(prm->profile, prm->speed_m_s, prm->omega_max_rad_s);
     if (!(w > 0.0f && prm->speed_m_s <= TSC_REG_R_MIN_MAX_M * w)) {
-        return TSC_REG_ERR_NO_TURNING;
+        return TSC_REG_ENO_TURNING;
     }
     return TSC_REG_OK;
 }
 
-tsc_reg_result_t tsc_reg_validate(const tsc_reg_params_t *prm)
+int tsc_reg_validate(const tsc_reg_params_t *prm)
 {
     if (!params_finite(prm)) {
-        return TSC_REG_ERR_NOT_FINITE;
+        return TSC_REG_ENOT_FINITE;
     }
-    tsc_reg_result_t res = validate_gains(prm);
+    int res = validate_gains(prm);
     if (res == TSC_REG_OK) {
         res = validate_base(prm);
     }
     if (res == TSC_REG_OK && !(prm->arrival_radius_m >= TSC_REG_ARRIVAL_MIN_M &&
                                prm->arrival_radius_m <= TSC_REG_ARRIVAL_MAX_M)) {
-        res = TSC_REG_ERR_ARRIVAL_RANGE;
+        res = TSC_REG_EARRIVAL_RANGE;
     }
     if (res == TSC_REG_OK && prm->law != TSC_REG_LAW_FIXED_TIME && prm->law != TSC_REG_LAW_PAPER) {
-        res = TSC_REG_ERR_LAW;
+        res = TSC_REG_ELAW;
     }
     return res;
 }
@@ -110,11 +110,11 @@ static float power(float x, float e)
     return x > 0.0f ? expf(e * logf(x)) : 0.0f;
 }
 
-tsc_reg_result_t tsc_reg_start(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
-                               const tsc_pose_t *pose, tsc_point_t target)
+int tsc_reg_start(tsc_reg_state_t *st, const tsc_reg_params_t *prm, const tsc_pose_t *pose,
+                  tsc_point_t target)
 {
     if (!pose_finite(pose) || !tsc_finite_f(target.x_m) || !tsc_finite_f(target.y_m)) {
-        return TSC_REG_ERR_NOT_FINITE;
+        return TSC_REG_ENOT_FINITE;
     }
     const float dx = target.x_m - pose->x_m;
     const float dy = target.y_m - pose->y_m;
@@ -229,15 +229,15 @@ static float ours_omega(tsc_reg_state_t *st, const tsc_reg_params_t *prm, float 
     return side * tsc_min_f(w, st->omega_max_rad_s);
 }
 
-tsc_reg_result_t tsc_reg_step(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
-                              const tsc_pose_t *pose, float dt_s, tsc_reg_out_t *out)
+int tsc_reg_step(tsc_reg_state_t *st, const tsc_reg_params_t *prm, const tsc_pose_t *pose, float dt_s,
+                 tsc_reg_out_t *out)
 {
     *out = (tsc_reg_out_t){.omega_rad_s = 0.0f, .mode = st->mode};
     if (!(dt_s >= TSC_REG_DT_MIN_S && dt_s <= TSC_REG_DT_MAX_S)) {
-        return TSC_REG_ERR_DT_RANGE;
+        return TSC_REG_EDT_RANGE;
     }
     if (!pose_finite(pose)) {
-        return TSC_REG_ERR_NOT_FINITE;
+        return TSC_REG_ENOT_FINITE;
     }
     const float dx = st->target.x_m - pose->x_m;
     const float dy = st->target.y_m - pose->y_m;

@@ -87,20 +87,21 @@ typedef struct {
     tsc_reg_law_t law;
 } tsc_reg_params_t;
 
+/* Error codes (negative), returned as int. */
 typedef enum {
     TSC_REG_OK = 0,
-    TSC_REG_ERR_NOT_FINITE = -1,      /* a float input is NaN or infinite */
-    TSC_REG_ERR_P_RANGE = -2,         /* p outside (1/2, 1) */
-    TSC_REG_ERR_Q_RANGE = -3,         /* q outside (1, TSC_REG_Q_MAX] */
-    TSC_REG_ERR_K_RANGE = -4,         /* k negative or above TSC_REG_K_MAX */
-    TSC_REG_ERR_ETA_RANGE = -5,       /* eta outside (0, 1) */
-    TSC_REG_ERR_PROFILE = -6,         /* unknown profile */
-    TSC_REG_ERR_SPEED_RANGE = -7,     /* speed <= 0 or above the profile's maximum */
-    TSC_REG_ERR_OMEGA_MAX_RANGE = -8, /* unicycle omega_max outside (0, LIMIT] */
-    TSC_REG_ERR_NO_TURNING = -9,      /* speed / omega_max > TSC_REG_R_MIN_MAX_M */
-    TSC_REG_ERR_ARRIVAL_RANGE = -10,  /* arrival radius outside [MIN, MAX] */
-    TSC_REG_ERR_LAW = -11,            /* unknown law */
-    TSC_REG_ERR_DT_RANGE = -12        /* step period outside [DT_MIN, DT_MAX] */
+    TSC_REG_ENOT_FINITE = -1,      /* a float input is NaN or infinite */
+    TSC_REG_EP_RANGE = -2,         /* p outside (1/2, 1) */
+    TSC_REG_EQ_RANGE = -3,         /* q outside (1, TSC_REG_Q_MAX] */
+    TSC_REG_EK_RANGE = -4,         /* k negative or above TSC_REG_K_MAX */
+    TSC_REG_EETA_RANGE = -5,       /* eta outside (0, 1) */
+    TSC_REG_EPROFILE = -6,         /* unknown profile */
+    TSC_REG_ESPEED_RANGE = -7,     /* speed <= 0 or above the profile's maximum */
+    TSC_REG_EOMEGA_MAX_RANGE = -8, /* unicycle omega_max outside (0, LIMIT] */
+    TSC_REG_ENO_TURNING = -9,      /* speed / omega_max > TSC_REG_R_MIN_MAX_M */
+    TSC_REG_EARRIVAL_RANGE = -10,  /* arrival radius outside [MIN, MAX] */
+    TSC_REG_ELAW = -11,            /* unknown law */
+    TSC_REG_EDT_RANGE = -12        /* step period outside [DT_MIN, DT_MAX] */
 } tsc_reg_result_t;
 
 typedef enum {
@@ -141,29 +142,30 @@ float tsc_reg_wrap_rad(float angle_rad);
 float tsc_reg_omega_max_rad_s(tsc_profile_t profile, float speed_m_s,
                               float unicycle_omega_max_rad_s);
 
-/* Check a parameter set; returns the first problem found, in the order of the enum. The
- * node refuses a configuration that is not TSC_REG_OK. Cost: a few comparisons. */
-tsc_reg_result_t tsc_reg_validate(const tsc_reg_params_t *prm);
+/* Check a parameter set: TSC_REG_OK, or the first problem found as a TSC_REG_E* code, in the
+ * order of the enum (TSC_REG_EDT_RANGE excepted). The node refuses a configuration that is
+ * not TSC_REG_OK. Cost: a few comparisons. */
+int tsc_reg_validate(const tsc_reg_params_t *prm);
 
 /* Start tracking a new waypoint from the current pose: computes rho_k and the gain schedule
  * delta_k = eta max(rho_k, arrival radius) / lambda, a = 2/(delta_k (1-p)),
  * b = 2/(delta_k (q-1)) (so eq. 23 holds with equality), and enters DIRECT mode.
  * Preconditions: tsc_reg_validate(prm) == TSC_REG_OK; the same prm is passed to every step
  * of this waypoint (start again after a configuration change).
- * Returns TSC_REG_ERR_NOT_FINITE (state untouched) for a non-finite pose or target.
- * Cost: one sqrtf, two powf. */
-tsc_reg_result_t tsc_reg_start(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
-                               const tsc_pose_t *pose, tsc_point_t target);
+ * Returns TSC_REG_OK, or TSC_REG_ENOT_FINITE (state untouched) for a non-finite pose or
+ * target. Cost: one sqrtf, two powf. */
+int tsc_reg_start(tsc_reg_state_t *st, const tsc_reg_params_t *prm, const tsc_pose_t *pose,
+                  tsc_point_t target);
 
 /* One loop tick: the turn-rate command for the pose now, held for the next dt_s.
- * Preconditions: st started with prm. Returns TSC_REG_ERR_DT_RANGE for dt_s outside
- * [TSC_REG_DT_MIN_S, TSC_REG_DT_MAX_S] and TSC_REG_ERR_NOT_FINITE for a non-finite pose; on
+ * Preconditions: st started with prm. Returns TSC_REG_OK, TSC_REG_EDT_RANGE for dt_s outside
+ * [TSC_REG_DT_MIN_S, TSC_REG_DT_MAX_S] and TSC_REG_ENOT_FINITE for a non-finite pose; on
  * error out->omega_rad_s is 0 and the state is unchanged.
  * Cost: one sqrtf, atan2f and sinf, two powf unless the exponents are the defaults' (one
  * cosf more in RUN_OUT, cosf and sinf more within 0.1 mm of the target), a few dozen flops
  * (firmware/core/README.md has the Cortex-M4F figures). */
-tsc_reg_result_t tsc_reg_step(tsc_reg_state_t *st, const tsc_reg_params_t *prm,
-                              const tsc_pose_t *pose, float dt_s, tsc_reg_out_t *out);
+int tsc_reg_step(tsc_reg_state_t *st, const tsc_reg_params_t *prm, const tsc_pose_t *pose, float dt_s,
+                 tsc_reg_out_t *out);
 
 /* Arrival test on a loop tick, for the output of tsc_reg_step run with period dt_s: rho <=
  * arrival radius, or the target lies within the arrival radius of the track and within half

@@ -85,7 +85,7 @@ static bool node_id_busy(uint32_t period_us)
 
 int main(void)
 {
-    if (tsc_mcu_clock_init() == TSC_MCU_CLOCK_FAILED) {
+    if (tsc_mcu_clock_init() < 0) {
         halt();
     }
     leds_init();
@@ -101,7 +101,7 @@ int main(void)
     tsc_robot_base_config_t base_cfg;
     tsc_robot_base_config_default(&base_cfg);
     base_cfg.real_base = true; /* always a Kobuki on USART2: never the ideal-unicycle path */
-    if (tsc_robot_init(&robot, &cfg) != TSC_WIRE_RESULT_OK ||
+    if (tsc_robot_init(&robot, &cfg) != TSC_NODE_OK ||
         tsc_robot_set_base(&robot, &base_cfg) != TSC_ROBOT_OK) {
         halt();
     }

@@ -6,6 +6,7 @@
 #include <getopt.h>
 #include <math.h>
 #include <signal.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -89,12 +90,13 @@ static void usage(FILE *out)
             "  --quiet              no start-up line on stderr\n");
 }
 
+/* Prints "tsc-robot-sil: <fmt with what>"; returns TSC_CLI_EVALUE. */
 static int fail(const char *fmt, const char *what)
 {
     fprintf(stderr, PROG ": ");
     fprintf(stderr, fmt, what);
     fprintf(stderr, "\n");
-    return 2;
+    return TSC_CLI_EVALUE;
 }
 
 static int parse_uint(const char *opt, const char *text, unsigned lo, unsigned hi, unsigned *out)
@@ -104,7 +106,7 @@ static int parse_uint(const char *opt, const char *text, unsigned lo, unsigned h
     unsigned long v = strtoul(text, &end, 10);
     if (errno != 0 || end == text || *end != '\0' || text[0] == '-' || v < lo || v > hi) {
         fprintf(stderr, PROG ": %s: '%s' is not an integer in %u..%u\n", opt, text, lo, hi);
-        return -1;
+        return TSC_CLI_EVALUE;
     }
     *out = (unsigned)v;
     return 0;
@@ -116,7 +118,7 @@ static int parse_pose(const char *text, options_t *o)
     if (sscanf(text, "%lf,%lf,%lf%c", &o->x, &o->y, &o->theta, &extra) != 3 || !isfinite(o->x) ||
         !isfinite(o->y) || !isfinite(o->theta) || fabs(o->x) > 500.0 || fabs(o->y) > 500.0) {
         fprintf(stderr, PROG ": --pose: '%s' is not X,Y,THETA (metres within +-500, radians)\n", text);
-        return -1;
+        return TSC_CLI_EVALUE;
     }
     return 0;
 }
@@ -152,14 +154,14 @@ static int parse_options(int argc, char **argv, options_t *o)
         switch (c) {
         case 'c': o->can = optarg; break;
         case 'n':
-            if (parse_uint("--node", optarg, 1u, 127u, &o->node_id)) return 2;
+            if (parse_uint("--node", optarg, 1u, 127u, &o->node_id)) return TSC_CLI_EVALUE;
             break;
-        case 'p': if (parse_pose(optarg, o)) return 2; break;
-        case 'v': if (tsc_cli_option_number(PROG, "--speed", optarg, 0.001, 2.0, NULL, &o->speed)) return 2; break;
+        case 'p': if (parse_pose(optarg, o)) return TSC_CLI_EVALUE; break;
+        case 'v': if (tsc_cli_option_number(PROG, "--speed", optarg, 0.001, 2.0, NULL, &o->speed)) return TSC_CLI_EVALUE; break;
         case 'r':
             if (tsc_cli_option_number(PROG, "--radius-m", optarg, (double)TSC_SAFETY_RADIUS_MIN_M,
                                       (double)TSC_SAFETY_RADIUS_MAX_M, NULL, &o->radius_m)) {
-                return 2;
+                return TSC_CLI_EVALUE;
             }
             break;
         case 'P':
@@ -171,13 +173,13 @@ static int parse_options(int argc, char **argv, options_t *o)
                 return fail("--profile: '%s' is not kobuki or unicycle", optarg);
             }
             break;
-        case 'w': if (tsc_cli_option_number(PROG, "--omega-max", optarg, 0.001, 20.0, NULL, &o->omega_max)) return 2; break;
+        case 'w': if (tsc_cli_option_number(PROG, "--omega-max", optarg, 0.001, 20.0, NULL, &o->omega_max)) return TSC_CLI_EVALUE; break;
         case 'l':
-            if (parse_uint("--loop-hz", optarg, 10u, 1000u, &o->loop_hz)) return 2;
+            if (parse_uint("--loop-hz", optarg, 10u, 1000u, &o->loop_hz)) return TSC_CLI_EVALUE;
             break;
-        case 's': if (tsc_cli_option_number(PROG, "--speedup", optarg, 0.01, 1000.0, NULL, &o->speedup)) return 2; break;
+        case 's': if (tsc_cli_option_number(PROG, "--speedup", optarg, 0.01, 1000.0, NULL, &o->speedup)) return TSC_CLI_EVALUE; break;
         case 't': o->traj_path = optarg; break;
-        case 'T': if (tsc_cli_option_number(PROG, "--traj-period", optarg, 0.001, 60.0, NULL, &o->traj_period_s)) return 2; break;
+        case 'T': if (tsc_cli_option_number(PROG, "--traj-period", optarg, 0.001, 60.0, NULL, &o->traj_period_s)) return TSC_CLI_EVALUE; break;
         case 'b':
             if (strcmp(optarg, "pipe") == 0) {
                 o->base = BASE_PIPE;
@@ -188,13 +190,13 @@ static int parse_options(int argc, char **argv, options_t *o)
                 o->serial_path = optarg;
             }
             break;
-        case 'd': if (tsc_cli_option_number(PROG, "--duration", optarg, 0.0, 1e7, NULL, &o->duration_s)) return 2; break;
+        case 'd': if (tsc_cli_option_number(PROG, "--duration", optarg, 0.0, 1e7, NULL, &o->duration_s)) return TSC_CLI_EVALUE; break;
         case 'S':
-            if (parse_uint("--seed", optarg, 0u, 4294967295u, &o->seed)) return 2;
+            if (parse_uint("--seed", optarg, 0u, 4294967295u, &o->seed)) return TSC_CLI_EVALUE;
             break;
-        case 'N': if (tsc_cli_option_number(PROG, "--noise", optarg, 0.0, 0.5, NULL, &o->noise)) return 2; break;
-        case 'L': if (tsc_cli_option_number(PROG, "--slip", optarg, 0.0, 0.5, NULL, &o->slip)) return 2; break;
-        case 'G': if (tsc_cli_option_number(PROG, "--gyro-noise", optarg, 0.0, 1.0, NULL, &o->gyro_noise)) return 2; break;
+        case 'N': if (tsc_cli_option_number(PROG, "--noise", optarg, 0.0, 0.5, NULL, &o->noise)) return TSC_CLI_EVALUE; break;
+        case 'L': if (tsc_cli_option_number(PROG, "--slip", optarg, 0.0, 0.5, NULL, &o->slip)) return TSC_CLI_EVALUE; break;
+        case 'G': if (tsc_cli_option_number(PROG, "--gyro-noise", optarg, 0.0, 1.0, NULL, &o->gyro_noise)) return TSC_CLI_EVALUE; break;
         case 'q': o->quiet = 1; break;
         case 'K': o->key_file = optarg; break;
         case 'I': o->insecure = 1; break;
@@ -253,12 +255,12 @@ typedef struct {
 
 static int serial_read(void *ctx, uint8_t *buf, size_t cap)
 {
-    return (int)tsc_serial_read(((const serial_link_t *)ctx)->fd, buf, cap);
+    return tsc_serial_read(((const serial_link_t *)ctx)->fd, buf, cap);
 }
 
 static int serial_write(void *ctx, const uint8_t *buf, size_t n)
 {
-    return (int)tsc_serial_write(((const serial_link_t *)ctx)->fd, buf, n);
+    return tsc_serial_write(((const serial_link_t *)ctx)->fd, buf, n);
 }
 
 /* The tty's overruns and line errors since it was opened (0 where it keeps none: a pty). */
@@ -325,7 +327,7 @@ static void pump_pty(tsc_plant_t *plant, int master_fd)
 
 /* Listens for two heartbeat periods of simulated time: another robot announcing this node id
  * (a well-formed TSC_ROBOT_HEARTBEAT from it) means the id is taken. */
-static int node_id_busy(tsc_can_linux_t *can, unsigned node_id, double speedup)
+static bool node_id_busy(tsc_can_linux_t *can, unsigned node_id, double speedup)
 {
     double wait_s = 2.0 * TSC_ROBOT_HEARTBEAT_PERIOD_MS / 1000.0 / speedup;
     struct timespec t0;
@@ -335,7 +337,7 @@ static int node_id_busy(tsc_can_linux_t *can, unsigned node_id, double speedup)
         clock_gettime(CLOCK_MONOTONIC, &now);
         double left = wait_s - ((double)(now.tv_sec - t0.tv_sec) + (double)(now.tv_nsec - t0.tv_nsec) * 1e-9);
         if (left <= 0.0 || stop_requested) {
-            return 0;
+            return false;
         }
         if (tsc_can_linux_wait(can, (int)(left * 1000.0) + 1) <= 0) {
             continue;
@@ -346,7 +348,7 @@ static int node_id_busy(tsc_can_linux_t *can, unsigned node_id, double speedup)
             uint8_t from = 0u;
             /* Only a well-formed heartbeat is another robot: junk on the id is not. */
             if (tsc_robot_heartbeat_unpack(&f, &hb, &from, NULL) == TSC_CODEC_OK && from == node_id) {
-                return 1;
+                return true;
             }
         }
     }
@@ -408,10 +410,10 @@ static int plant_setup(const options_t *o, tsc_plant_t *plant)
     pc.wheel_noise_frac = o->noise;
     pc.slip_max = o->slip;
     pc.gyro_noise_rad = o->gyro_noise;
-    const char *why = tsc_plant_config_check(&pc);
-    if (why != NULL || tsc_plant_init(plant, &pc) != TSC_PLANT_OK) {
+    const char *why = NULL;
+    if (tsc_plant_config_check(&pc, &why) != TSC_PLANT_OK || tsc_plant_init(plant, &pc) != TSC_PLANT_OK) {
         fprintf(stderr, PROG ": plant: %s\n", why != NULL ? why : "refused");
-        return -1;
+        return TSC_PLANT_EINVAL;
     }
     return 0;
 }
@@ -419,9 +421,8 @@ static int plant_setup(const options_t *o, tsc_plant_t *plant)
 int main(int argc, char **argv)
 {
     options_t o;
-    int rc = parse_options(argc, argv, &o);
-    if (rc != 0) {
-        return rc;
+    if (parse_options(argc, argv, &o) != 0) {
+        return 2;
     }
     static tsc_robot_t robot;
     tsc_node_config_t cfg;
@@ -436,10 +437,10 @@ int main(int argc, char **argv)
         }
         cfg.keys = &keys;
     }
-    uint8_t reason = tsc_robot_init(&robot, &cfg);
-    if (reason != TSC_WIRE_RESULT_OK) {
+    int rc = tsc_robot_init(&robot, &cfg);
+    if (rc != TSC_NODE_OK) {
         fprintf(stderr, PROG ": configuration refused: %s (check --speed, --profile, --omega-max, --loop-hz)\n",
-                tsc_wire_result_name(reason));
+                tsc_wire_result_name(tsc_node_wire_result(rc)));
         return 2;
     }
 

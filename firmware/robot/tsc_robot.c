@@ -17,7 +17,7 @@ void tsc_robot_base_config_default(tsc_robot_base_config_t *c)
     c->real_base = false;
 }
 
-uint8_t tsc_robot_init(tsc_robot_t *r, const tsc_node_config_t *cfg)
+int tsc_robot_init(tsc_robot_t *r, const tsc_node_config_t *cfg)
 {
     memset(r, 0, sizeof *r);
     tsc_kobuki_parser_init(&r->parser);

@@ -89,9 +89,9 @@ typedef struct {
 /* The defaults above. */
 void tsc_robot_base_config_default(tsc_robot_base_config_t *c);
 
-/* Initialises node, parser and the base defaults. Returns TSC_WIRE_RESULT_OK or the reason
- * cfg is refused (then *r must not be stepped). */
-uint8_t tsc_robot_init(tsc_robot_t *r, const tsc_node_config_t *cfg);
+/* Initialises node, parser and the base defaults. Returns TSC_NODE_OK, or the node's
+ * TSC_NODE_E* reason cfg is refused (tsc_node_init; then *r must not be stepped). */
+int tsc_robot_init(tsc_robot_t *r, const tsc_node_config_t *cfg);
 
 /* Replaces the base settings (before the first step or at any time). Returns TSC_ROBOT_OK, or
  * TSC_ROBOT_EINVAL (settings unchanged) for a period beyond 1 s or a limit that is not a

@@ -42,7 +42,8 @@ static bool non_negative(double x)
     return isfinite(x) && x >= 0.0;
 }
 
-const char *tsc_plant_config_check(const tsc_plant_config_t *cfg)
+/* NULL, or what is wrong with cfg. */
+static const char *config_problem(const tsc_plant_config_t *cfg)
 {
     if (cfg->profile != TSC_PROFILE_KOBUKI && cfg->profile != TSC_PROFILE_UNICYCLE) {
         return "profile must be kobuki or unicycle";
@@ -75,6 +76,15 @@ const char *tsc_plant_config_check(const tsc_plant_config_t *cfg)
         return "noise must be >= 0 and slip_max in [0, 1)";
     }
     return NULL;
+}
+
+int tsc_plant_config_check(const tsc_plant_config_t *cfg, const char **why)
+{
+    const char *problem = config_problem(cfg);
+    if (why != NULL) {
+        *why = problem;
+    }
+    return problem == NULL ? TSC_PLANT_OK : TSC_PLANT_EINVAL;
 }
 
 /* ---- random numbers (tsc_splitmix64) ------------------------------------------------------ */
@@ -306,7 +316,7 @@ static void substep(tsc_plant_t *p, double h)
 
 int tsc_plant_init(tsc_plant_t *p, const tsc_plant_config_t *cfg)
 {
-    if (tsc_plant_config_check(cfg) != NULL) {
+    if (tsc_plant_config_check(cfg, NULL) != TSC_PLANT_OK) {
         return TSC_PLANT_EINVAL;
     }
     memset(p, 0, sizeof *p);

@@ -29,7 +29,7 @@
 
 typedef enum {
     TSC_PLANT_OK = 0,
-    TSC_PLANT_EINVAL = -1
+    TSC_PLANT_EINVAL = -1  /* a configuration value out of range (tsc_plant_config_check) */
 } tsc_plant_err_t;
 
 typedef struct {
@@ -120,8 +120,9 @@ typedef struct {
  * UNICYCLE keeps the geometry (for the encoders) and sets omega_max to pi. */
 void tsc_plant_config_default(tsc_plant_config_t *cfg, tsc_profile_t profile);
 
-/* NULL if cfg is usable, else a short reason ("substep_s must be in (0, 0.01]", ...). */
-const char *tsc_plant_config_check(const tsc_plant_config_t *cfg);
+/* Returns TSC_PLANT_OK if cfg is usable, else TSC_PLANT_EINVAL; *why (why may be NULL) is then
+ * a short reason ("substep_s must be in (0, 0.01]", ...), NULL when usable. */
+int tsc_plant_config_check(const tsc_plant_config_t *cfg, const char **why);
 
 /* Powers the base on at rest at the start pose, time 0. The first feedback packet is queued
  * at time 0. Returns TSC_PLANT_EINVAL if tsc_plant_config_check refuses cfg. */

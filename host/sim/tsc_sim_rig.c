@@ -51,7 +51,7 @@ int tsc_sim_rig_init(tsc_sim_rig_t *r, const tsc_node_config_t *node,
                      const tsc_plant_config_t *plant, uint64_t t0_us)
 {
     memset(r, 0, sizeof *r);
-    if (tsc_robot_init(&r->robot, node) != TSC_WIRE_RESULT_OK) {
+    if (tsc_robot_init(&r->robot, node) != TSC_NODE_OK) {
         return -1;
     }
     if (tsc_plant_init(&r->plant, plant) != TSC_PLANT_OK) {

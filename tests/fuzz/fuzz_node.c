@@ -477,9 +477,9 @@ static void boot(fuzz_in_t *in)
     }
     cfg.start_pose.x_m = byte_m(fuzz_u8(in));
     cfg.start_pose.theta_rad = (float)(int8_t)fuzz_u8(in) * 0.0245f;
-    if (tsc_node_init(&rig.node, &cfg) != TSC_WIRE_RESULT_OK) {
+    if (tsc_node_init(&rig.node, &cfg) != TSC_NODE_OK) {
         tsc_node_config_default(&cfg, cfg.node_id);
-        FUZZ_CHECK(tsc_node_init(&rig.node, &cfg) == TSC_WIRE_RESULT_OK, "default refused");
+        FUZZ_CHECK(tsc_node_init(&rig.node, &cfg) == TSC_NODE_OK, "default refused");
     }
     rig.plant.x_m = (double)cfg.start_pose.x_m;
     rig.plant.theta_rad = (double)cfg.start_pose.theta_rad;

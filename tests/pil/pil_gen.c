@@ -371,7 +371,7 @@ static void run(gen_t *g, FILE *trace, FILE *expected, coverage_t *cov)
     tsc_node_config_default(&cfg, NODE_ID);
     tsc_plant_config_t pc;
     tsc_plant_config_default(&pc, TSC_PROFILE_KOBUKI);
-    if (tsc_robot_init(&robot, &cfg) != TSC_WIRE_RESULT_OK || tsc_plant_init(&g->plant, &pc) != TSC_PLANT_OK) {
+    if (tsc_robot_init(&robot, &cfg) != TSC_NODE_OK || tsc_plant_init(&g->plant, &pc) != TSC_PLANT_OK) {
         die("cannot start robot or plant");
     }
     tsc_port_t port = pil_port_capture(&g->pp);

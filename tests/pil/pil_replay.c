@@ -25,7 +25,7 @@ static int replay(FILE *in, const char *in_path, FILE *out)
     static tsc_robot_t robot;
     tsc_node_config_t cfg;
     tsc_node_config_default(&cfg, node_id);
-    if (tsc_robot_init(&robot, &cfg) != TSC_WIRE_RESULT_OK || pil_write_header(out, PIL_KIND_OUT, node_id) != 0) {
+    if (tsc_robot_init(&robot, &cfg) != TSC_NODE_OK || pil_write_header(out, PIL_KIND_OUT, node_id) != 0) {
         fputs("pil-replay: cannot start the robot or write the output\n", stderr);
         return 1;
     }

@@ -1062,7 +1062,7 @@ static void sim_add(uint8_t node, double x, double y, double theta, double speed
     cfg.reg.speed_m_s = (float)speed;
     cfg.reg.profile = TSC_PROFILE_UNICYCLE;
     cfg.reg.omega_max_rad_s = 3.14159265f;
-    ck_assert_uint_eq(tsc_robot_init(&s->robot, &cfg), TSC_WIRE_RESULT_OK);
+    ck_assert_int_eq(tsc_robot_init(&s->robot, &cfg), TSC_NODE_OK);
     tsc_plant_config_t pc;
     tsc_plant_config_default(&pc, TSC_PROFILE_UNICYCLE);
     pc.x_m = x;

@@ -34,7 +34,7 @@ static rig_t rig;
 static void rig_init(const tsc_node_config_t *cfg)
 {
     memset(&rig, 0, sizeof rig);
-    ck_assert_uint_eq(tsc_node_init(&rig.node, cfg), TSC_WIRE_RESULT_OK);
+    ck_assert_int_eq(tsc_node_init(&rig.node, cfg), TSC_NODE_OK);
     rig.x = cfg->start_pose.x_m;
     rig.y = cfg->start_pose.y_m;
     rig.theta = cfg->start_pose.theta_rad;
@@ -874,16 +874,47 @@ START_TEST(init_refuses_bad_config)
     tsc_node_config_t cfg;
     tsc_node_config_default(&cfg, 0u);
     tsc_node_t n;
-    ck_assert_uint_eq(tsc_node_init(&n, &cfg), TSC_WIRE_RESULT_OUT_OF_RANGE);
+    ck_assert_int_eq(tsc_node_init(&n, &cfg), TSC_NODE_ERANGE);
     tsc_node_config_default(&cfg, 1u);
     cfg.loop_rate_hz = 5u;
-    ck_assert_uint_eq(tsc_node_init(&n, &cfg), TSC_WIRE_RESULT_LOOP_RATE_OUT_OF_RANGE);
+    ck_assert_int_eq(tsc_node_init(&n, &cfg), TSC_NODE_ELOOP_RATE_RANGE);
     tsc_node_config_default(&cfg, 1u);
     cfg.reg.speed_m_s = 0.6f;
-    ck_assert_uint_eq(tsc_node_init(&n, &cfg), TSC_WIRE_RESULT_NO_TURN_AUTHORITY);
+    ck_assert_int_eq(tsc_node_init(&n, &cfg), TSC_NODE_ENO_TURNING);
     tsc_node_config_default(&cfg, 1u);
     cfg.start_pose.x_m = NAN;
-    ck_assert_uint_eq(tsc_node_init(&n, &cfg), TSC_WIRE_RESULT_OUT_OF_RANGE);
+    ck_assert_int_eq(tsc_node_init(&n, &cfg), TSC_NODE_ERANGE);
+    tsc_node_config_default(&cfg, 1u);
+    cfg.pose_period_ms = 5u;
+    ck_assert_int_eq(tsc_node_config_check(&cfg), TSC_NODE_EPERIOD_RANGE);
+}
+END_TEST
+
+/* Every refusal code has its own TSC_ACK.Result; the wire values are the DBC's. */
+START_TEST(refusal_codes_map_to_wire_results)
+{
+    static const struct {
+        int rc;
+        uint8_t wire;
+    } map[] = {
+        {TSC_NODE_OK, TSC_WIRE_RESULT_OK},
+        {TSC_NODE_ERANGE, TSC_WIRE_RESULT_OUT_OF_RANGE},
+        {TSC_NODE_EP_RANGE, TSC_WIRE_RESULT_P_OUT_OF_RANGE},
+        {TSC_NODE_EQ_RANGE, TSC_WIRE_RESULT_Q_OUT_OF_RANGE},
+        {TSC_NODE_EK_RANGE, TSC_WIRE_RESULT_K_OUT_OF_RANGE},
+        {TSC_NODE_EETA_RANGE, TSC_WIRE_RESULT_ETA_OUT_OF_RANGE},
+        {TSC_NODE_ESPEED_RANGE, TSC_WIRE_RESULT_SPEED_OUT_OF_RANGE},
+        {TSC_NODE_EOMEGA_MAX_RANGE, TSC_WIRE_RESULT_OMEGA_MAX_OUT_OF_RANGE},
+        {TSC_NODE_ENO_TURNING, TSC_WIRE_RESULT_NO_TURN_AUTHORITY},
+        {TSC_NODE_ELOOP_RATE_RANGE, TSC_WIRE_RESULT_LOOP_RATE_OUT_OF_RANGE},
+        {TSC_NODE_EPERIOD_RANGE, TSC_WIRE_RESULT_PERIOD_OUT_OF_RANGE},
+        {TSC_NODE_EBUSY, TSC_WIRE_RESULT_BUSY},
+    };
+    for (size_t i = 0u; i < sizeof map / sizeof map[0]; i++) {
+        ck_assert_uint_eq(tsc_node_wire_result(map[i].rc), map[i].wire);
+        ck_assert_str_ne(tsc_wire_result_name(tsc_node_wire_result(map[i].rc)), "?");
+    }
+    ck_assert_uint_eq(tsc_node_wire_result(-100), TSC_WIRE_RESULT_OUT_OF_RANGE);
 }
 END_TEST
 
@@ -899,6 +930,7 @@ static Suite *node_suite(void)
     tcase_add_test(tc, unicycle_keeps_constant_speed_to_the_end);
     tcase_add_test(tc, queue_running_dry_holds_then_resumes);
     tcase_add_test(tc, init_refuses_bad_config);
+    tcase_add_test(tc, refusal_codes_map_to_wire_results);
     suite_add_tcase(s, tc);
     TCase *q = tcase_create("queue");
     tcase_add_test(q, queue_rules_answer_every_reason);

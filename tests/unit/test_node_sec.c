@@ -69,7 +69,7 @@ static void node_init(uint8_t seed_byte)
     ck_assert_int_eq(tsc_sec_derive(FLEET, NODE, &rig.robot_keys), TSC_SEC_OK);
     cfg.keys = &rig.robot_keys;
     memset(cfg.sec_seed, seed_byte, sizeof cfg.sec_seed);
-    ck_assert_uint_eq(tsc_node_init(&rig.node, &cfg), TSC_WIRE_RESULT_OK);
+    ck_assert_int_eq(tsc_node_init(&rig.node, &cfg), TSC_NODE_OK);
 }
 
 /* The host seals f onto the bus (and the recorder keeps it). */
@@ -468,7 +468,7 @@ START_TEST(stop_latency_unchanged)
         if (!secure) {
             tsc_node_config_t cfg = rig.node.cfg;
             cfg.keys = NULL;
-            ck_assert_uint_eq(tsc_node_init(&rig.node, &cfg), TSC_WIRE_RESULT_OK);
+            ck_assert_int_eq(tsc_node_init(&rig.node, &cfg), TSC_NODE_OK);
         }
         run_ms(300);
         tsc_can_frame_t w = waypoint(7, 0, true, 5.0f, 0.0f);

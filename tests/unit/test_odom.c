@@ -19,7 +19,7 @@ static tsc_odom_t odom_at(float x, float y, float theta)
 }
 
 /* One sample with the gyro present. */
-static tsc_odom_result_t feed(tsc_odom_t *o, uint16_t l, uint16_t r, int16_t gyro)
+static int feed(tsc_odom_t *o, uint16_t l, uint16_t r, int16_t gyro)
 {
     const tsc_odom_sample_t s = {.left_ticks = l, .right_ticks = r, .has_gyro = true,
                                  .gyro_cdeg = gyro};

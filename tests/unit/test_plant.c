@@ -544,7 +544,7 @@ START_TEST(driver_and_odometry_track_the_truth)
             off += used;
             const tsc_odom_sample_t s = {fb.core.left_encoder, fb.core.right_encoder,
                                          fb.has_inertia, fb.inertia.angle_cdeg};
-            const tsc_odom_result_t r = tsc_odom_update(&odom, &s);
+            const int r = tsc_odom_update(&odom, &s);
             ck_assert(r == TSC_ODOM_OK || r == TSC_ODOM_INITIALISED);
         }
     }
@@ -559,22 +559,29 @@ END_TEST
 
 START_TEST(config_check_refuses)
 {
+    const char *why = NULL;
     tsc_plant_config_t cfg;
     tsc_plant_config_default(&cfg, TSC_PROFILE_KOBUKI);
-    ck_assert_ptr_null(tsc_plant_config_check(&cfg));
+    ck_assert_int_eq(tsc_plant_config_check(&cfg, &why), TSC_PLANT_OK);
+    ck_assert_ptr_null(why);
     cfg.substep_s = 0.05;
-    ck_assert_ptr_nonnull(tsc_plant_config_check(&cfg));
+    ck_assert_int_eq(tsc_plant_config_check(&cfg, &why), TSC_PLANT_EINVAL);
+    ck_assert_ptr_nonnull(why);
     ck_assert_int_eq(tsc_plant_init(&plant, &cfg), TSC_PLANT_EINVAL);
     tsc_plant_config_default(&cfg, TSC_PROFILE_KOBUKI);
     cfg.slip_max = 1.0;
-    ck_assert_ptr_nonnull(tsc_plant_config_check(&cfg));
+    ck_assert_int_eq(tsc_plant_config_check(&cfg, &why), TSC_PLANT_EINVAL);
+    ck_assert_ptr_nonnull(why);
     tsc_plant_config_default(&cfg, TSC_PROFILE_KOBUKI);
     cfg.accel_max_m_s2 = 0.0;
-    ck_assert_ptr_nonnull(tsc_plant_config_check(&cfg));
+    ck_assert_int_eq(tsc_plant_config_check(&cfg, &why), TSC_PLANT_EINVAL);
+    ck_assert_ptr_nonnull(why);
     cfg.profile = TSC_PROFILE_UNICYCLE; /* no acceleration limit needed there */
-    ck_assert_ptr_null(tsc_plant_config_check(&cfg));
+    ck_assert_int_eq(tsc_plant_config_check(&cfg, &why), TSC_PLANT_OK);
+    ck_assert_ptr_null(why);
     cfg.theta_rad = NAN;
-    ck_assert_ptr_nonnull(tsc_plant_config_check(&cfg));
+    ck_assert_int_eq(tsc_plant_config_check(&cfg, &why), TSC_PLANT_EINVAL);
+    ck_assert_ptr_nonnull(why);
 }
 END_TEST
 

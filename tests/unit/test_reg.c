@@ -105,7 +105,7 @@ START_TEST(test_omega_max)
 }
 END_TEST
 
-static void expect(tsc_reg_params_t prm, tsc_reg_result_t want)
+static void expect(tsc_reg_params_t prm, int want)
 {
     ck_assert_int_eq(tsc_reg_validate(&prm), want);
 }
@@ -133,37 +133,37 @@ START_TEST(test_validate_bad)
     const float bad_arrival[] = {0.0f, 0.0009f, 1.01f, -0.02f};
     tsc_reg_params_t prm;
     for (size_t i = 0; i < sizeof bad_p / sizeof bad_p[0]; i++) {
-        prm = good, prm.p = bad_p[i], expect(prm, TSC_REG_ERR_P_RANGE);
+        prm = good, prm.p = bad_p[i], expect(prm, TSC_REG_EP_RANGE);
     }
     for (size_t i = 0; i < sizeof bad_q / sizeof bad_q[0]; i++) {
-        prm = good, prm.q = bad_q[i], expect(prm, TSC_REG_ERR_Q_RANGE);
+        prm = good, prm.q = bad_q[i], expect(prm, TSC_REG_EQ_RANGE);
     }
     for (size_t i = 0; i < sizeof bad_k / sizeof bad_k[0]; i++) {
-        prm = good, prm.k = bad_k[i], expect(prm, TSC_REG_ERR_K_RANGE);
+        prm = good, prm.k = bad_k[i], expect(prm, TSC_REG_EK_RANGE);
     }
     for (size_t i = 0; i < sizeof bad_eta / sizeof bad_eta[0]; i++) {
-        prm = good, prm.eta = bad_eta[i], expect(prm, TSC_REG_ERR_ETA_RANGE);
+        prm = good, prm.eta = bad_eta[i], expect(prm, TSC_REG_EETA_RANGE);
     }
     for (size_t i = 0; i < sizeof bad_arrival / sizeof bad_arrival[0]; i++) {
-        prm = good, prm.arrival_radius_m = bad_arrival[i], expect(prm, TSC_REG_ERR_ARRIVAL_RANGE);
+        prm = good, prm.arrival_radius_m = bad_arrival[i], expect(prm, TSC_REG_EARRIVAL_RANGE);
     }
-    prm = good, prm.profile = (tsc_profile_t)7, expect(prm, TSC_REG_ERR_PROFILE);
-    prm = good, prm.law = (tsc_reg_law_t)9, expect(prm, TSC_REG_ERR_LAW);
+    prm = good, prm.profile = (tsc_profile_t)7, expect(prm, TSC_REG_EPROFILE);
+    prm = good, prm.law = (tsc_reg_law_t)9, expect(prm, TSC_REG_ELAW);
     /* Speed: non-positive, or above the profile's maximum. */
-    expect(kobuki(0.0f), TSC_REG_ERR_SPEED_RANGE);
-    expect(kobuki(-0.2f), TSC_REG_ERR_SPEED_RANGE);
-    expect(kobuki(0.71f), TSC_REG_ERR_SPEED_RANGE);
-    expect(kobuki(0.8f), TSC_REG_ERR_SPEED_RANGE); /* the paper's fastest robot */
-    expect(unicycle(2.01f, 3.0f), TSC_REG_ERR_SPEED_RANGE);
+    expect(kobuki(0.0f), TSC_REG_ESPEED_RANGE);
+    expect(kobuki(-0.2f), TSC_REG_ESPEED_RANGE);
+    expect(kobuki(0.71f), TSC_REG_ESPEED_RANGE);
+    expect(kobuki(0.8f), TSC_REG_ESPEED_RANGE); /* the paper's fastest robot */
+    expect(unicycle(2.01f, 3.0f), TSC_REG_ESPEED_RANGE);
     /* Unicycle omega_max. */
-    expect(unicycle(0.5f, 0.0f), TSC_REG_ERR_OMEGA_MAX_RANGE);
-    expect(unicycle(0.5f, -1.0f), TSC_REG_ERR_OMEGA_MAX_RANGE);
-    expect(unicycle(0.5f, 6.3f), TSC_REG_ERR_OMEGA_MAX_RANGE);
+    expect(unicycle(0.5f, 0.0f), TSC_REG_EOMEGA_MAX_RANGE);
+    expect(unicycle(0.5f, -1.0f), TSC_REG_EOMEGA_MAX_RANGE);
+    expect(unicycle(0.5f, 6.3f), TSC_REG_EOMEGA_MAX_RANGE);
     /* No turning authority: r_min above 0.5 m. */
-    expect(kobuki(0.57f), TSC_REG_ERR_NO_TURNING); /* r_min 0.504 m */
-    expect(kobuki(0.6f), TSC_REG_ERR_NO_TURNING);
-    expect(kobuki(0.7f), TSC_REG_ERR_NO_TURNING); /* omega_max 0: the paper's 0.7 m/s */
-    expect(unicycle(1.0f, 1.9f), TSC_REG_ERR_NO_TURNING);
+    expect(kobuki(0.57f), TSC_REG_ENO_TURNING); /* r_min 0.504 m */
+    expect(kobuki(0.6f), TSC_REG_ENO_TURNING);
+    expect(kobuki(0.7f), TSC_REG_ENO_TURNING); /* omega_max 0: the paper's 0.7 m/s */
+    expect(unicycle(1.0f, 1.9f), TSC_REG_ENO_TURNING);
 }
 END_TEST
 
@@ -176,7 +176,7 @@ START_TEST(test_validate_not_finite)
             float *f[7] = {&prm.p, &prm.q, &prm.k, &prm.eta, &prm.speed_m_s,
                            &prm.omega_max_rad_s, &prm.arrival_radius_m};
             *f[field] = bad[i];
-            expect(prm, TSC_REG_ERR_NOT_FINITE);
+            expect(prm, TSC_REG_ENOT_FINITE);
         }
     }
 }
@@ -221,10 +221,10 @@ START_TEST(test_start_guards)
     /* Non-finite inputs are refused and leave the state untouched. */
     const tsc_reg_state_t before = st;
     ck_assert_int_eq(tsc_reg_start(&st, &prm, &pose, (tsc_point_t){NAN, 0.0f}),
-                     TSC_REG_ERR_NOT_FINITE);
+                     TSC_REG_ENOT_FINITE);
     const tsc_pose_t bad = {0.0f, INFINITY, 0.0f};
     ck_assert_int_eq(tsc_reg_start(&st, &prm, &bad, (tsc_point_t){1.0f, 0.0f}),
-                     TSC_REG_ERR_NOT_FINITE);
+                     TSC_REG_ENOT_FINITE);
     ck_assert_mem_eq(&st, &before, sizeof st);
 }
 END_TEST
@@ -241,11 +241,11 @@ START_TEST(test_step_errors)
     const float bad_dt[] = {0.0009f, 0.11f, 0.0f, -0.01f, NAN};
     tsc_reg_out_t out;
     for (size_t i = 0; i < sizeof bad_dt / sizeof bad_dt[0]; i++) {
-        ck_assert_int_eq(tsc_reg_step(&st, &prm, &pose, bad_dt[i], &out), TSC_REG_ERR_DT_RANGE);
+        ck_assert_int_eq(tsc_reg_step(&st, &prm, &pose, bad_dt[i], &out), TSC_REG_EDT_RANGE);
         ck_assert_float_eq(out.omega_rad_s, 0.0f);
     }
     pose.theta_rad = NAN;
-    ck_assert_int_eq(tsc_reg_step(&st, &prm, &pose, 0.01f, &out), TSC_REG_ERR_NOT_FINITE);
+    ck_assert_int_eq(tsc_reg_step(&st, &prm, &pose, 0.01f, &out), TSC_REG_ENOT_FINITE);
     ck_assert_float_eq(out.omega_rad_s, 0.0f);
     ck_assert_mem_eq(&st, &before, sizeof st);
     pose.theta_rad = 0.0f;

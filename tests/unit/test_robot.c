@@ -93,7 +93,7 @@ static void setup_answering(tsc_profile_t profile, float speed, double theta, bo
     cfg.reg.speed_m_s = speed;
     cfg.reg.profile = profile;
     cfg.reg.omega_max_rad_s = (float)PI;
-    ck_assert_uint_eq(tsc_robot_init(&robot, &cfg), TSC_WIRE_RESULT_OK);
+    ck_assert_int_eq(tsc_robot_init(&robot, &cfg), TSC_NODE_OK);
     tsc_plant_config_t pc;
     tsc_plant_config_default(&pc, profile);
     pc.theta_rad = theta;

@@ -23,7 +23,7 @@ static size_t read_all(int fd, uint8_t *buf, size_t want)
         if (poll(&pfd, 1, 2000) <= 0) {
             break;
         }
-        const ssize_t n = tsc_serial_read(fd, buf + got, want - got);
+        const int n = tsc_serial_read(fd, buf + got, want - got);
         ck_assert_int_ge(n, 0);
         got += (size_t)n;
     }
@@ -34,7 +34,7 @@ static void write_all(int fd, const uint8_t *buf, size_t n)
 {
     size_t done = 0;
     while (done < n) {
-        const ssize_t w = tsc_serial_write(fd, buf + done, n - done);
+        const int w = tsc_serial_write(fd, buf + done, n - done);
         ck_assert_int_ge(w, 0);
         done += (size_t)w;
     }
@@ -111,7 +111,8 @@ START_TEST(line_is_raw_115200_8n1)
     ck_assert_int_eq(ioctl(robot_fd, TIOCGEXCL, &excl), 0);
     ck_assert_int_eq(excl, 1);
     if (geteuid() != 0) {
-        ck_assert_int_eq(tsc_serial_open(pty.slave_path, err, sizeof err), -EBUSY);
+        ck_assert_int_eq(tsc_serial_open(pty.slave_path, err, sizeof err), TSC_PORT_EIO);
+        ck_assert_int_eq(errno, EBUSY);
         ck_assert_ptr_nonnull(strstr(err, pty.slave_path));
     }
     close_pair();
@@ -120,13 +121,16 @@ END_TEST
 
 START_TEST(clear_errors)
 {
-    ck_assert_int_eq(tsc_serial_open("/nonexistent/ttyUSB9", err, sizeof err), -ENOENT);
+    ck_assert_int_eq(tsc_serial_open("/nonexistent/ttyUSB9", err, sizeof err), TSC_PORT_EIO);
+    ck_assert_int_eq(errno, ENOENT);
     ck_assert_str_eq(err, "open /nonexistent/ttyUSB9: No such file or directory");
-    ck_assert_int_eq(tsc_serial_open("/dev/null", err, sizeof err), -ENOTTY);
+    ck_assert_int_eq(tsc_serial_open("/dev/null", err, sizeof err), TSC_PORT_EIO);
+    ck_assert_int_eq(errno, ENOTTY);
     ck_assert_ptr_nonnull(strstr(err, "/dev/null"));
     /* a short buffer is truncated, not overrun */
     char tiny[8];
-    ck_assert_int_eq(tsc_serial_open("/nonexistent/ttyUSB9", tiny, sizeof tiny), -ENOENT);
+    ck_assert_int_eq(tsc_serial_open("/nonexistent/ttyUSB9", tiny, sizeof tiny), TSC_PORT_EIO);
+    ck_assert_int_eq(errno, ENOENT);
     ck_assert_uint_eq(strlen(tiny), sizeof tiny - 1);
 }
 END_TEST
@@ -138,11 +142,14 @@ START_TEST(counts_refused_where_the_device_has_none)
     open_pair();
     tsc_serial_counts_t c = {123u, 456u};
     const int rc = tsc_serial_counts(robot_fd, &c);
-    ck_assert_msg(rc == -ENOTTY || rc == -EINVAL, "rc %d", rc);
+    const int e = errno;
+    ck_assert_int_eq(rc, TSC_PORT_EIO);
+    ck_assert_msg(e == ENOTTY || e == EINVAL, "errno %d", e);
     ck_assert_uint_eq(c.overruns, 0u);
     ck_assert_uint_eq(c.errors, 0u);
     close_pair();
-    ck_assert_int_eq(tsc_serial_counts(-1, &c), -EBADF);
+    ck_assert_int_eq(tsc_serial_counts(-1, &c), TSC_PORT_EIO);
+    ck_assert_int_eq(errno, EBADF);
 }
 END_TEST
 
@@ -155,7 +162,8 @@ START_TEST(hangup_is_reported)
     robot_fd = -1;
     uint8_t b[4];
     /* no slave open any more: the master side sees the hang-up */
-    ck_assert_int_eq(tsc_serial_read(pty.master_fd, b, sizeof b), -EIO);
+    ck_assert_int_eq(tsc_serial_read(pty.master_fd, b, sizeof b), TSC_PORT_EIO);
+    ck_assert_int_eq(errno, EIO);
     close_pair();
 }
 END_TEST

@@ -54,19 +54,19 @@ int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
     c->state = TSC_WIRE_CAN_STATE_ERROR_ACTIVE;
     if (strlen(ifname) >= IF_NAMESIZE) {
         snprintf(err, err_len, "CAN interface name '%s' is too long", ifname);
-        return -1;
+        return TSC_PORT_EIO;
     }
     int fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
     if (fd < 0) {
         snprintf(err, err_len, "cannot open a CAN socket: %s (is SocketCAN available? try tools/vcan-run)",
                  strerror(errno));
-        return -1;
+        return TSC_PORT_EIO;
     }
     unsigned ifindex = if_nametoindex(ifname);
     if (ifindex == 0u) {
         snprintf(err, err_len, "CAN interface '%s': no such interface (%s)", ifname, strerror(errno));
         close(fd);
-        return -1;
+        return TSC_PORT_EIO;
     }
     struct can_filter filters[12];
     size_t n = 0;
@@ -89,7 +89,7 @@ int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
         if (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters, (socklen_t)(n * sizeof filters[0])) < 0) {
             snprintf(err, err_len, "CAN interface '%s': filters: %s", ifname, strerror(errno));
             close(fd);
-            return -1;
+            return TSC_PORT_EIO;
         }
     }
     can_err_mask_t err_mask = CAN_ERR_TX_TIMEOUT | CAN_ERR_CRTL | CAN_ERR_BUSOFF | CAN_ERR_RESTARTED |
@@ -99,14 +99,14 @@ int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
     if (setsockopt(fd, SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one) < 0) {
         snprintf(err, err_len, "CAN interface '%s': SO_RXQ_OVFL: %s", ifname, strerror(errno));
         close(fd);
-        return -1;
+        return TSC_PORT_EIO;
     }
     if (filter == TSC_CAN_LINUX_MONITOR &&
         (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_RECV_OWN_MSGS, &one, sizeof one) < 0 ||
          setsockopt(fd, SOL_SOCKET, SO_TIMESTAMP, &one, sizeof one) < 0)) {
         snprintf(err, err_len, "CAN interface '%s': socket options: %s", ifname, strerror(errno));
         close(fd);
-        return -1;
+        return TSC_PORT_EIO;
     }
     struct sockaddr_can addr;
     memset(&addr, 0, sizeof addr);
@@ -116,13 +116,13 @@ int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
         snprintf(err, err_len, "CAN interface '%s': bind (is it a CAN interface, and up?): %s", ifname,
                  strerror(errno));
         close(fd);
-        return -1;
+        return TSC_PORT_EIO;
     }
     int flags = fcntl(fd, F_GETFL, 0);
     if (flags < 0 || fcntl(fd, F_SETFL, flags | O_NONBLOCK) < 0) {
         snprintf(err, err_len, "CAN interface '%s': non-blocking mode: %s", ifname, strerror(errno));
         close(fd);
-        return -1;
+        return TSC_PORT_EIO;
     }
     c->fd = fd;
     return 0;
@@ -273,5 +273,5 @@ int tsc_can_linux_wait(tsc_can_linux_t *c, int timeout_ms)
 {
     struct pollfd p = {.fd = c->fd, .events = POLLIN, .revents = 0};
     int rc = poll(&p, 1, timeout_ms);
-    return rc < 0 ? -1 : (rc > 0 ? 1 : 0);
+    return rc < 0 ? TSC_PORT_EIO : (rc > 0 ? 1 : 0);
 }

@@ -50,8 +50,8 @@ typedef struct {
     bool own;       /* one of this socket's own transmissions (MONITOR mode) */
 } tsc_can_linux_meta_t;
 
-/* Opens ifname. On failure returns -1 and writes a one-line reason (naming the interface
- * and the errno text) into err. */
+/* Opens ifname. Returns 0, or TSC_PORT_EIO (tsc_port.h) after writing a one-line reason
+ * (naming the interface and the errno text) into err. */
 int tsc_can_linux_open(tsc_can_linux_t *c, const char *ifname, uint8_t node_id,
                        tsc_can_linux_filter_t filter, char *err, size_t err_len);
 void tsc_can_linux_close(tsc_can_linux_t *c);
@@ -68,7 +68,7 @@ void tsc_can_linux_health(void *ctx, tsc_health_t *h);
 int tsc_can_linux_recv_meta(tsc_can_linux_t *c, tsc_can_frame_t *f, tsc_can_linux_meta_t *meta);
 
 /* Waits up to timeout_ms for a frame to become readable (for start-up checks only, never in
- * the loop). Returns 1 readable, 0 timeout, -1 error. */
+ * the loop). Returns 1 readable, 0 timeout, TSC_PORT_EIO (errno set) on error. */
 int tsc_can_linux_wait(tsc_can_linux_t *c, int timeout_ms);
 
 #endif

@@ -5,6 +5,7 @@
 
 #include <errno.h>
 #include <fcntl.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -13,22 +14,23 @@
 #include <termios.h>
 #include <unistd.h>
 
-/* Returns -errno after writing "<op> <path>: <reason>" into err. */
+/* Returns TSC_PORT_EIO with errno = errnum after writing "<op> <path>: <reason>" into err. */
 static int fail(int errnum, const char *op, const char *path, char *err, size_t err_cap)
 {
     if (err != NULL && err_cap > 0) {
         snprintf(err, err_cap, "%s %s: %s", op, path, strerror(errnum));
     }
-    return -errnum;
+    errno = errnum;
+    return TSC_PORT_EIO;
 }
 
 /* Raw 115200 8N1, no flow control. VMIN 1 / VTIME 0 with O_NONBLOCK: "no data" is EAGAIN,
- * so a read of 0 can only mean hang-up. */
+ * so a read of 0 can only mean hang-up. Returns 0, or TSC_PORT_EIO with errno set. */
 static int configure_line(int fd)
 {
     struct termios t;
     if (tcgetattr(fd, &t) != 0) {
-        return -errno;
+        return TSC_PORT_EIO;
     }
     t.c_iflag &= ~(tcflag_t)(IGNBRK | BRKINT | PARMRK | ISTRIP | INLCR | IGNCR | ICRNL | IXON |
                              IXOFF | IXANY | INPCK);
@@ -40,7 +42,7 @@ static int configure_line(int fd)
     t.c_cc[VTIME] = 0;
     if (cfsetispeed(&t, B115200) != 0 || cfsetospeed(&t, B115200) != 0 ||
         tcsetattr(fd, TCSANOW, &t) != 0) {
-        return -errno;
+        return TSC_PORT_EIO;
     }
     return 0;
 }
@@ -60,46 +62,51 @@ int tsc_serial_open(const char *path, char *err, size_t err_cap)
         close(fd);
         return fail(e, "lock (TIOCEXCL)", path, err, err_cap);
     }
-    const int rc = configure_line(fd);
-    if (rc != 0 || tcflush(fd, TCIFLUSH) != 0) {
-        const int e = rc != 0 ? -rc : errno;
+    if (configure_line(fd) != 0 || tcflush(fd, TCIFLUSH) != 0) {
+        const int e = errno;
         close(fd);
         return fail(e, "configure 115200 8N1 raw", path, err, err_cap);
     }
     return fd;
 }
 
-ssize_t tsc_serial_read(int fd, uint8_t *buf, size_t cap)
+int tsc_serial_read(int fd, uint8_t *buf, size_t cap)
 {
+    cap = cap > (size_t)INT_MAX ? (size_t)INT_MAX : cap;
     for (;;) {
         const ssize_t n = read(fd, buf, cap);
         if (n > 0) {
-            return n;
+            return (int)n;
         }
         if (n == 0) {
-            return cap == 0 ? 0 : -EIO;
+            if (cap == 0) {
+                return 0;
+            }
+            errno = EIO;
+            return TSC_PORT_EIO;
         }
         if (errno == EAGAIN || errno == EWOULDBLOCK) {
             return 0;
         }
         if (errno != EINTR) {
-            return -errno;
+            return TSC_PORT_EIO;
         }
     }
 }
 
-ssize_t tsc_serial_write(int fd, const uint8_t *buf, size_t n)
+int tsc_serial_write(int fd, const uint8_t *buf, size_t n)
 {
+    n = n > (size_t)INT_MAX ? (size_t)INT_MAX : n;
     for (;;) {
         const ssize_t w = write(fd, buf, n);
         if (w >= 0) {
-            return w;
+            return (int)w;
         }
         if (errno == EAGAIN || errno == EWOULDBLOCK) {
             return 0;
         }
         if (errno != EINTR) {
-            return -errno;
+            return TSC_PORT_EIO;
         }
     }
 }
@@ -110,7 +117,7 @@ int tsc_serial_counts(int fd, tsc_serial_counts_t *c)
     memset(c, 0, sizeof *c);
     memset(&ic, 0, sizeof ic);
     if (ioctl(fd, TIOCGICOUNT, &ic) != 0) {
-        return -errno;
+        return TSC_PORT_EIO;
     }
     c->overruns = (uint32_t)ic.overrun + (uint32_t)ic.buf_overrun;
     c->errors = (uint32_t)ic.frame + (uint32_t)ic.parity + (uint32_t)ic.brk;
@@ -122,7 +129,7 @@ int tsc_serial_close(int fd)
     if (fd < 0) {
         return 0;
     }
-    return close(fd) == 0 ? 0 : -errno;
+    return close(fd) == 0 ? 0 : TSC_PORT_EIO;
 }
 
 int tsc_serial_pty_open(tsc_serial_pty_t *pty, char *err, size_t err_cap)
@@ -150,11 +157,11 @@ int tsc_serial_pty_open(tsc_serial_pty_t *pty, char *err, size_t err_cap)
         close(m);
         return fail(e, "open", pty->slave_path, err, err_cap);
     }
-    const int rc = configure_line(s);
-    if (rc != 0) {
+    if (configure_line(s) != 0) {
+        const int e = errno;
         close(s);
         close(m);
-        return fail(-rc, "configure 115200 8N1 raw", pty->slave_path, err, err_cap);
+        return fail(e, "configure 115200 8N1 raw", pty->slave_path, err, err_cap);
     }
     pty->master_fd = m;
     pty->slave_hold_fd = s;

@@ -5,16 +5,17 @@
  *   simulated:  tsc_serial_pty_open(&pty, ...);  the plant reads/writes pty.master_fd,
  *               the robot opens pty.slave_path with tsc_serial_open like a real port.
  *
- * Errors are negative errno values; the functions that take err also write a one-line
- * message naming the operation and the path ("open /dev/ttyUSB0: No such file or
- * directory"). Nothing here blocks.
+ * Errors are TSC_PORT_EIO (port/tsc_port.h) with errno set to the cause; the functions that
+ * take err also write a one-line message naming the operation and the path ("open
+ * /dev/ttyUSB0: No such file or directory"). Nothing here blocks.
  */
 #ifndef TSC_SERIAL_H
 #define TSC_SERIAL_H
 
 #include <stddef.h>
 #include <stdint.h>
-#include <sys/types.h>
+
+#include "port/tsc_port.h"
 
 #define TSC_SERIAL_BAUD     115200
 #define TSC_SERIAL_ERR_MAX  256   /* err buffer size that fits every message */
@@ -30,17 +31,18 @@ typedef struct {
  * exclusive access (TIOCEXCL: a second open fails with EBUSY), raw mode (no echo, no line
  * editing, no signals, no CR/LF or XON/XOFF translation, no output processing), 8 data bits,
  * no parity, 1 stop bit, receiver on, modem lines ignored, no flow control, 115200 baud both
- * ways, and flushes stale input. Returns the fd (>= 0) or -errno, e.g. -ENOENT (no such
- * device), -EACCES (not in group dialout), -EBUSY (in use), -ENOTTY (not a terminal). */
+ * ways, and flushes stale input. Returns the fd (>= 0) or TSC_PORT_EIO with errno e.g. ENOENT
+ * (no such device), EACCES (not in group dialout), EBUSY (in use), ENOTTY (not a terminal). */
 int tsc_serial_open(const char *path, char *err, size_t err_cap);
 
-/* Reads what is available now, up to cap bytes. Returns the count (0: nothing yet), -EIO if
- * the line hung up (device unplugged, or for a pty master: no slave open), or -errno. */
-ssize_t tsc_serial_read(int fd, uint8_t *buf, size_t cap);
+/* Reads what is available now, up to cap bytes (at most INT_MAX). Returns the count (0:
+ * nothing yet), or TSC_PORT_EIO with errno EIO if the line hung up (device unplugged, or for
+ * a pty master: no slave open) or the read's errno. */
+int tsc_serial_read(int fd, uint8_t *buf, size_t cap);
 
-/* Writes up to n bytes without blocking. Returns the count written, possibly fewer than n
- * (0 when the output queue is full), or -errno. */
-ssize_t tsc_serial_write(int fd, const uint8_t *buf, size_t n);
+/* Writes up to n bytes (at most INT_MAX) without blocking. Returns the count written,
+ * possibly fewer than n (0 when the output queue is full), or TSC_PORT_EIO (errno set). */
+int tsc_serial_write(int fd, const uint8_t *buf, size_t n);
 
 /* The tty driver's receive error counts (TIOCGICOUNT), cumulative as the driver keeps them. */
 typedef struct {
@@ -48,17 +50,17 @@ typedef struct {
     uint32_t errors;    /* framing + parity errors + breaks */
 } tsc_serial_counts_t;
 
-/* Reads the counts. Returns 0, or -errno: -ENOTTY or -EINVAL where the device keeps none (a
- * pty, some USB adapters); then *c is zeroed. */
+/* Reads the counts. Returns 0, or TSC_PORT_EIO with errno ENOTTY or EINVAL where the device
+ * keeps none (a pty, some USB adapters); then *c is zeroed. */
 int tsc_serial_counts(int fd, tsc_serial_counts_t *c);
 
-/* Closes fd (ignores fd < 0). Returns 0 or -errno. */
+/* Closes fd (ignores fd < 0). Returns 0 or TSC_PORT_EIO (errno set). */
 int tsc_serial_close(int fd);
 
 /* Creates a pty pair (posix_openpt): the master non-blocking, the slave line configured as
  * tsc_serial_open does (a pty has one set of line settings, the slave's) and held open by
  * the struct, so bytes pass unchanged both ways before and after the robot opens it.
- * Returns 0 or -errno with err filled; on failure nothing stays open. */
+ * Returns 0, or TSC_PORT_EIO (errno set) with err filled; on failure nothing stays open. */
 int tsc_serial_pty_open(tsc_serial_pty_t *pty, char *err, size_t err_cap);
 
 /* Closes both ends held by the struct. */

@@ -104,7 +104,7 @@ static void filters_init(uint8_t node_id)
     can->FMR &= ~TSC_F4_CAN_FMR_FINIT;
 }
 
-tsc_bxcan_result_t tsc_bxcan_init(tsc_bxcan_t *c, uint8_t node_id)
+int tsc_bxcan_init(tsc_bxcan_t *c, uint8_t node_id)
 {
     c->rx_head = c->rx_tail = 0u;
     c->tx_head = c->tx_tail = 0u;

@@ -50,8 +50,9 @@ typedef enum {
                               it joins by itself once the bus is idle */
 } tsc_bxcan_result_t;
 
-/* Clocks, pins, bit timing, the acceptance filters for node_id (1..127), interrupts. */
-tsc_bxcan_result_t tsc_bxcan_init(tsc_bxcan_t *c, uint8_t node_id);
+/* Clocks, pins, bit timing, the acceptance filters for node_id (1..127), interrupts. Returns
+ * TSC_BXCAN_OK, TSC_BXCAN_EINIT or TSC_BXCAN_ENOBUS (running, joins the bus by itself). */
+int tsc_bxcan_init(tsc_bxcan_t *c, uint8_t node_id);
 
 /* Port callbacks (ctx is the tsc_bxcan_t), non-blocking, O(1). */
 int tsc_bxcan_recv(void *ctx, tsc_can_frame_t *f);

@@ -24,7 +24,7 @@ static bool wait_set(volatile uint32_t *reg, uint32_t mask, uint32_t value, uint
     return false;
 }
 
-tsc_mcu_clock_t tsc_mcu_clock_init(void)
+int tsc_mcu_clock_init(void)
 {
     tsc_f4_rcc_t *rcc = TSC_F4_RCC;
     rcc->APB1ENR |= TSC_F4_RCC_APB1ENR_PWREN;
@@ -41,19 +41,19 @@ tsc_mcu_clock_t tsc_mcu_clock_init(void)
                    (hse ? TSC_F4_RCC_PLLCFGR_PLLSRC_HSE : 0u);
     rcc->CR |= TSC_F4_RCC_CR_PLLON;
     if (!wait_set(&rcc->CR, TSC_F4_RCC_CR_PLLRDY, TSC_F4_RCC_CR_PLLRDY, READY_POLLS)) {
-        return TSC_MCU_CLOCK_FAILED;
+        return TSC_MCU_CLOCK_EPLL;
     }
     /* Slow the flash and the buses down before the core speeds up. */
     TSC_F4_FLASH_ACR = TSC_F4_FLASH_ACR_LATENCY(FLASH_WAIT_STATES) | TSC_F4_FLASH_ACR_PRFTEN |
                        TSC_F4_FLASH_ACR_ICEN | TSC_F4_FLASH_ACR_DCEN;
     if (!wait_set(&TSC_F4_FLASH_ACR, TSC_F4_FLASH_ACR_LATENCY_MASK, FLASH_WAIT_STATES, READY_POLLS)) {
-        return TSC_MCU_CLOCK_FAILED;
+        return TSC_MCU_CLOCK_EPLL;
     }
     rcc->CFGR = (rcc->CFGR & ~TSC_F4_RCC_CFGR_PRESCALER_MASK) | TSC_F4_RCC_CFGR_HPRE_DIV1 |
                 TSC_F4_RCC_CFGR_PPRE1_DIV4 | TSC_F4_RCC_CFGR_PPRE2_DIV2;
     rcc->CFGR = (rcc->CFGR & ~TSC_F4_RCC_CFGR_SW_MASK) | TSC_F4_RCC_CFGR_SW_PLL;
     if (!wait_set(&rcc->CFGR, TSC_F4_RCC_CFGR_SWS_MASK, TSC_F4_RCC_CFGR_SWS_PLL, READY_POLLS)) {
-        return TSC_MCU_CLOCK_FAILED;
+        return TSC_MCU_CLOCK_EPLL;
     }
     return hse ? TSC_MCU_CLOCK_HSE : TSC_MCU_CLOCK_HSI;
 }

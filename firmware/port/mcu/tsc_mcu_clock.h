@@ -19,14 +19,16 @@
 #define TSC_MCU_APB1_HZ 42000000u
 #define TSC_MCU_SYSTICK_REF_HZ (TSC_MCU_SYSCLK_HZ / 8u)  /* SysTick external reference */
 
+/* Outcomes (non-negative) and the error code (negative) of tsc_mcu_clock_init, as int. */
 typedef enum {
     TSC_MCU_CLOCK_HSE = 0,     /* 168 MHz from the crystal */
     TSC_MCU_CLOCK_HSI = 1,     /* 168 MHz from the internal RC: crystal failed */
-    TSC_MCU_CLOCK_FAILED = -1  /* the PLL did not lock or the switch did not happen: still on HSI */
+    TSC_MCU_CLOCK_EPLL = -1    /* the PLL did not lock or the switch did not happen: still on HSI */
 } tsc_mcu_clock_t;
 
-/* Switches the core to 168 MHz. Call first, from reset state (HSI, no PLL). Bounded: every
- * wait gives up after a fixed number of polls. */
-tsc_mcu_clock_t tsc_mcu_clock_init(void);
+/* Switches the core to 168 MHz. Call first, from reset state (HSI, no PLL). Returns
+ * TSC_MCU_CLOCK_HSE, TSC_MCU_CLOCK_HSI or TSC_MCU_CLOCK_EPLL. Bounded: every wait gives up
+ * after a fixed number of polls. */
+int tsc_mcu_clock_init(void);
 
 #endif

@@ -37,8 +37,8 @@ CHECK_LIBS   := $(shell pkg-config --libs check 2>/dev/null)
 
 # Per-tree extra flags: the firmware is float-only and must not touch doubles.
 $(BUILD)/obj/firmware/%.o $(BUILD)/san/obj/firmware/%.o: XCFLAGS += -fno-math-errno
-# Test code uses Check, whose float assertions take doubles.
-$(BUILD)/obj/tests/%.o $(BUILD)/san/obj/tests/%.o: XCFLAGS += $(CHECK_CFLAGS) -Wno-double-promotion
+# Test code uses Check, whose float assertions take doubles, and tests/unit/tsc_check.h.
+$(BUILD)/obj/tests/%.o $(BUILD)/san/obj/tests/%.o: XCFLAGS += $(CHECK_CFLAGS) -Wno-double-promotion -Itests/unit
 
 objs     = $(patsubst %.c,$(BUILD)/obj/%.o,$(1))
 san_objs = $(patsubst %.c,$(BUILD)/san/obj/%.o,$(1))

@@ -4,6 +4,7 @@
 #include <stdlib.h>
 
 #include "eval_base.h"
+#include "tsc_check.h"
 
 START_TEST(instances_are_seeded_and_in_the_field)
 {
@@ -113,9 +114,5 @@ static Suite *base_suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(base_suite());
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(base_suite());
 }

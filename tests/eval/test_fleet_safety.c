@@ -12,6 +12,7 @@
 #include <string.h>
 
 #include "sim/tsc_sim.h"
+#include "tsc_check.h"
 
 #define PI 3.14159265358979
 #define SPEED 0.2
@@ -269,9 +270,5 @@ int main(void)
     tcase_add_test(tc, pose_loss_eight_swap);
     tcase_add_test(tc, without_avoidance_they_meet);
     suite_add_tcase(s, tc);
-    SRunner *sr = srunner_create(s);
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(s);
 }

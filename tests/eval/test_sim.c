@@ -9,6 +9,7 @@
 #include "../bench/reg/reg_sim.h"
 #include "dispatch/tsc_dispatch_log.h"
 #include "sim/tsc_sim.h"
+#include "tsc_check.h"
 
 static tsc_sim_rig_t rig;
 
@@ -482,9 +483,5 @@ static Suite *sim_suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(sim_suite());
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(sim_suite());
 }

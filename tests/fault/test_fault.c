@@ -6,6 +6,7 @@
 
 #include "tsc_fault.h"
 #include "tsc_proto.h"
+#include "tsc_check.h"
 
 #define N_MAX 20000u
 #define REL_MAX (2u * N_MAX + 8u)
@@ -483,9 +484,5 @@ static Suite *fault_suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(fault_suite());
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(fault_suite());
 }

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include "port/linux/tsc_cli.h"
+#include "tsc_check.h"
 
 START_TEST(numbers_in_range_are_taken_whole)
 {
@@ -110,9 +111,5 @@ int main(void)
     tcase_add_test(tc, a_bad_option_value_is_named);
     tcase_add_test(tc, a_bad_integer_option_is_named);
     suite_add_tcase(s, tc);
-    SRunner *sr = srunner_create(s);
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(s);
 }

@@ -16,6 +16,7 @@
 #include "opt/tsc_opt.h"
 #include "robot/tsc_robot.h"
 #include "sil/tsc_plant.h"
+#include "tsc_check.h"
 
 #define MS 1000u
 #define S_US 1000000u
@@ -1406,9 +1407,5 @@ static Suite *suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(suite());
-    srunner_run_all(sr, CK_NORMAL);
-    int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(suite());
 }

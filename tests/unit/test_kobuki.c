@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "kobuki/tsc_kobuki.h"
+#include "tsc_check.h"
 
 /* Hand-computed packets (checksum = xor of length and payload). */
 static const uint8_t PKT_STRAIGHT_200[] = {0xAA, 0x55, 0x06, 0x01, 0x04, 0xC8, 0x00, 0x00, 0x00, 0xCB};
@@ -916,9 +917,5 @@ static Suite *kobuki_suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(kobuki_suite());
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(kobuki_suite());
 }

@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "core/tsc_node.h"
+#include "tsc_check.h"
 
 #define NODE_ID 5u
 #define PERIOD_US 10000u /* 100 Hz */
@@ -926,9 +927,5 @@ static Suite *node_suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(node_suite());
-    srunner_run_all(sr, CK_NORMAL);
-    int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(node_suite());
 }

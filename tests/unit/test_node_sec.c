@@ -11,6 +11,7 @@
 #include "core/tsc_node.h"
 #include "tsc_proto.h"
 #include "tsc_sec.h"
+#include "tsc_check.h"
 
 #define NODE 3u
 #define PERIOD_US 10000u
@@ -668,9 +669,5 @@ static Suite *suite(void)
 
 int main(void)
 {
-    SRunner *r = srunner_create(suite());
-    srunner_run_all(r, CK_NORMAL);
-    int failed = srunner_ntests_failed(r);
-    srunner_free(r);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(suite());
 }

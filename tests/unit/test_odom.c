@@ -4,6 +4,7 @@
 #include <stdlib.h>
 
 #include "core/tsc_odom.h"
+#include "tsc_check.h"
 
 #define M_PER_TICK (0.002436916871363930f * 0.035f)
 #define PI_F       3.14159265358979f
@@ -279,9 +280,5 @@ static Suite *odom_suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(odom_suite());
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(odom_suite());
 }

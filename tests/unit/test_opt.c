@@ -7,6 +7,7 @@
 
 #include "opt/tsc_opt.h"
 #include "opt/tsc_opt_internal.h"
+#include "tsc_check.h"
 
 /* A solve with every buffer allocated; freed by run_free. */
 typedef struct {
@@ -708,9 +709,5 @@ int main(void)
     tcase_add_test(tc, refuses_bad_input);
     tcase_add_test(tc, method_names_round_trip);
     suite_add_tcase(s, tc);
-    SRunner *sr = srunner_create(s);
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? 0 : 1;
+    return tsc_check_run(s);
 }

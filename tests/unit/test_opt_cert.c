@@ -8,6 +8,7 @@
 
 #include "opt/tsc_opt.h"
 #include "opt/tsc_opt_cert.h"
+#include "tsc_check.h"
 
 #define MAXN 256u
 
@@ -431,9 +432,5 @@ int main(void)
         tcase_add_test(tc, cases[k].test);
         suite_add_tcase(s, tc);
     }
-    SRunner *sr = srunner_create(s);
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(s);
 }

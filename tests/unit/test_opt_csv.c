@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "plan/tsc_csv.h"
+#include "tsc_check.h"
 
 static char err[TSC_CSV_ERR_MAX];
 
@@ -197,9 +198,5 @@ int main(void)
     tcase_add_test(tc, robots_parse);
     tcase_add_test(tc, robot_errors);
     suite_add_tcase(s, tc);
-    SRunner *sr = srunner_create(s);
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? 0 : 1;
+    return tsc_check_run(s);
 }

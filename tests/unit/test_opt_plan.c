@@ -8,6 +8,7 @@
 
 #include "plan/tsc_plan.h"
 #include "plan/tsc_plan_json.h"
+#include "tsc_check.h"
 
 static char dir[64];
 static char clients_path[128], robots_path[128], out_path[128];
@@ -277,9 +278,5 @@ int main(void)
     tcase_add_test(tc, certify_reports_the_bound);
     tcase_add_test(tc, json_numbers_are_shortest_round_trip);
     suite_add_tcase(s, tc);
-    SRunner *sr = srunner_create(s);
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? 0 : 1;
+    return tsc_check_run(s);
 }

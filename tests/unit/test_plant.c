@@ -8,6 +8,7 @@
 #include "core/tsc_odom.h"
 #include "kobuki/tsc_kobuki.h"
 #include "sil/tsc_plant.h"
+#include "tsc_check.h"
 
 #define PI       3.14159265358979323846
 #define HALF_B   0.115
@@ -609,9 +610,5 @@ static Suite *plant_suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(plant_suite());
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(plant_suite());
 }

@@ -7,6 +7,7 @@
 
 #include "tsc_proto.h"
 #include "vectors.h"
+#include "tsc_check.h"
 
 static vec_t vecs[VEC_MAX];
 static int n_vecs;
@@ -342,9 +343,5 @@ static Suite *proto_suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(proto_suite());
-    srunner_run_all(sr, CK_NORMAL);
-    int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(proto_suite());
 }

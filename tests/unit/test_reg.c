@@ -7,6 +7,7 @@
 #include "../bench/reg/reg_sim.h"
 #include "core/tsc_dubins.h"
 #include "core/tsc_reg.h"
+#include "tsc_check.h"
 
 static const double PI = 3.14159265358979323846;
 #define PI_F 3.14159265f
@@ -750,9 +751,5 @@ int main(void)
     tcase_add_test(td, test_dubins_hand_cases);
     tcase_add_test(td, test_dubins_brute_force);
     suite_add_tcase(s, td);
-    SRunner *sr = srunner_create(s);
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? 0 : 1;
+    return tsc_check_run(s);
 }

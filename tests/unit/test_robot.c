@@ -8,6 +8,7 @@
 
 #include "robot/tsc_robot.h"
 #include "sil/tsc_plant.h"
+#include "tsc_check.h"
 
 #define NODE_ID 3u
 #define PERIOD_S 0.01
@@ -439,9 +440,5 @@ static Suite *robot_suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(robot_suite());
-    srunner_run_all(sr, CK_NORMAL);
-    int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(robot_suite());
 }

@@ -7,6 +7,7 @@
 #include "core/tsc_peers.h"
 #include "core/tsc_safety.h"
 #include "tsc_proto.h"
+#include "tsc_check.h"
 
 #define L TSC_SAFETY_DEFAULT_LOOKAHEAD_M
 #define FRESH_US 300000u
@@ -367,9 +368,5 @@ int main(void)
     tcase_add_test(tt, table_velocity_from_the_sender_counter);
     tcase_add_test(tt, table_refuses_copies_and_older_poses);
     suite_add_tcase(s, tt);
-    SRunner *sr = srunner_create(s);
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(s);
 }

@@ -8,6 +8,7 @@
 #include "tsc_mac.h"
 #include "tsc_proto.h"
 #include "tsc_sec.h"
+#include "tsc_check.h"
 
 /* ---- helpers -------------------------------------------------------------------------- */
 
@@ -528,9 +529,5 @@ static Suite *suite(void)
 int main(void)
 {
     printf("MAC backend: %s\n", tsc_mac_backend());
-    SRunner *r = srunner_create(suite());
-    srunner_run_all(r, CK_NORMAL);
-    int failed = srunner_ntests_failed(r);
-    srunner_free(r);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(suite());
 }

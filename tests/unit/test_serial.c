@@ -13,6 +13,7 @@
 #include "kobuki/tsc_kobuki.h"
 #include "port/linux/tsc_serial.h"
 #include "sil/tsc_plant.h"
+#include "tsc_check.h"
 
 /* Reads from fd until want bytes arrived or 2 s passed without progress. */
 static size_t read_all(int fd, uint8_t *buf, size_t want)
@@ -219,9 +220,5 @@ static Suite *serial_suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(serial_suite());
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(serial_suite());
 }

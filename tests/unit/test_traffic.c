@@ -4,6 +4,7 @@
 #include <stdlib.h>
 
 #include "traffic/tsc_traffic.h"
+#include "tsc_check.h"
 
 #define KOBUKI_R 0.177
 #define IV_CAP 16u
@@ -220,9 +221,5 @@ int main(void)
     tcase_add_test(tc, an_unrepaired_conflict_is_reported);
     tcase_add_test(tc, bad_input_is_refused);
     suite_add_tcase(s, tc);
-    SRunner *sr = srunner_create(s);
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(s);
 }

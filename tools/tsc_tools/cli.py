@@ -6,12 +6,16 @@ friends. Whatever is not given on the command line comes from python-can's confi
 socketcan, virtual, udp_multicast or a USB adapter alike.
 """
 
+from __future__ import annotations
+
 import argparse
 import contextlib
 import os
 import signal
 import sys
 import threading
+from collections.abc import Callable, Collection, Iterable, Iterator, Sequence
+from typing import Any, NoReturn
 
 import can
 import can.cli
@@ -20,12 +24,12 @@ from tqdm import tqdm
 from . import proto
 
 
-def add_bus_args(parser, filters=False):
+def add_bus_args(parser: argparse.ArgumentParser, filters: bool = False) -> None:
     """Add python-can's bus options (and --filter if `filters`) to `parser`."""
     can.cli.add_bus_arguments(parser, filter_arg=filters)
 
 
-def open_bus(ns, **kwargs):
+def open_bus(ns: argparse.Namespace, **kwargs: Any) -> can.BusABC:
     """A can.Bus from parsed bus options; missing ones fall back to python-can's config.
 
     Raises SystemExit(2) with the cause on stderr when the bus cannot be opened."""
@@ -37,7 +41,7 @@ def open_bus(ns, **kwargs):
 
 
 @contextlib.contextmanager
-def stop_on_signals(stop):
+def stop_on_signals(stop: threading.Event) -> Iterator[threading.Event]:
     """Turn SIGINT (Ctrl-C) and SIGTERM into `stop.set()` while the block runs.
 
     Both then take the same clean shutdown path (a Notifier stopped before its bus, writers
@@ -55,7 +59,7 @@ def stop_on_signals(stop):
 
 
 @contextlib.contextmanager
-def closed_pipe_ok():
+def closed_pipe_ok() -> Iterator[None]:
     """Let `tool | head` end quietly: a closed stdout ends the tool with status 0, no traceback."""
     try:
         yield
@@ -65,7 +69,9 @@ def closed_pipe_ok():
         sys.exit(0)
 
 
-def progress(iterable=None, desc: str = "", total=None, unit: str = "step") -> tqdm:
+def progress(
+    iterable: Iterable[Any] | None = None, desc: str = "", total: float | None = None, unit: str = "step"
+) -> tqdm:
     """A tqdm progress bar on stderr (step, count, elapsed, ETA) for long drivers.
 
     Drawn only when stderr is a terminal: pipes and CI logs get nothing from it."""
@@ -74,7 +80,7 @@ def progress(iterable=None, desc: str = "", total=None, unit: str = "step") -> t
     )
 
 
-def positive(text):
+def positive(text: str) -> float:
     """argparse type: a number > 0 (seconds, scales, dots per inch)."""
     try:
         value = float(text)
@@ -85,7 +91,7 @@ def positive(text):
     return value
 
 
-def positive_int(text):
+def positive_int(text: str) -> int:
     """argparse type: a whole number > 0."""
     value = positive(text)
     if value != int(value):
@@ -93,13 +99,13 @@ def positive_int(text):
     return int(value)
 
 
-def die(message, status):
+def die(message: str, status: int) -> NoReturn:
     """End the tool with one line on stderr (prefixed with its name) and `status`."""
     print(f"{os.path.basename(sys.argv[0])}: {message}", file=sys.stderr)
     sys.exit(status)
 
 
-def id_filter(text):
+def id_filter(text: str) -> tuple[int, int]:
     """argparse type: 'ID' or 'ID:MASK' (hex, 0x optional) -> (id, mask)."""
     try:
         fid, _, mask = text.partition(":")
@@ -108,7 +114,7 @@ def id_filter(text):
         raise argparse.ArgumentTypeError(f"not ID or ID:MASK in hex: {text!r}") from None
 
 
-def message_name(text):
+def message_name(text: str) -> str:
     """argparse type: a DBC message name."""
     try:
         return proto.message(text).name
@@ -117,14 +123,14 @@ def message_name(text):
         raise argparse.ArgumentTypeError(f"no message {text!r} in the DBC (have {names})") from None
 
 
-def frame_matcher(ids=(), names=()):
+def frame_matcher(ids: Sequence[tuple[int, int]] = (), names: Collection[str] = ()) -> Callable[[can.Message], bool]:
     """A predicate on can.Message: id matches one (id, mask), or the DBC message is named.
 
     No ids and no names: everything matches."""
     if not ids and not names:
         return lambda msg: True
 
-    def match(msg):
+    def match(msg: can.Message) -> bool:
         if any(msg.arbitration_id & mask == fid & mask for fid, mask in ids):
             return True
         found, _ = proto.find(msg.arbitration_id, msg.is_extended_id, msg.is_remote_frame)

@@ -7,21 +7,23 @@ Clients files are tsc-plan's CSV (header `x,y` or `x,y,w`); a bad file raises Cl
 naming FILE:LINE, the field and why, as tsc-plan does.
 """
 
+from __future__ import annotations
+
 import csv
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import List, Sequence, Tuple
 
 import numpy as np
 
-Client = Tuple[float, float, float]
+Client = tuple[float, float, float]
 
 
 class ClientsError(ValueError):
     """A clients file that cannot be used; the text says where and why."""
 
 
-def read_clients(path: "str | Path") -> List[Client]:
+def read_clients(path: str | Path) -> list[Client]:
     """(x, y, w) of every client in a tsc-plan clients CSV; w is 1 where the file has none."""
     try:
         with open(path, newline="", encoding="utf-8") as f:
@@ -33,7 +35,7 @@ def read_clients(path: "str | Path") -> List[Client]:
     header = [h.strip() for h in lines[0].split(",")]
     if header not in (["x", "y"], ["x", "y", "w"]):
         raise ClientsError(f"{path}:1: header {lines[0]!r}: expected 'x,y' or 'x,y,w'")
-    clients = []
+    clients: list[Client] = []
     for number, row in enumerate(csv.reader(lines[1:]), start=2):
         if len(row) != len(header):
             raise ClientsError(f"{path}:{number}: {len(row)} fields, expected {len(header)} ({','.join(header)})")
@@ -55,8 +57,8 @@ def read_clients(path: "str | Path") -> List[Client]:
 
 
 def assign(
-    clients: Sequence[Client], poses: Sequence[Tuple[float, float]], speeds_m_s: Sequence[float]
-) -> Tuple[np.ndarray, np.ndarray]:
+    clients: Sequence[Client], poses: Sequence[tuple[float, float]], speeds_m_s: Sequence[float]
+) -> tuple[np.ndarray, np.ndarray]:
     """(index of the serving robot, arrival time in s) per client. Needs >= 1 robot, speeds > 0."""
     c = np.asarray(clients, dtype=float).reshape(-1, 3)
     p = np.asarray(poses, dtype=float).reshape(-1, 2)
@@ -66,7 +68,7 @@ def assign(
     return best, times[np.arange(len(c)), best]
 
 
-def cost(clients: Sequence[Client], poses: Sequence[Tuple[float, float]], speeds_m_s: Sequence[float]) -> float:
+def cost(clients: Sequence[Client], poses: Sequence[tuple[float, float]], speeds_m_s: Sequence[float]) -> float:
     """H in seconds: the weighted sum of every client's arrival time."""
     _, times = assign(clients, poses, speeds_m_s)
     return float(np.dot(np.asarray(clients, dtype=float).reshape(-1, 3)[:, 2], times))

@@ -7,11 +7,19 @@ the host), frames of no DBC message are kept raw in `unknown`, frames the bus ru
 (wrong DLC, out of range, unknown page) in `refused` with the ProtoError text.
 """
 
+from __future__ import annotations
+
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import TypeVar
+
+import can
 
 from . import names, proto
+from .proto import Values
+
+_K = TypeVar("_K")  # a table's key
 
 # Footprint radius of a Kobuki base, used where TSC_STATUS carries no Radius_m.
 KOBUKI_RADIUS_M = 0.177
@@ -22,16 +30,16 @@ STATUS_FLAGS = {"Saturated": "sat", "Detour": "detour", "BaseFault": "base", "Ca
 class RateMeter:
     """Frames per second over a sliding window of frame timestamps."""
 
-    def __init__(self, window_s):
+    def __init__(self, window_s: float) -> None:
         self.window_s = window_s
-        self.times = deque()
+        self.times: deque[float] = deque()
 
-    def add(self, t):
+    def add(self, t: float) -> None:
         self.times.append(t)
         while self.times and self.times[0] <= t - self.window_s:
             self.times.popleft()
 
-    def rate(self, now):
+    def rate(self, now: float) -> float:
         """(n - 1) / (now - first) over the frames in (now - window, now]: exact for a
         periodic stream, and it decays to 0 once the stream stops."""
         recent = [t for t in self.times if now - self.window_s < t <= now]
@@ -54,45 +62,47 @@ class Entry:
 
 @dataclass
 class Robot:
+    """One robot as the bus shows it: its newest frame of each kind, decoded."""
+
     node: int
-    last_t: Optional[float] = None  # last frame *from* the robot
-    state: Optional[int] = None
+    last_t: float | None = None  # last frame *from* the robot
+    state: int | None = None
     state_t: float = float("-inf")
-    pose: Optional[dict] = None
-    status: Optional[dict] = None
-    heartbeat: Optional[dict] = None
-    diag: Optional[dict] = None
-    waypoints: dict = field(default_factory=dict)  # (epoch, seq) -> TSC_WAYPOINT values
-    epoch_sent: Optional[int] = None
-    speed_sent_m_s: Optional[float] = None  # TSC_CONFIG MOTION page the host sent
+    pose: Values | None = None
+    status: Values | None = None
+    heartbeat: Values | None = None
+    diag: Values | None = None
+    waypoints: dict[tuple[int, int], Values] = field(default_factory=dict)  # (epoch, seq) -> TSC_WAYPOINT values
+    epoch_sent: int | None = None
+    speed_sent_m_s: float | None = None  # TSC_CONFIG MOTION page the host sent
     command: str = ""  # last host command addressed to this node
     answer: str = ""  # last TSC_WAYPOINT_ACK / TSC_ACK, decoded
     refused: int = 0
-    rates: dict = field(default_factory=dict)  # message name -> RateMeter
+    rates: dict[str, RateMeter] = field(default_factory=dict)  # message name -> RateMeter
 
     @property
-    def state_name(self):
+    def state_name(self) -> str | None:
         return None if self.state is None else names.choice_name("TSC_STATUS", "State", self.state)
 
     @property
-    def speed_m_s(self):
+    def speed_m_s(self) -> float | None:
         """Cruise speed: the robot's heartbeat, else the MOTION page the host sent, else None."""
         if self.heartbeat and self.heartbeat.get("Speed_m_s"):
             return self.heartbeat["Speed_m_s"]
         return self.speed_sent_m_s
 
     @property
-    def radius_m(self):
+    def radius_m(self) -> float:
         """Footprint radius: TSC_STATUS.Radius_m where the DBC has it, else a Kobuki's."""
         return (self.status or {}).get("Radius_m") or KOBUKI_RADIUS_M
 
-    def flags(self):
+    def flags(self) -> list[str]:
         """Labels of the TSC_STATUS flags that are set."""
         if not self.status:
             return []
         return [label for sig, label in STATUS_FLAGS.items() if self.status.get(sig)]
 
-    def current_waypoint(self):
+    def current_waypoint(self) -> tuple[int | None, int, Values | None] | None:
         """(epoch, seq, values or None) of the waypoint the robot reports tracking.
 
         The seq comes from TSC_STATUS, the epoch from the robot's heartbeat (else the
@@ -111,25 +121,28 @@ class Robot:
 
 @dataclass
 class Host:
-    heartbeat: Optional[dict] = None
+    """The host as the bus shows it: its heartbeat, the last estop, its frame rates."""
+
+    heartbeat: Values | None = None
     estop: str = ""
-    rates: dict = field(default_factory=dict)
+    rates: dict[str, RateMeter] = field(default_factory=dict)
 
 
 class Fleet:
     """Decoded fleet state; feed it frames with update()."""
 
-    def __init__(self, window_s=5.0):
+    def __init__(self, window_s: float = 5.0) -> None:
         self.window_s = window_s
-        self.robots = {}
+        self.robots: dict[int, Robot] = {}
         self.host = Host()
-        self.unknown = {}  # (id, extended) -> Entry
-        self.refused = {}  # id -> Entry
+        self.unknown: dict[tuple[int, bool], Entry] = {}  # (id, extended) -> Entry
+        self.refused: dict[int, Entry] = {}  # id -> Entry
         self.error_frames = 0
         self.frames = 0
-        self.first_t = None
-        self.last_t = None
-        self._handlers = {
+        self.first_t: float | None = None
+        self.last_t: float | None = None
+        # Per-node messages update their robot; broadcast ones the host.
+        self._robot_handlers: dict[str, Callable[[Robot, Values, float], None]] = {
             "TSC_POSE": self._pose,
             "TSC_STATUS": self._status,
             "TSC_ROBOT_HEARTBEAT": self._robot_heartbeat,
@@ -139,16 +152,19 @@ class Fleet:
             "TSC_ACK": self._ack,
             "TSC_CONFIG": self._config,
             "TSC_POSE_FIX": self._pose_fix,
+        }
+        self._host_handlers: dict[str, Callable[[Values, float], None]] = {
             "TSC_ESTOP": self._estop,
             "TSC_HOST_HEARTBEAT": self._host_heartbeat,
         }
 
-    def robot(self, node):
+    def robot(self, node: int) -> Robot:
+        """The robot of node id `node`, created on first use."""
         if node not in self.robots:
             self.robots[node] = Robot(node)
         return self.robots[node]
 
-    def update(self, msg):
+    def update(self, msg: can.Message) -> None:
         """Account for one received frame. Never raises on frame content."""
         t = msg.timestamp
         self.frames += 1
@@ -159,7 +175,7 @@ class Fleet:
             return
         data = bytes(msg.data or b"")
         found, node = proto.find(msg.arbitration_id, msg.is_extended_id, msg.is_remote_frame)
-        if found is None:
+        if found is None or node is None:
             self._keep(self.unknown, (msg.arbitration_id, msg.is_extended_id), t, data, msg)
             return
         try:
@@ -171,48 +187,50 @@ class Fleet:
             return
         if proto.is_per_node(found):
             robot = self.robot(node)
-            rates = robot.rates
+            robot.rates.setdefault(name, RateMeter(self.window_s)).add(t)
             if "ROBOT" in found.senders:
                 robot.last_t = t
+            handle = self._robot_handlers.get(name)
+            if handle:
+                handle(robot, values, t)
         else:
-            robot, rates = None, self.host.rates
-        rates.setdefault(name, RateMeter(self.window_s)).add(t)
-        handler = self._handlers.get(name)
-        if handler:
-            handler(robot, values, t)
+            self.host.rates.setdefault(name, RateMeter(self.window_s)).add(t)
+            handle_host = self._host_handlers.get(name)
+            if handle_host:
+                handle_host(values, t)
 
     @staticmethod
-    def _keep(table, key, t, data, msg, error=""):
+    def _keep(table: dict[_K, Entry], key: _K, t: float, data: bytes, msg: can.Message, error: str = "") -> None:
         old = table.get(key)
         table[key] = Entry((old.count if old else 0) + 1, t, data, msg.is_extended_id, msg.is_remote_frame, error)
 
     # Robot to host.
-    def _set_state(self, robot, state, t):
+    def _set_state(self, robot: Robot, state: float, t: float) -> None:
         if t >= robot.state_t:
             robot.state, robot.state_t = int(state), t
 
-    def _pose(self, robot, values, t):
+    def _pose(self, robot: Robot, values: Values, t: float) -> None:
         robot.pose = values
 
-    def _status(self, robot, values, t):
+    def _status(self, robot: Robot, values: Values, t: float) -> None:
         robot.status = values
         self._set_state(robot, values["State"], t)
 
-    def _robot_heartbeat(self, robot, values, t):
+    def _robot_heartbeat(self, robot: Robot, values: Values, t: float) -> None:
         robot.heartbeat = values
         self._set_state(robot, values["State"], t)
 
-    def _diag(self, robot, values, t):
+    def _diag(self, robot: Robot, values: Values, t: float) -> None:
         # TSC_DIAG is multiplexed: each page brings its own signals, the view keeps them all
         robot.diag = {**(robot.diag or {}), **values}
 
-    def _waypoint_ack(self, robot, values, t):
+    def _waypoint_ack(self, robot: Robot, values: Values, t: float) -> None:
         robot.answer = (
             f"wp {int(values['PlanEpoch'])}/{int(values['Seq'])} "
             f"{_result('TSC_WAYPOINT_ACK', values)}{_bad_signal('TSC_WAYPOINT', values)}"
         )
 
-    def _ack(self, robot, values, t):
+    def _ack(self, robot: Robot, values: Values, t: float) -> None:
         answered = function_message(int(values["Function"]))
         what = names.command_name(answered) if answered else f"function {int(values['Function'])}"
         if answered == "TSC_CONFIG":
@@ -220,34 +238,34 @@ class Fleet:
         robot.answer = f"{what} {_result('TSC_ACK', values)}{_bad_signal(answered, values)}"
 
     # Host to robot.
-    def _waypoint(self, robot, values, t):
+    def _waypoint(self, robot: Robot, values: Values, t: float) -> None:
         epoch, seq = int(values["PlanEpoch"]), int(values["Seq"])
         robot.waypoints[(epoch, seq)] = values
         robot.epoch_sent = epoch if robot.epoch_sent is None else max(robot.epoch_sent, epoch)
         robot.command = f"wp {epoch}/{seq}{' final' if values['Final'] else ''}"
 
-    def _config(self, robot, values, t):
+    def _config(self, robot: Robot, values: Values, t: float) -> None:
         if "Speed_m_s" in values:
             targets = self.robots.values() if robot.node == 0 else [robot]
             for r in targets:
                 r.speed_sent_m_s = values["Speed_m_s"]
         robot.command = "config " + names.choice_name("TSC_CONFIG", "Page", values["Page"])
 
-    def _pose_fix(self, robot, values, t):
+    def _pose_fix(self, robot: Robot, values: Values, t: float) -> None:
         robot.command = "pose-fix"
 
     # Broadcast.
-    def _estop(self, robot, values, t):
+    def _estop(self, values: Values, t: float) -> None:
         target = int(values["TargetNode"])
         self.host.estop = (
             f"{names.choice_name('TSC_ESTOP', 'Command', values['Command'])} -> {target if target else 'all'}"
         )
 
-    def _host_heartbeat(self, robot, values, t):
+    def _host_heartbeat(self, values: Values, t: float) -> None:
         self.host.heartbeat = values
 
 
-def function_message(function):
+def function_message(function: int) -> str | None:
     """Name of the DBC message with this function code (frame id >> 7), or None."""
     for msg in proto.database().messages:
         if msg.frame_id >> proto.NODE_BITS == function:
@@ -255,17 +273,17 @@ def function_message(function):
     return None
 
 
-def _result(message, values):
+def _result(message: str, values: Values) -> str:
     return names.choice_name(message, "Result", values["Result"])
 
 
-def bad_signal_name(answered, index):
+def bad_signal_name(answered: str | None, index: int) -> str | None:
     """The signal a 1-based BadSignal index names in message `answered`, or None."""
     sigs = proto.message(answered).signals if answered else []
     return sigs[index - 1].name if 1 <= index <= len(sigs) else None
 
 
-def _bad_signal(answered, values):
+def _bad_signal(answered: str | None, values: Values) -> str:
     """' bad X_m' for a nonzero BadSignal."""
     index = int(values["BadSignal"])
     if not index:

@@ -8,10 +8,13 @@ K_cmd(node) (32 bytes each), then the unkeyed BLAKE2b-128 of the 104 bytes befor
 robot checks it with the BLAKE2b it already has).
 """
 
+from __future__ import annotations
+
 import argparse
 import hashlib
 import struct
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from . import cli, sec
@@ -30,7 +33,7 @@ def key_page(fleet: bytes, node: int) -> bytes:
     return body + hashlib.blake2b(body, digest_size=16).digest()
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tsc-key", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     gen = sub.add_parser("generate", help="write a new random fleet key")

@@ -17,18 +17,23 @@ With --message NAME only that message's frames are written and `signals` becomes
 per signal of the message (empty where a multiplexed page lacks it).
 """
 
+from __future__ import annotations
+
 import argparse
 import csv
 import struct
 import sys
 import threading
 import time
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
+from typing import TextIO
 
 import can
 from can.io.player import MESSAGE_READERS
 
 from . import cli, names, proto, sec
+from .proto import Values
 
 FIXED = ["t_s", "id", "dlc", "data", "message", "node", "error"]
 
@@ -36,18 +41,21 @@ FIXED = ["t_s", "id", "dlc", "data", "message", "node", "error"]
 class _Counter(can.Listener):
     """Counts frames; a writer error in the Notifier thread ends the recording (via `stop`)."""
 
-    def __init__(self, stop):
-        self.frames, self.error, self._stop_event = 0, None, stop  # not .stop: Listener.stop()
+    def __init__(self, stop: threading.Event) -> None:
+        self.frames, self._stop_event = 0, stop
+        self.error: Exception | None = None  # not .stop: Listener.stop()
 
-    def on_message_received(self, msg):
+    def on_message_received(self, msg: can.Message) -> None:
         self.frames += 1
 
-    def on_error(self, exc):
+    def on_error(self, exc: Exception) -> None:
         self.error = self.error or exc
         self._stop_event.set()
 
 
-def record(bus, path, duration_s=None, stop=None):
+def record(
+    bus: can.BusABC, path: str | Path, duration_s: float | None = None, stop: threading.Event | None = None
+) -> int:
     """Write every frame from `bus` to `path` (writer by suffix) until `duration_s` passed
     or `stop` (a threading.Event) is set. Returns the number of frames written.
 
@@ -75,14 +83,14 @@ class LogError(Exception):
     """A log that cannot be read; the text names the file and how far it got."""
 
 
-def read(path):
+def read(path: str | Path) -> Iterator[can.Message]:
     """can.Message objects from a log: any format python-can reads (.log, .asc, .blf, ...);
     a file of another suffix, or '-' (stdin), is read as can-utils `candump -L` text.
     A missing, unreadable or malformed log raises LogError."""
     frames = 0
     try:
         if str(path) == "-":
-            reader = can.CanutilsLogReader(sys.stdin)
+            reader: can.io.generic.MessageReader = can.CanutilsLogReader(sys.stdin)
         else:
             suffix = Path(path).suffix.lower()
             known = suffix in MESSAGE_READERS or suffix == ".gz"
@@ -96,7 +104,7 @@ def read(path):
         raise LogError(f"{path}: cannot read the log{where}: {err or type(err).__name__}") from None
 
 
-def decode_frame(msg):
+def decode_frame(msg: can.Message) -> tuple[str | None, int | None, Values, str]:
     """(message name or None, node or None, values dict, error text) of one frame."""
     if msg.is_error_frame:
         return None, None, {}, "error frame"
@@ -111,24 +119,26 @@ def decode_frame(msg):
     return name, node, values, ""
 
 
-def _text(message, sig_name, value, choices):
+def _text(message: str, sig_name: str, value: float, choices: bool) -> str:
     if choices:
         return names.choice_name(message, sig_name, value)
     return names.format_value(names.signal(message, sig_name), value)
 
 
-def rows(messages, message=None, choices=False, relative=False):
+def rows(
+    messages: Iterable[can.Message], message: str | None = None, choices: bool = False, relative: bool = False
+) -> Iterator[dict[str, object]]:
     """CSV rows (dicts keyed by column) for frames; see the module doc for the columns.
 
     `message`: keep only that message, one column per signal. `choices`: value-table
     names (TRACKING) instead of numbers. `relative`: t_s from the first frame."""
-    t0 = None
+    t0: float | None = None
     for msg in messages:
         name, node, values, error = decode_frame(msg)
         if message is not None and name != message:
             continue
         t0 = msg.timestamp if t0 is None else t0
-        row = {
+        row: dict[str, object] = {
             "t_s": f"{msg.timestamp - t0 if relative else msg.timestamp:.6f}",
             "id": f"0x{msg.arbitration_id:08X}" if msg.is_extended_id else f"0x{msg.arbitration_id:03X}",
             "dlc": msg.dlc,
@@ -137,7 +147,7 @@ def rows(messages, message=None, choices=False, relative=False):
             "node": "" if node is None else node,
             "error": error,
         }
-        texts = {s: _text(name, s, v, choices) for s, v in values.items()}
+        texts = {s: _text(name, s, v, choices) for s, v in values.items()} if name else {}
         if message is None:
             row["signals"] = " ".join(f"{s}={v}" for s, v in texts.items())
         else:
@@ -145,13 +155,20 @@ def rows(messages, message=None, choices=False, relative=False):
         yield row
 
 
-def columns(message=None):
+def columns(message: str | None = None) -> list[str]:
+    """The CSV header: the fixed columns, then `signals` or (with `message`) its signals."""
     if message is None:
         return FIXED + ["signals"]
     return FIXED + [s.name for s in proto.message(message).signals]
 
 
-def write_csv(messages, out, message=None, choices=False, relative=False):
+def write_csv(
+    messages: Iterable[can.Message],
+    out: TextIO,
+    message: str | None = None,
+    choices: bool = False,
+    relative: bool = False,
+) -> int:
     """Write the CSV of `messages` to the text stream `out`. Returns the number of rows."""
     writer = csv.DictWriter(out, fieldnames=columns(message), lineterminator="\n")
     writer.writeheader()
@@ -162,7 +179,7 @@ def write_csv(messages, out, message=None, choices=False, relative=False):
     return n
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tsc-log", description="Record the fleet bus, or decode a log to CSV.")
     sub = parser.add_subparsers(dest="command", required=True)
     rec = sub.add_parser("record", help="record the bus to FILE (.log candump -L, .asc or .blf, by suffix)")
@@ -214,7 +231,7 @@ def main(argv=None):
     return 0
 
 
-def _export(ns) -> int:
+def _export(ns: argparse.Namespace) -> int:
     from . import coverage, mcap_export  # foxglove-sdk loads only for an export
 
     run = Path(ns.file)

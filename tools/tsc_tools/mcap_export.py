@@ -15,12 +15,15 @@ computed from the poses and speeds on the bus (tsc_tools.coverage). summary.json
 present, is also stored whole as the MCAP metadata record `summary`.
 """
 
+from __future__ import annotations
+
 import json
 import math
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Protocol
 
 import foxglove
+from cantools.database.can import Message
 from foxglove import Channel, Context, Schema
 from foxglove.channels import PoseInFrameChannel, SceneUpdateChannel
 from foxglove.messages import (
@@ -61,6 +64,7 @@ _JSON_TYPES = {True: "number", False: "integer"}
 
 
 def robot_color(index: int, alpha: float = 1.0) -> Color:
+    """The colour of the index-th robot (matplotlib's tab10, as tsc-plot and tsc-web)."""
     r, g, b = PALETTE[index % len(PALETTE)]
     return Color(r=r, g=g, b=b, a=alpha)
 
@@ -78,14 +82,14 @@ def _yaw(theta_rad: float) -> Quaternion:
     return Quaternion(x=0.0, y=0.0, z=math.sin(theta_rad / 2), w=math.cos(theta_rad / 2))
 
 
-def _json_schema(name: str, properties: Dict[str, dict]) -> Schema:
+def _json_schema(name: str, properties: dict[str, dict[str, Any]]) -> Schema:
     stamp = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
     body = {"type": "object", "title": name, "properties": {"timestamp": stamp, **properties}}
     return Schema(name=name, encoding="jsonschema", data=json.dumps(body).encode())
 
 
-def _message_schema(msg) -> Schema:
-    props = {"node": {"type": "integer", "description": "node id (0 on broadcast messages)"}}
+def _message_schema(msg: Message) -> Schema:
+    props: dict[str, dict[str, Any]] = {"node": {"type": "integer", "description": "node id (0 on broadcast messages)"}}
     for sig in msg.signals:
         exact = sig.scale == 1 and sig.offset == 0
         props[sig.name] = {
@@ -117,20 +121,26 @@ COVERAGE_SCHEMA = _json_schema(
 )
 
 
+class _Channel(Protocol):
+    """What _Writer.log needs of a foxglove channel, JSON or typed."""
+
+    def log(self, message: Any, /, *, log_time: int | None = ...) -> None: ...
+
+
 class _Writer:
     """The channels of one export, created on first use."""
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path) -> None:
         self.ctx = Context()
         self.mcap = foxglove.open_mcap(str(path), allow_overwrite=True, context=self.ctx)
         self.frames = Channel("/can/frames", schema=FRAME_SCHEMA, message_encoding="json", context=self.ctx)
         self.scene = SceneUpdateChannel("/field/scene", context=self.ctx)
         self.coverage = Channel("/fleet/coverage", schema=COVERAGE_SCHEMA, message_encoding="json", context=self.ctx)
-        self.decoded: Dict[str, Channel] = {}
-        self.poses: Dict[int, PoseInFrameChannel] = {}
-        self.counts: Dict[str, int] = {}
+        self.decoded: dict[str, Channel] = {}
+        self.poses: dict[int, PoseInFrameChannel] = {}
+        self.counts: dict[str, int] = {}
 
-    def log(self, channel, topic: str, message, t_s: float) -> None:
+    def log(self, channel: _Channel, topic: str, message: Any, t_s: float) -> None:
         channel.log(message, log_time=_ns(t_s))
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
@@ -147,17 +157,17 @@ class _Writer:
         return self.poses[node]
 
 
-def _scene(fleet: Fleet, clients: List[coverage.Client], t_s: float):
+def _scene(fleet: Fleet, clients: list[coverage.Client], t_s: float) -> tuple[SceneUpdate, dict[str, Any] | None]:
     """(SceneUpdate, coverage dict or None) of the fleet as it stands at t_s."""
     stamp = _stamp(t_s)
-    robots = sorted(n for n, r in fleet.robots.items() if r.pose is not None)
+    posed = [(n, r, r.pose) for n, r in sorted(fleet.robots.items()) if r.pose is not None]
+    robots = [n for n, _, _ in posed]
     entities = []
-    for i, node in enumerate(robots):
-        r = fleet.robots[node]
-        x, y, th = r.pose["X_m"], r.pose["Y_m"], r.pose["Theta_rad"]
+    for i, (node, r, pose) in enumerate(posed):
+        x, y, th = pose["X_m"], pose["Y_m"], pose["Theta_rad"]
         d = 2 * r.radius_m
         at = Pose(position=Vector3(x=x, y=y, z=0.05), orientation=_yaw(th))
-        shapes: Dict[str, Any] = {
+        shapes: dict[str, Any] = {
             "cylinders": [
                 CylinderPrimitive(
                     pose=at, size=Vector3(x=d, y=d, z=0.1), bottom_scale=1.0, top_scale=1.0, color=robot_color(i, 0.8)
@@ -185,9 +195,9 @@ def _scene(fleet: Fleet, clients: List[coverage.Client], t_s: float):
             ]
         entities.append(SceneEntity(timestamp=stamp, frame_id=FRAME_ID, id=f"robot/{node}", **shapes))
     cov = None
-    speeds = [fleet.robots[n].speed_m_s for n in robots]
-    if clients and robots and all(v and v > 0 for v in speeds):
-        poses = [(fleet.robots[n].pose["X_m"], fleet.robots[n].pose["Y_m"]) for n in robots]
+    speeds = [v for _, r, _ in posed if (v := r.speed_m_s)]
+    if clients and robots and len(speeds) == len(robots) and all(v > 0 for v in speeds):
+        poses = [(pose["X_m"], pose["Y_m"]) for _, _, pose in posed]
         served, _ = coverage.assign(clients, poses, speeds)
         H = coverage.cost(clients, poses, speeds)
         spheres = [
@@ -209,12 +219,12 @@ def _scene(fleet: Fleet, clients: List[coverage.Client], t_s: float):
 
 
 def export(
-    log_path: "str | Path",
-    out_path: "str | Path",
-    summary_path: Optional["str | Path"] = None,
-    clients: Optional[List[coverage.Client]] = None,
-    keys=None,
-) -> Dict[str, int]:
+    log_path: str | Path,
+    out_path: str | Path,
+    summary_path: str | Path | None = None,
+    clients: list[coverage.Client] | None = None,
+    keys: sec.Keys | None = None,
+) -> dict[str, int]:
     """Write the run of `log_path` (any log tsc_tools.log.read takes) to `out_path` as MCAP.
 
     Clients: `clients` if given, else summary.json's. With keys (sec.Keys), only frames that
@@ -253,7 +263,7 @@ def export(
                 t,
             )
             fleet.update(msg)
-            if name and not error:
+            if name and node is not None and not error:
                 w.log(w.message_channel(name), f"/tsc/{name}", {**stamp, "node": node, **values}, t)
                 if name == "TSC_POSE":
                     w.log(
@@ -284,7 +294,7 @@ def export(
     return w.counts
 
 
-def _log_scene(w: _Writer, fleet: Fleet, clients, t: float) -> None:
+def _log_scene(w: _Writer, fleet: Fleet, clients: list[coverage.Client] | None, t: float) -> None:
     scene, cov = _scene(fleet, clients or [], t)
     w.log(w.scene, "/field/scene", scene, t)
     if cov is not None:

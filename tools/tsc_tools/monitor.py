@@ -6,18 +6,31 @@ redraws the table in place on a terminal, or with --once / --duration / a pipe p
 the final table; --file reads a recorded log instead of a bus.
 """
 
+from __future__ import annotations
+
 import argparse
 import sys
 import threading
 import time
+from collections.abc import Callable, Collection, Sequence
+
+import can
 
 from . import cli, log, names, proto, sec
-from .fleet import Fleet
+from .fleet import Fleet, Robot
+from .proto import Values
 
 CLEAR = "\x1b[H\x1b[J"
 
 
-def watch(bus, fleet=None, duration_s=None, stop=None, refresh_s=0.5, draw=None):
+def watch(
+    bus: can.BusABC,
+    fleet: Fleet | None = None,
+    duration_s: float | None = None,
+    stop: threading.Event | None = None,
+    refresh_s: float = 0.5,
+    draw: Callable[[Fleet, float | None], None] | None = None,
+) -> tuple[Fleet, float | None]:
     """Feed `fleet` (a new Fleet if None) from `bus` until `duration_s` passed or `stop` is set.
 
     draw(fleet, now) is called about every refresh_s; `now` is in the frames' own time base
@@ -28,7 +41,7 @@ def watch(bus, fleet=None, duration_s=None, stop=None, refresh_s=0.5, draw=None)
     start = time.monotonic()
     last_wall = start
 
-    def now():
+    def now() -> float | None:
         return None if fleet.last_t is None else fleet.last_t + (time.monotonic() - last_wall)
 
     next_draw = start
@@ -49,33 +62,33 @@ def watch(bus, fleet=None, duration_s=None, stop=None, refresh_s=0.5, draw=None)
     return fleet, now()
 
 
-def table(header, rows, right=()):
+def table(header: Sequence[object], rows: Sequence[Sequence[object]], right: Collection[int] = ()) -> list[str]:
     """Rows of strings as aligned text; columns whose index is in `right` right-aligned."""
-    widths = [max(len(str(r[i])) for r in [header] + rows) for i in range(len(header))]
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
     lines = []
-    for row in [header] + rows:
+    for row in [header, *rows]:
         cells = [str(c).rjust(w) if i in right else str(c).ljust(w) for i, (c, w) in enumerate(zip(row, widths))]
         lines.append("  ".join(cells).rstrip())
     return lines
 
 
-def _num(message, sig_name, values):
+def _num(message: str, sig_name: str, values: Values | None) -> str:
     if not values:
         return "-"
     return names.format_value(names.signal(message, sig_name), values[sig_name])
 
 
-def _waypoint(robot):
+def _waypoint(robot: Robot) -> str:
     current = robot.current_waypoint()
     if current is None:
         return "-"
     epoch, seq, values = current
     where = "?" if values is None else f"({_num('TSC_WAYPOINT', 'X_m', values)}, {_num('TSC_WAYPOINT', 'Y_m', values)})"
-    final = " final" if robot.status.get("Final") else ""
+    final = " final" if robot.status and robot.status.get("Final") else ""
     return f"{'?' if epoch is None else epoch}/{seq} {where}{final}"
 
 
-def _diag(robot):
+def _diag(robot: Robot) -> str:
     """The TSC_DIAG pages heard so far: CAN (state, error counters, refused, frames lost on
     receive), LINK (loop overruns, base link bytes lost), BASE (the base's identity)."""
     d = robot.diag
@@ -97,10 +110,10 @@ def _diag(robot):
     return " ".join(out)
 
 
-def render(fleet, now=None):
+def render(fleet: Fleet, now: float | None = None) -> str:
     """The fleet table as text; `now` (frame time base) defaults to the newest frame's time."""
-    now = fleet.last_t if now is None else now
-    span = 0.0 if fleet.first_t is None else (now or 0.0) - fleet.first_t
+    now = (fleet.last_t or 0.0) if now is None else now  # 0.0: no frame yet, so nothing is timed
+    span = 0.0 if fleet.first_t is None else now - fleet.first_t
     out = [
         f"tsc-monitor  {span:.1f} s  frames {fleet.frames}  robots {len(fleet.robots)}  "
         f"unknown {sum(e.count for e in fleet.unknown.values())}  "
@@ -137,7 +150,7 @@ def render(fleet, now=None):
         "command",
         "answer",
     ]
-    rows = []
+    rows: list[list[object]] = []
     for node in sorted(fleet.robots):
         r = fleet.robots[node]
         rows.append(
@@ -165,7 +178,7 @@ def render(fleet, now=None):
     if seen:
         out += ["", "frames/s"]
         rows = [
-            [node] + [f"{r.rates[m].rate(now):.1f}" if m in r.rates else "-" for m in seen]
+            [node, *(f"{r.rates[m].rate(now):.1f}" if m in r.rates else "-" for m in seen)]
             for node, r in sorted(fleet.robots.items())
         ]
         out += table(["node"] + [names.command_name(m) for m in seen], rows, right=set(range(len(seen) + 1)))
@@ -183,16 +196,16 @@ def render(fleet, now=None):
     return "\n".join(out) + "\n"
 
 
-def _id(fid, extended=False):
+def _id(fid: int, extended: bool = False) -> str:
     return f"0x{fid:08X}" if extended else f"0x{fid:03X}"
 
 
-def _redraw(fleet, now):
+def _redraw(fleet: Fleet, now: float | None) -> None:
     sys.stdout.write(CLEAR + render(fleet, now))
     sys.stdout.flush()
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tsc-monitor", description=__doc__.split("\n")[0])
     cli.add_bus_args(parser, filters=True)
     parser.add_argument("--duration", type=cli.positive, metavar="S", help="stop after S seconds")
@@ -223,16 +236,18 @@ def main(argv=None):
     draw = _redraw if live else None
     stop = threading.Event()
     bus = cli.open_bus(ns)
-    if keys:
-        bus = sec.passive_bus(bus, keys)
+    secure = sec.passive_bus(bus, keys) if keys else None
+    if secure is not None:
+        bus = secure
     try:
         with cli.stop_on_signals(stop):
             fleet, now = watch(bus, fleet, ns.duration, stop, ns.refresh, draw)
     finally:
         bus.shutdown()
     sys.stdout.write((CLEAR if live else "") + render(fleet, now))
-    if keys:
-        print(f"authentication: {bus.engine.stats['verified']} frames verified, {bus.engine.refused()} refused")
+    if secure is not None and secure.engine is not None:
+        engine = secure.engine
+        print(f"authentication: {engine.stats['verified']} frames verified, {engine.refused()} refused")
     return 0
 
 

@@ -16,15 +16,19 @@ truth.csv when it is ground truth, else from their paths), else computed from th
 Times: summary times as written; bus-log times from the log's first frame.
 """
 
+from __future__ import annotations
+
 import argparse
 import csv
 import json
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
+from typing import Any
 
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
@@ -34,31 +38,37 @@ from . import cli, log, separation
 COLORS = ["red", "blue", "green", "black", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"]
 START_COLOR = "gold"  # the paper's yellow start triangles
 
+Pose = tuple[float, ...]  # (x, y) or (x, y, theta)
+
 
 @dataclass
 class Track:
     """One robot's data, whatever the source had."""
 
     id: int
-    speed: Optional[float] = None
-    start: Optional[tuple] = None  # (x, y, theta)
-    final: Optional[tuple] = None
-    clients: Optional[int] = None
-    path: list = field(default_factory=list)  # (t, x, y, theta)
-    alpha: list = field(default_factory=list)  # (t, alpha_rad)
-    waypoints: list = field(default_factory=list)  # (epoch, seq, final, x, y)
-    radius_m: Optional[float] = None  # footprint; None: not known (drawn as a Kobuki's)
+    speed: float | None = None
+    start: Pose | None = None  # (x, y, theta)
+    final: Pose | None = None
+    clients: int | None = None
+    path: list[tuple[float, float, float, float]] = field(default_factory=list)  # (t, x, y, theta)
+    alpha: list[tuple[float, float]] = field(default_factory=list)  # (t, alpha_rad)
+    waypoints: list[tuple[float, float, bool, float, float]] = field(default_factory=list)  # (epoch, seq, final, x, y)
+    radius_m: float | None = None  # footprint; None: not known (drawn as a Kobuki's)
 
-    def first_pose(self):
+    def first_pose(self) -> Pose | None:
+        """The start pose, else the first of the path (None: neither known)."""
         return self.start or (self.path[0][1:] if self.path else None)
 
-    def last_pose(self):
+    def last_pose(self) -> Pose | None:
+        """The final pose, else the last of the path (None: neither known)."""
         return self.final or (self.path[-1][1:] if self.path else None)
 
     def radius(self) -> float:
+        """The footprint radius, a Kobuki's where not known."""
         return self.radius_m if self.radius_m is not None else separation.DEFAULT_RADIUS_M
 
     def position_track(self) -> separation.Track:
+        """The path as a separation.Track (t, x, y)."""
         return separation.Track.of([p[:3] for p in self.path])
 
 
@@ -66,40 +76,43 @@ class Track:
 class Closest:
     """The closest approach of two robots, as the run reports it or as computed from paths."""
 
-    pair: tuple  # (id, id)
+    pair: tuple[int, int]
     t: float
     distance_m: float
-    positions: tuple  # ((x, y), (x, y)) of pair[0] and pair[1] at t
+    positions: tuple[tuple[float, float], tuple[float, float]]  # of pair[0] and pair[1] at t
     source: str  # what the positions are: "ground truth", "measured poses", "paths"
 
 
 @dataclass
 class Run:
-    title: str
-    tracks: dict = field(default_factory=dict)  # id -> Track
-    clients: list = field(default_factory=list)  # (x, y, w)
-    assignment: list = field(default_factory=list)  # robot id per client
-    H: list = field(default_factory=list)  # (t_s, measured_s, planned_s)
-    skipped: int = 0  # bus-log frames not decoded (unknown or refused)
-    closest: Optional[Closest] = None  # None: computed from the paths when drawn
+    """What one figure shows: the tracks by robot id, clients, assignment and H."""
 
-    def track(self, rid):
+    title: str
+    tracks: dict[int, Track] = field(default_factory=dict)  # id -> Track
+    clients: list[tuple[float, ...]] = field(default_factory=list)  # (x, y) or (x, y, w)
+    assignment: list[int] = field(default_factory=list)  # robot id per client
+    H: list[tuple[Any, ...]] = field(default_factory=list)  # (t_s, measured_s[, planned_s or None])
+    skipped: int = 0  # bus-log frames not decoded (unknown or refused)
+    closest: Closest | None = None  # None: computed from the paths when drawn
+
+    def track(self, rid: int) -> Track:
+        """The track of robot `rid`, created on first use."""
         if rid not in self.tracks:
             self.tracks[rid] = Track(rid)
         return self.tracks[rid]
 
 
-def load_bus_log(path, run=None, paths=True, time_scale=1.0):
+def load_bus_log(path: str | Path, run: Run | None = None, paths: bool = True, time_scale: float = 1.0) -> Run:
     """Fill `run` (a new one if None) from a bus log: TSC_POSE paths (if `paths`), TSC_STATUS
     alpha, TSC_WAYPOINT waypoints (if the run has none), TSC_ROBOT_HEARTBEAT speed.
     Times count from the log's first frame, times time_scale (a dispatcher run's speed-up,
     so that wall-clock stamps line up with its simulated seconds)."""
     run = run if run is not None else Run(Path(path).name)
     had_waypoints = any(t.waypoints for t in run.tracks.values())
-    t0 = None
+    t0: float | None = None
     for msg in log.read(path):
         name, node, values, error = log.decode_frame(msg)
-        if error:
+        if error or node is None:
             run.skipped += 1
             continue
         t0 = msg.timestamp if t0 is None else t0
@@ -119,7 +132,7 @@ def load_bus_log(path, run=None, paths=True, time_scale=1.0):
     return run
 
 
-def load_summary(path):
+def load_summary(path: str | Path) -> Run:
     """A Run from summary.json (or the run folder holding it) and its siblings."""
     path = Path(path)
     folder, summary_path = (path, path / "summary.json") if path.is_dir() else (path.parent, path)
@@ -155,7 +168,7 @@ def load_summary(path):
     return run
 
 
-def _reported_closest(s, run, truth_path):
+def _reported_closest(s: dict[str, Any], run: Run, truth_path: Path) -> Closest | None:
     """The summary's closest approach, each robot placed where it was at that time: from the
     true poses when the summary's figure is ground truth and truth.csv is there, else from
     the paths. None when the summary has none (it is then computed from the paths)."""
@@ -174,7 +187,7 @@ def _reported_closest(s, run, truth_path):
     return Closest((a, b), t, float(d), (tracks[a].at(t), tracks[b].at(t)), source)
 
 
-def closest_of(run) -> Optional[Closest]:
+def closest_of(run: Run) -> Closest | None:
     """The run's closest approach: as reported, else computed from the robots' paths (None
     with fewer than two paths)."""
     if run.closest is not None:
@@ -186,7 +199,7 @@ def closest_of(run) -> Optional[Closest]:
     return Closest(got.pair, got.t, got.distance_m, got.positions, "paths")
 
 
-def load(path):
+def load(path: str | Path) -> Run:
     """A Run from a run folder, a summary.json, or a bus log."""
     path = Path(path)
     if path.is_dir() or path.suffix.lower() == ".json":
@@ -194,11 +207,11 @@ def load(path):
     return load_bus_log(path)
 
 
-def _colors(run):
+def _colors(run: Run) -> dict[int, str]:
     return {rid: COLORS[i % len(COLORS)] for i, rid in enumerate(sorted(run.tracks))}
 
 
-def _label(track):
+def _label(track: Track) -> str:
     parts = [f"robot {track.id}"]
     if track.speed is not None:
         parts.append(f"{track.speed:g} m/s")
@@ -207,16 +220,18 @@ def _label(track):
     return ", ".join(parts)
 
 
-def _trajectories(ax, run, colors):
+def _trajectories(ax: Axes, run: Run, colors: dict[int, str]) -> None:
     if run.clients:
         xs, ys, ws = zip(*[(c[0], c[1], c[2] if len(c) > 2 else 1.0) for c in run.clients])
         top = max(ws) or 1.0
-        served = run.assignment if len(run.assignment) == len(run.clients) else [None] * len(run.clients)
+        served: list[int | None] = (
+            [*run.assignment] if len(run.assignment) == len(run.clients) else [None] * len(run.clients)
+        )
         ax.scatter(
             xs,
             ys,
             s=[8 + 22 * w / top for w in ws],
-            c=[colors.get(r, "lightgray") for r in served],
+            c=["lightgray" if r is None else colors.get(r, "lightgray") for r in served],
             alpha=0.55,
             linewidths=0,
             zorder=1,
@@ -252,7 +267,7 @@ def _trajectories(ax, run, colors):
         if start:
             ax.add_patch(
                 Circle(
-                    start[:2],
+                    (start[0], start[1]),
                     track.radius(),
                     fill=False,
                     ec=color,
@@ -267,7 +282,7 @@ def _trajectories(ax, run, colors):
         if end:
             ax.add_patch(
                 Circle(
-                    end[:2],
+                    (end[0], end[1]),
                     track.radius(),
                     fc=color,
                     ec=color,
@@ -299,7 +314,7 @@ def _trajectories(ax, run, colors):
     ax.legend(fontsize="small" if len(run.tracks) <= 4 else "x-small", loc="best", framealpha=0.6)
 
 
-def _closest(ax, run):
+def _closest(ax: Axes, run: Run) -> None:
     """Both footprints at the closest approach (dotted), their centres joined, and a label."""
     c = closest_of(run)
     if c is None:
@@ -332,7 +347,7 @@ def closest_label(c: Closest) -> str:
     return f"closest {c.distance_m:.3f} m\nrobots {c.pair[0]} and {c.pair[1]}, t = {c.t:.1f} s"
 
 
-def _extent(run):
+def _extent(run: Run) -> float:
     xs = [c[0] for c in run.clients] + [p[1] for t in run.tracks.values() for p in t.path]
     ys = [c[1] for c in run.clients] + [p[2] for t in run.tracks.values() for p in t.path]
     if not xs:
@@ -340,7 +355,7 @@ def _extent(run):
     return max(max(xs) - min(xs), max(ys) - min(ys), 0.1)
 
 
-def _alpha(ax, run, colors, letter):
+def _alpha(ax: Axes, run: Run, colors: dict[int, str], letter: str) -> None:
     for rid, track in sorted(run.tracks.items()):
         if track.alpha:
             ax.step(
@@ -358,7 +373,7 @@ def _alpha(ax, run, colors, letter):
     ax.legend(fontsize="small")
 
 
-def _h(ax, run, letter):
+def _h(ax: Axes, run: Run, letter: str) -> None:
     """Like the paper's Fig. 4d and 6c: the mean time to reach a client, H / total weight."""
     total = sum(c[2] if len(c) > 2 else 1.0 for c in run.clients) or 1.0
     t = [h[0] for h in run.H]
@@ -372,7 +387,7 @@ def _h(ax, run, letter):
     ax.legend(fontsize="small")
 
 
-def figure(run, size_px=(1500, 500), dpi=100) -> Figure:
+def figure(run: Run, size_px: tuple[int, int] = (1500, 500), dpi: int = 100) -> Figure:
     """The figure of `run`, size_px (width, height) pixels at dpi, on an Agg canvas."""
     width, height = size_px
     fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
@@ -398,13 +413,13 @@ def figure(run, size_px=(1500, 500), dpi=100) -> Figure:
     return fig
 
 
-def plot(run, out, size_px=(1500, 500), dpi=100):
+def plot(run: Run, out: str | Path, size_px: tuple[int, int] = (1500, 500), dpi: int = 100) -> str | Path:
     """Write the PNG of `run` to `out`, exactly size_px (width, height) pixels. Returns out."""
     figure(run, size_px, dpi).savefig(out, format="png", dpi=dpi)
     return out
 
 
-def _size(text):
+def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
@@ -414,7 +429,7 @@ def _size(text):
     return w, h
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tsc-plot", description=__doc__.split("\n")[0])
     parser.add_argument("input", help="run folder, summary.json, or bus log (.log/.asc/.blf/candump text, - = stdin)")
     parser.add_argument("-o", "--output", help="PNG to write (default: plot.png in a run folder, else INPUT.png)")

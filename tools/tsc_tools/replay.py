@@ -10,27 +10,40 @@ each sealed afresh as this program's, after a freshness exchange with every robo
 recorded authenticators, challenges and robot frames are left out.
 """
 
+from __future__ import annotations
+
 import argparse
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterable, Sequence
 
 import can
 
 from . import cli, log, proto, sec
 
 
-def replay(messages, bus, speed=1.0, accept=None, max_gap_s=None, stop=None, clock=time.monotonic):
+def replay(
+    messages: Iterable[can.Message],
+    bus: can.BusABC,
+    speed: float | None = 1.0,
+    accept: Callable[[can.Message], bool] | None = None,
+    max_gap_s: float | None = None,
+    stop: threading.Event | None = None,
+    clock: Callable[[], float] = time.monotonic,
+) -> int:
     """Send `messages` (can.Message, timestamps in seconds) on `bus`. Returns frames sent.
 
     speed: 1.0 original timing, 2.0 twice as fast, None as fast as possible.
-    accept: predicate on a message (None: all). stop: threading.Event ending the replay."""
+    accept: predicate on a message (None: all). stop: threading.Event ending the replay.
+    clock: the monotonic clock in seconds the timing follows."""
     if speed is not None and not speed > 0:
         raise ValueError(f"speed must be > 0 (or None for as fast as possible), not {speed}")
     stop = stop if stop is not None else threading.Event()
     sent = 0
     start = clock()
-    t0 = prev_t = None
+    t0: float | None = None
+    prev_t: float | None = None
     offset = 0.0  # log time removed by shortened gaps
     for msg in messages:
         if stop.is_set():
@@ -53,13 +66,13 @@ def replay(messages, bus, speed=1.0, accept=None, max_gap_s=None, stop=None, clo
     return sent
 
 
-def host_command(msg) -> bool:
+def host_command(msg: can.Message) -> bool:
     """A frame only the host sends (what a key holder's replay re-sends)."""
     found, _ = proto.find(msg.arbitration_id, msg.is_extended_id, msg.is_remote_frame)
     return found is not None and set(found.senders) == {"HOST"}
 
 
-def _fresh(msg):
+def _fresh(msg: can.Message) -> can.Message:
     """A copy to transmit: same frame, no recorded channel or direction."""
     return can.Message(
         arbitration_id=msg.arbitration_id,
@@ -72,7 +85,7 @@ def _fresh(msg):
     )
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tsc-replay", description=__doc__.split("\n")[0])
     cli.add_bus_args(parser)
     parser.add_argument("file", metavar="LOG", help=".log/.asc/.blf, candump -L text, or - for stdin")
@@ -105,8 +118,9 @@ def main(argv=None):
     bus = cli.open_bus(ns)
     accept = cli.frame_matcher(ns.ids, ns.names)
     if keys:
-        bus = sec.SecureBus(bus, keys)
-        bus.handshake(sec.EVERYONE)
+        secure = sec.SecureBus(bus, keys)
+        secure.handshake(sec.EVERYONE)
+        bus = secure
         matches = accept
         accept = lambda m: matches(m) and host_command(m)  # noqa: E731
     try:

@@ -8,16 +8,20 @@ and log export); SecureBus wraps a python-can bus so that send() seals and recv(
 only frames that are open or verified.
 """
 
+from __future__ import annotations
+
+import argparse
 import hashlib
 import os
 import secrets
 import threading
 import time
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Set, Tuple
 
 import can
+from cantools.database.can import Message
 
 from . import proto
 
@@ -52,19 +56,19 @@ def parse_key(text: bytes, where: str = "key") -> bytes:
     raise KeyError_(f"{where}:{line}:{col}: not a fleet key: expected 64 hex digits on one line{end}")
 
 
-def load_key(path) -> bytes:
+def load_key(path: str | Path) -> bytes:
     """The fleet key in file `path`; KeyError_ or OSError name the file."""
     return parse_key(Path(path).read_bytes(), str(path))
 
 
-def generate_key(path) -> None:
+def generate_key(path: str | Path) -> None:
     """A new random fleet key into `path` (mode 0600), refusing to overwrite one."""
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     with os.fdopen(fd, "w") as f:
         f.write(secrets.token_hex(KEY_LEN) + "\n")
 
 
-def _kdf(fleet: bytes, label: str, node=None) -> bytes:
+def _kdf(fleet: bytes, label: str, node: int | None = None) -> bytes:
     msg = label.encode() + (bytes([node]) if node is not None else b"")
     return hashlib.blake2b(msg, key=fleet, digest_size=KEY_LEN).digest()
 
@@ -84,6 +88,7 @@ class Keys:
 
 
 def derive(fleet: bytes, node: int = HOST) -> Keys:
+    """The keys of station `node` (0 = a host program) from the fleet key."""
     if not 0 <= node <= 127:
         raise ValueError(f"node id {node} outside 0..127")
     return Keys(
@@ -105,27 +110,30 @@ def _fresh(session: int, counter: int) -> bytes:
     return session.to_bytes(4, "little") + counter.to_bytes(4, "little")
 
 
-def _msg_info(frame_id: int):
+def _msg_info(frame_id: int) -> tuple[Message | None, int | None]:
     """(message, node) of a frame id, or (None, None)."""
     return proto.find(frame_id)
 
 
-def policy(msg) -> int:
+def policy(msg: Message) -> int:
+    """The message's TSC_Auth attribute: COVERED, OPEN or BUT_STOP (open unless it clears)."""
     attr = msg.dbc.attributes.get("TSC_Auth") if msg.dbc else None
     return int(attr.value) if attr is not None else OPEN
 
 
-def covered(msg, data: bytes) -> bool:
+def covered(msg: Message, data: bytes) -> bool:
+    """Whether this frame of `msg` needs an authenticator."""
     p = policy(msg)
     return p == COVERED or (p == BUT_STOP and len(data) >= 1 and data[0] == CLEAR)
 
 
-def sender_of(msg, node: int) -> int:
+def sender_of(msg: Message, node: int) -> int:
     """The sending station: the host (0) or the robot's node id."""
     return HOST if set(msg.senders) == {"HOST"} else node
 
 
-def host_target(msg, frame_id: int, data: bytes) -> int:
+def host_target(msg: Message, frame_id: int, data: bytes) -> int:
+    """The robot a host frame addresses (0: every robot, or not addressed)."""
     if msg.name == "TSC_ESTOP":
         return data[1] if len(data) >= 2 and data[1] <= 127 else 0
     if set(msg.senders) == {"HOST"} and proto.is_per_node(msg):
@@ -135,8 +143,8 @@ def host_target(msg, frame_id: int, data: bytes) -> int:
 
 @dataclass
 class _Peer:
-    fresh: list = field(default_factory=list)  # [(session, counter)], most recently verified first
-    held: list = field(default_factory=list)  # [_Held], newest first
+    fresh: list[tuple[int, int]] = field(default_factory=list)  # [(session, counter)], most recently verified first
+    held: list[_Held] = field(default_factory=list)  # , newest first
     challenge_due: bool = False
     challenged_t: float = -1e9
     used_t: float = -1e9  # last verified or synchronised
@@ -149,7 +157,7 @@ class _Held:
     frame_id: int
     data: bytes
     t: float
-    message: Optional[can.Message]
+    message: can.Message | None
     tried: bool = False  # a frame an authenticator failed on
 
 
@@ -157,7 +165,7 @@ class _Held:
 class Verdict:
     """What rx() made of a frame: deliver (act on `frame`), refused (with `reason`) or nothing."""
 
-    deliver: Optional[can.Message] = None
+    deliver: can.Message | None = None
     refused: str = ""
     counter: int = 0
 
@@ -179,24 +187,24 @@ class Engine:
         resync_s: float = 1.0,
         observer: bool = False,
         challenges: bool = True,
-        seed: Optional[bytes] = None,
-    ):
+        seed: bytes | None = None,
+    ) -> None:
         self.keys, self.node = keys, keys.node
         self.hold_s, self.resync_s, self.passive = hold_s, resync_s, observer
         self.challenges = challenges
         self._c = iter(range(1 << 32))
-        self.rng = (
-            (lambda n: hashlib.blake2b(b"TSC-PY" + seed + next(self._c).to_bytes(4, "little"), digest_size=n).digest())
-            if seed
-            else secrets.token_bytes
-        )
+        self.rng: Callable[[int], bytes] = secrets.token_bytes
+        if seed:
+            self.rng = lambda n: hashlib.blake2b(
+                b"TSC-PY" + seed + next(self._c).to_bytes(4, "little"), digest_size=n
+            ).digest()
         self.session = int.from_bytes(self.rng(4), "little")
         self.counter = 0
-        self.peers: Dict[Any, Any] = {}
-        self.nonces: List[Tuple[Any, int, float]] = []  # [(nonce, target, t)]
-        self.answers: Dict[int, Any] = {}  # challenger -> nonce
+        self.peers: dict[int, _Peer] = {}
+        self.nonces: list[tuple[bytes, int, float]] = []  # [(nonce, target, t)]
+        self.answers: dict[int, bytes] = {}  # challenger -> nonce
         self.challenge_all = challenges
-        self.stats = dict(
+        self.stats: dict[str, int] = dict(
             verified=0,
             refused_mac=0,
             refused_noauth=0,
@@ -205,18 +213,18 @@ class Engine:
             syncs_sent=0,
             challenges_sent=0,
         )
-        self.answered: Set[int] = set()  # challengers answered at least once
+        self.answered: set[int] = set()  # challengers answered at least once
         self.last_counter = 0
 
     # ---- keys
-    def _key(self, sender, msg, frame_id, data):
+    def _key(self, sender: int, msg: Message, frame_id: int, data: bytes) -> bytes:
         if sender != HOST:
             return self.keys.robot
         target = 0 if msg.name == "TSC_AUTH_SYNC" else host_target(msg, frame_id, data)
         return self.keys.host if target == 0 else self.keys.command(target)
 
     # ---- sending
-    def seal(self, msg: can.Message) -> list:
+    def seal(self, msg: can.Message) -> list[can.Message]:
         """msg, and its authenticator when covered."""
         found, _ = _msg_info(msg.arbitration_id)
         if found is None or not covered(found, bytes(msg.data)):
@@ -227,7 +235,7 @@ class Engine:
         tag = mac(key, msg.arbitration_id, bytes(msg.data), _fresh(self.session, self.counter))
         return [msg, self._auth(self.counter, tag)]
 
-    def _auth(self, counter, tag):
+    def _auth(self, counter: int, tag: bytes) -> can.Message:
         return can.Message(
             arbitration_id=AUTH_ID + self.node, data=counter.to_bytes(4, "little")[:2] + tag, is_extended_id=False
         )
@@ -239,16 +247,16 @@ class Engine:
         else:
             self.peers.setdefault(target, _Peer()).challenge_due = True
 
-    def _challenge_frame(self, target, now):
+    def _challenge_frame(self, target: int, now: float) -> can.Message:
         nonce = self.rng(NONCE_LEN)
         # every live challenge: an answer to an earlier one to the same target may still come
         self.nonces = [n for n in self.nonces if now - n[2] <= NONCE_LIFE_S] + [(nonce, target, now)]
         self.stats["challenges_sent"] += 1
         return can.Message(arbitration_id=CHALLENGE_ID + self.node, data=bytes([target]) + nonce, is_extended_id=False)
 
-    def poll(self, now: float) -> list:
+    def poll(self, now: float) -> list[can.Message]:
         """Challenges and sync answers due; refuses held frames whose authenticator is late."""
-        out: List[can.Message] = []
+        out: list[can.Message] = []
         for sender, p in self.peers.items():
             self._expire(sender, p, now)
         if not self.challenges:
@@ -282,7 +290,7 @@ class Engine:
         p = self.peers.get(sender)
         return bool(p and p.fresh)
 
-    def _relevant(self, sender, msg, frame_id, data):
+    def _relevant(self, sender: int, msg: Message, frame_id: int, data: bytes) -> bool:
         if sender != HOST or self.passive:
             return True
         if self.node == HOST:
@@ -291,8 +299,9 @@ class Engine:
         return msg.name == "TSC_AUTH_SYNC" or t in (0, self.node)
 
     def rx(self, m: can.Message, now: float) -> Verdict:
+        """What to make of received frame `m` at time `now` (s, any monotonic clock)."""
         found, node = _msg_info(m.arbitration_id)
-        if found is None or m.is_extended_id or m.is_remote_frame:
+        if found is None or node is None or m.is_extended_id or m.is_remote_frame:
             return Verdict()
         data = bytes(m.data)
         sender = sender_of(found, node)
@@ -323,13 +332,13 @@ class Engine:
     # As tsc_sec.c: an authenticator is tried on the held frames, newest first, and kept a while
     # when it verifies none; a frame first tries the held authenticator; a frame that leaves
     # unverified is refused once (bad MAC if an authenticator failed on it, else missing).
-    def _counts(self, sender, h):
+    def _counts(self, sender: int, h: _Held) -> bool:
         if h.message is None:
             return False
         found, _ = _msg_info(h.frame_id)
         return found is not None and found.name != "TSC_AUTH_SYNC" and self._relevant(sender, found, h.frame_id, h.data)
 
-    def _drop(self, sender, p, k) -> Verdict:
+    def _drop(self, sender: int, p: _Peer, k: int) -> Verdict:
         h = p.held.pop(k)
         if not self._counts(sender, h):
             return Verdict()
@@ -337,16 +346,16 @@ class Engine:
         self.stats[key] += 1
         return Verdict(refused=why)
 
-    def _expire(self, sender, p, now):
+    def _expire(self, sender: int, p: _Peer, now: float) -> None:
         for k in reversed(range(len(p.held))):
             if now - p.held[k].t > self.hold_s:
                 self._drop(sender, p, k)
 
-    def _kind(self, sender, h) -> int:
+    def _kind(self, sender: int, h: _Held) -> int:
         """0 a sync answer, 1 an authenticator, 2 another covered frame (as tsc_sec.c)."""
         return 1 if h.message is None else 0 if h.frame_id == SYNC_ID + sender else 2
 
-    def _hold(self, sender, p, h) -> Verdict:
+    def _hold(self, sender: int, p: _Peer, h: _Held) -> Verdict:
         """As tsc_sec.c hold(): a frame to act on pushes out a sync answer, else the
         authenticator, else the oldest frame; a sync answer or an authenticator only takes a free
         slot or replaces an older one of its kind."""
@@ -369,7 +378,7 @@ class Engine:
         p.held.insert(0, h)
         return v
 
-    def _on_auth(self, sender, p, auth, now) -> Verdict:
+    def _on_auth(self, sender: int, p: _Peer, auth: bytes, now: float) -> Verdict:
         for h in list(p.held):
             if h.message is None:
                 continue
@@ -383,7 +392,7 @@ class Engine:
             h.tried = True
         return self._hold(sender, p, _Held(AUTH_ID + sender, auth, now, None))
 
-    def _on_covered(self, sender, p, h, found) -> Verdict:
+    def _on_covered(self, sender: int, p: _Peer, h: _Held, found: Message) -> Verdict:
         if not p.fresh and found.name != "TSC_AUTH_SYNC" and self._relevant(sender, found, h.frame_id, h.data):
             p.challenge_due = True  # refused at once: holding it would only keep a sync answer out
             self.stats["refused_unsynced"] += 1
@@ -399,10 +408,10 @@ class Engine:
                     break
         return self._hold(sender, p, h)
 
-    def _pair(self, sender, p, h, auth, now) -> Verdict:
+    def _pair(self, sender: int, p: _Peer, h: _Held, auth: bytes, now: float) -> Verdict:
         """auth on held frame h: deliver, nothing (a sync answer, not ours) or refused."""
-        found, _ = _msg_info(h.frame_id)
-        if not self._relevant(sender, found, h.frame_id, h.data):
+        found, _ = _msg_info(h.frame_id)  # known: only decoded frames are held
+        if found is None or not self._relevant(sender, found, h.frame_id, h.data):
             return Verdict()
         if len(auth) != 8:
             return Verdict(refused="bad MAC")
@@ -429,7 +438,7 @@ class Engine:
         p.challenge_due = p.challenge_due or now - p.used_t >= self.resync_s
         return Verdict(refused="bad MAC (forged, replayed, corrupted or another key)")
 
-    def _take_sync(self, sender, p, fid, data, wire, tag, now) -> bool:
+    def _take_sync(self, sender: int, p: _Peer, fid: int, data: bytes, wire: int, tag: bytes, now: float) -> bool:
         if len(data) != 8:
             return False
         session, counter = int.from_bytes(data[:4], "little"), int.from_bytes(data[4:], "little")
@@ -461,15 +470,17 @@ class SecureBus(can.BusABC):
     """A python-can bus whose send() seals and whose recv() returns only open or verified
     frames, answering challenges on the way. With keys None it passes frames through."""
 
-    def __init__(self, bus: can.BusABC, keys: Optional[Keys] = None, engine: Optional[Engine] = None, **kwargs):
+    def __init__(
+        self, bus: can.BusABC, keys: Keys | None = None, engine: Engine | None = None, **kwargs: object
+    ) -> None:
         self.inner = bus
         self.engine = engine or (Engine(keys) if keys is not None else None)
         self.lock = threading.RLock()
-        self.last_sent_counter: Optional[int] = None  # freshness counter of the last covered frame sent
+        self.last_sent_counter: int | None = None  # freshness counter of the last covered frame sent
         self.channel_info = f"secure({getattr(bus, 'channel_info', '?')})"
         super().__init__(channel=getattr(bus, "channel", None), **kwargs)  # type: ignore[arg-type]
 
-    def _now(self):
+    def _now(self) -> float:
         return time.monotonic()
 
     def service(self) -> None:
@@ -481,16 +492,18 @@ class SecureBus(can.BusABC):
         for m in out:
             self.inner.send(m)
 
-    def send(self, msg, timeout=None):
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        """Send msg, sealed (followed by its TSC_AUTH) when the DBC covers it."""
         if self.engine is None or self.engine.passive:
-            return self.inner.send(msg, timeout)
+            self.inner.send(msg, timeout)
+            return
         with self.lock:
             frames = self.engine.seal(msg)
             self.last_sent_counter = self.engine.counter if len(frames) == 2 else None
         for m in frames:
             self.inner.send(m, timeout)
 
-    def _recv_internal(self, timeout):
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         if self.engine is None:
             return self.inner.recv(timeout), False
         end = None if timeout is None else self._now() + timeout
@@ -522,12 +535,12 @@ class SecureBus(can.BusABC):
                 return True
         return node == EVERYONE
 
-    def shutdown(self):
+    def shutdown(self) -> None:
         super().shutdown()
         self.inner.shutdown()
 
 
-def add_key_arg(parser) -> None:
+def add_key_arg(parser: argparse.ArgumentParser) -> None:
     """--key-file FILE for a tool's command line."""
     parser.add_argument(
         "--key-file",
@@ -536,7 +549,7 @@ def add_key_arg(parser) -> None:
     )
 
 
-def keys_from_args(ns, node: int = HOST):
+def keys_from_args(ns: argparse.Namespace, node: int = HOST) -> Keys | None:
     """The keys of --key-file (None without it); exits 2 naming the file on a bad key."""
     path = getattr(ns, "key_file", None)
     if not path:
@@ -553,14 +566,15 @@ class Verifier:
     """Checks a recorded or live stream passively: verified(messages) yields the frames that
     are open or verified (with the log's own timestamps as the clock); stats counts the rest."""
 
-    def __init__(self, keys: Keys, hold_s: float = 1.0):
+    def __init__(self, keys: Keys, hold_s: float = 1.0) -> None:
         self.engine = Engine(keys, hold_s=hold_s, observer=True, challenges=False)
 
     @property
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, int]:
         return self.engine.stats
 
-    def verified(self, messages):
+    def verified(self, messages: Iterable[can.Message]) -> Iterator[can.Message]:
+        """The frames of `messages` that are open or verify, in order (error frames pass)."""
         for m in messages:
             if m.is_error_frame:
                 yield m
@@ -577,6 +591,6 @@ class Verifier:
         )
 
 
-def passive_bus(bus: can.BusABC, keys: Keys) -> "SecureBus":
+def passive_bus(bus: can.BusABC, keys: Keys) -> SecureBus:
     """bus, showing only open and verified frames (for watching: it never sends)."""
     return SecureBus(bus, engine=Engine(keys, hold_s=1.0, observer=True))

@@ -9,17 +9,23 @@ Exit status: 0 sent (and, with --wait-ack, accepted), 1 the robot refused, 2 bad
 usage, 3 no answer within --wait-ack.
 """
 
+from __future__ import annotations
+
 import argparse
 import math
 import sys
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Optional
 
 import can
+from cantools.database.can import Message, Signal
 
 from . import cli, names, proto, sec
 from .fleet import bad_signal_name
+from .proto import Values
+
+SubParsers = argparse._SubParsersAction  # argparse's add_subparsers() result (no public name)
 
 # Bus rules the DBC states in comments only (proto/README.md "Rules", CM_ BO_ texts):
 NODE0_MEANS_ALL = {"TSC_CONFIG"}  # per-node messages where node 0 addresses every robot
@@ -42,13 +48,14 @@ class Command:
     node: int  # robot addressed, 0 = every robot
     frame_id: int
     data: bytes
-    values: dict
-    counter: Optional[int] = None  # the freshness counter it went out with (authenticated), which TSC_ACK echoes
+    values: Values
+    counter: int | None = None  # the freshness counter it went out with (authenticated), which TSC_ACK echoes
 
-    def frame(self):
+    def frame(self) -> can.Message:
+        """The frame to send."""
         return can.Message(arbitration_id=self.frame_id, data=self.data, is_extended_id=False)
 
-    def __str__(self):
+    def __str__(self) -> str:
         return (
             f"{self.name} -> {'every robot' if self.node == 0 else f'node {self.node}'}: "
             f"{self.frame_id:03X}#{self.data.hex().upper()}"
@@ -61,15 +68,16 @@ class Answer:
 
     node: int
     name: str
-    values: dict
+    values: Values
     result: str
     answered: str  # the command's message name, which BadSignal indexes
 
     @property
-    def accepted(self):
+    def accepted(self) -> bool:
+        """Whether the robot took the command (OK, or DUPLICATE: queued already)."""
         return self.result in ACCEPTED
 
-    def __str__(self):
+    def __str__(self) -> str:
         rest = " ".join(
             f"{s}={names.format_value(names.signal(self.name, s), v)}" for s, v in self.values.items() if s != "Result"
         )
@@ -77,7 +85,7 @@ class Answer:
         return f"node {self.node}: {self.name} {self.result} {rest}{f' ({bad})' if bad else ''}".rstrip()
 
 
-def parse_value(msg, sig, text):
+def parse_value(msg: Message, sig: Signal, text: str) -> float:
     """Physical value of a command-line word: a value-table name or a number.
 
     Raises ProtoError ARG for a word that is neither, or a fraction on an integer signal."""
@@ -95,7 +103,7 @@ def parse_value(msg, sig, text):
     return value
 
 
-def build(name, values, node):
+def build(name: str, values: Mapping[str, float], node: int) -> Command:
     """Encode message `name` with physical `values` for robot `node` (0 = every robot).
 
     Broadcast messages with a TargetNode signal carry `node` there. Raises ProtoError
@@ -118,7 +126,7 @@ def build(name, values, node):
     return Command(name, node, fid, data, values)
 
 
-def is_answer(cmd, name, node, values):
+def is_answer(cmd: Command, name: str, node: int, values: Values) -> bool:
     """Whether a decoded frame answers `cmd`."""
     if name != ANSWER.get(cmd.name, "TSC_ACK") or (cmd.node and node != cmd.node):
         return False
@@ -130,7 +138,7 @@ def is_answer(cmd, name, node, values):
     return values["Function"] == cmd.frame_id >> proto.NODE_BITS and values["Page"] == page
 
 
-def wait_answers(bus, cmd, timeout_s):
+def wait_answers(bus: can.BusABC, cmd: Command, timeout_s: float) -> list[Answer]:
     """Answers to `cmd` received within timeout_s: the first one for a single robot, every
     one that comes for node 0. Frames that do not decode are skipped."""
     answers = []
@@ -150,7 +158,7 @@ def wait_answers(bus, cmd, timeout_s):
     return answers
 
 
-def send(bus, cmd, wait_ack_s=None):
+def send(bus: can.BusABC, cmd: Command, wait_ack_s: float | None = None) -> list[Answer]:
     """Send `cmd` on `bus`; with wait_ack_s, return the answers (see wait_answers)."""
     bus.send(cmd.frame(), timeout=1.0)
     cmd.counter = getattr(bus, "last_sent_counter", None)
@@ -160,7 +168,7 @@ def send(bus, cmd, wait_ack_s=None):
 # Command line: every HOST message of the DBC becomes a subcommand.
 
 
-def _signal_option(parser, sig):
+def _signal_option(parser: argparse.ArgumentParser, sig: Signal) -> None:
     unit = f" {sig.unit}" if sig.unit else ""
     helptext = f"[{sig.minimum:g}, {sig.maximum:g}]{unit}"
     if sig.choices:
@@ -182,14 +190,22 @@ def _signal_option(parser, sig):
         parser.add_argument(flag, dest=sig.name, required=True, metavar="VALUE", help=helptext)
 
 
-def _node_option(p, msg):
+def _node_option(p: argparse.ArgumentParser, msg: Message) -> None:
     every = ", 0 = every robot" if msg.name in NODE0_MEANS_ALL else ""
     p.add_argument(
         "--node", type=int, default=argparse.SUPPRESS, metavar="N", help=f"robot node id 1..127{every} (required)"
     )
 
 
-def _add_command(sub, common, cmd_name, msg, signals, fixed, help_text):
+def _add_command(
+    sub: SubParsers[argparse.ArgumentParser],
+    common: argparse.ArgumentParser,
+    cmd_name: str,
+    msg: Message,
+    signals: Sequence[Signal],
+    fixed: Mapping[str, float | None],
+    help_text: str,
+) -> None:
     p = sub.add_parser(cmd_name, parents=[common], help=help_text, description=help_text)
     if proto.is_per_node(msg):
         _node_option(p, msg)
@@ -208,7 +224,8 @@ def _add_command(sub, common, cmd_name, msg, signals, fixed, help_text):
     p.set_defaults(message=msg.name, signals=[s.name for s in signals], fixed=fixed)
 
 
-def parser():
+def parser() -> argparse.ArgumentParser:
+    """The command line: one subcommand per HOST message of the DBC."""
     common = argparse.ArgumentParser(add_help=False)
     cli.add_bus_args(common)
     common.add_argument(
@@ -251,7 +268,7 @@ def parser():
             paged = sub.add_parser(names.command_name(msg.name), parents=[common], help=doc, description=msg.comment)
             _node_option(paged, msg)
             pages = paged.add_subparsers(dest="page", required=True, metavar="PAGE")
-            for number, page_name in sel.choices.items():
+            for number, page_name in (sel.choices or {}).items():
                 sigs = plain + [s for s in msg.signals if s.multiplexer_ids and number in s.multiplexer_ids]
                 _add_command(
                     pages,
@@ -267,7 +284,7 @@ def parser():
     return top
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     top = parser()
     ns = top.parse_args(argv)
     if "node" not in ns:
@@ -285,11 +302,11 @@ def main(argv=None):
     keys = sec.keys_from_args(ns)
     bus = cli.open_bus(ns)
     if keys:
-        bus = sec.SecureBus(bus, keys)
+        bus = secure = sec.SecureBus(bus, keys)
         # A STOP is open to anyone and goes at once; anything else waits until the robot
         # knows this program's freshness (a challenge each way).
         is_stop = cmd.name == ESTOP and cmd.values.get("Command") == 1
-        if not is_stop and not bus.handshake(cmd.node or sec.EVERYONE, ns.handshake):
+        if not is_stop and not secure.handshake(cmd.node or sec.EVERYONE, ns.handshake):
             bus.shutdown()
             print(
                 f"tsc-send: no freshness handshake with node {cmd.node} within {ns.handshake:g} s; nothing sent",

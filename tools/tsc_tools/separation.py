@@ -18,12 +18,14 @@ Sources of tracks, each on a single clock:
 Files that cannot be used raise SeparationError naming FILE:LINE and the field.
 """
 
+from __future__ import annotations
+
 import csv
 import math
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from itertools import combinations
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -43,15 +45,15 @@ class Track:
     y: np.ndarray
 
     @staticmethod
-    def of(samples: Sequence[Tuple[float, float, float]]) -> "Track":
+    def of(samples: Sequence[tuple[float, float, float]]) -> Track:
         """From (t, x, y) samples in any order; of equal times the last one is kept."""
-        by_t = {}
+        by_t: dict[float, tuple[float, float]] = {}
         for t, x, y in samples:
             by_t[float(t)] = (float(x), float(y))
         ts = sorted(by_t)
         return Track(np.array(ts), np.array([by_t[t][0] for t in ts]), np.array([by_t[t][1] for t in ts]))
 
-    def at(self, t: float) -> Tuple[float, float]:
+    def at(self, t: float) -> tuple[float, float]:
         """Position at time t: linear between samples, the first or last outside them."""
         return float(np.interp(t, self.t, self.x)), float(np.interp(t, self.t, self.y))
 
@@ -63,11 +65,11 @@ class Track:
 class Approach:
     """The closest moment of one pair of robots."""
 
-    pair: Tuple[int, int]
+    pair: tuple[int, int]
     t: float
     distance_m: float  # centre to centre
     contact_m: float  # r_a + r_b: below it the footprints overlap
-    positions: Tuple[Tuple[float, float], Tuple[float, float]]  # of pair[0] and pair[1] at t
+    positions: tuple[tuple[float, float], tuple[float, float]]  # of pair[0] and pair[1] at t
 
     @property
     def clearance_m(self) -> float:
@@ -75,7 +77,7 @@ class Approach:
         return self.distance_m - self.contact_m
 
 
-def pair_approach(a: Track, b: Track) -> Optional[Tuple[float, float, Tuple[float, float], Tuple[float, float]]]:
+def pair_approach(a: Track, b: Track) -> tuple[float, float, tuple[float, float], tuple[float, float]] | None:
     """(t, distance, position of a, position of b) at the closest moment of a and b, or None
     when their spans do not overlap or a track is empty."""
     if len(a) == 0 or len(b) == 0:
@@ -94,7 +96,7 @@ def pair_approach(a: Track, b: Track) -> Optional[Tuple[float, float, Tuple[floa
     return float(ts[k]), float(d[k]), (float(xa[k]), float(ya[k])), (float(xb[k]), float(yb[k]))
 
 
-def approaches(tracks: Mapping[int, Track], radii_m: Optional[Mapping[int, float]] = None) -> List[Approach]:
+def approaches(tracks: Mapping[int, Track], radii_m: Mapping[int, float] | None = None) -> list[Approach]:
     """The closest moment of every pair of tracks that overlap in time, pairs (low id, high id).
     A robot missing from radii_m has DEFAULT_RADIUS_M."""
     radii_m = radii_m or {}
@@ -108,17 +110,17 @@ def approaches(tracks: Mapping[int, Track], radii_m: Optional[Mapping[int, float
     return out
 
 
-def closest(tracks: Mapping[int, Track], radii_m: Optional[Mapping[int, float]] = None) -> Optional[Approach]:
+def closest(tracks: Mapping[int, Track], radii_m: Mapping[int, float] | None = None) -> Approach | None:
     """The pair that came closest centre to centre (None with fewer than two tracks)."""
     return min(approaches(tracks, radii_m), key=lambda a: a.distance_m, default=None)
 
 
-def tightest(tracks: Mapping[int, Track], radii_m: Optional[Mapping[int, float]] = None) -> Optional[Approach]:
+def tightest(tracks: Mapping[int, Track], radii_m: Mapping[int, float] | None = None) -> Approach | None:
     """The pair with the least clearance between footprints (None with fewer than two tracks)."""
     return min(approaches(tracks, radii_m), key=lambda a: a.clearance_m, default=None)
 
 
-def _number(path: Path, line: int, name: str, text: Optional[str]) -> float:
+def _number(path: Path, line: int, name: str, text: str | None) -> float:
     try:
         v = float(text)  # type: ignore[arg-type]  # None is refused below (TypeError)
     except (TypeError, ValueError):
@@ -128,7 +130,7 @@ def _number(path: Path, line: int, name: str, text: Optional[str]) -> float:
     return v
 
 
-def _rows(path: Path, need: Sequence[str]):
+def _rows(path: Path, need: Sequence[str]) -> Iterator[tuple[int, dict[str, str]]]:
     """(line number, row dict) of a CSV with at least the columns `need`."""
     try:
         f = open(path, newline="", encoding="utf-8")
@@ -146,19 +148,20 @@ def _rows(path: Path, need: Sequence[str]):
             yield reader.line_num, row
 
 
-def read_run_tracks(path: "str | Path") -> Dict[int, Track]:
+def read_run_tracks(path: str | Path) -> dict[int, Track]:
     """Tracks by robot id from a run's `trajectories.csv` or `truth.csv` (columns t,id,x,y,...)."""
     path = Path(path)
-    samples: Dict[int, list] = {}
+    samples: dict[int, list[tuple[float, float, float]]] = {}
     for line, row in _rows(path, ("t", "id", "x", "y")):
         rid = _number(path, line, "id", row["id"])
         if rid != int(rid) or rid < 0:
             raise SeparationError(f"{path}:{line}: field 'id': not a node id: {row['id']!r}")
-        samples.setdefault(int(rid), []).append(tuple(_number(path, line, k, row[k]) for k in ("t", "x", "y")))
+        t, x, y = (_number(path, line, k, row[k]) for k in ("t", "x", "y"))
+        samples.setdefault(int(rid), []).append((t, x, y))
     return {rid: Track.of(s) for rid, s in samples.items()}
 
 
-def read_robot_traj(path: "str | Path") -> Track:
+def read_robot_traj(path: str | Path) -> Track:
     """One tsc-robot-sil --traj file as a track on its wall_s clock (true poses)."""
     path = Path(path)
     return Track.of(
@@ -173,6 +176,6 @@ def read_robot_traj(path: "str | Path") -> Track:
     )
 
 
-def read_robot_trajs(paths: Mapping[int, "str | Path"]) -> Dict[int, Track]:
+def read_robot_trajs(paths: Mapping[int, str | Path]) -> dict[int, Track]:
     """read_robot_traj of every robot's file, by robot id."""
     return {rid: read_robot_traj(p) for rid, p in paths.items()}

@@ -19,6 +19,8 @@ TargetNode=0. A bus that cannot be opened is reported on the page (and retried e
 never a blank page; a bad --clients file ends tsc-web before it serves, naming FILE:LINE.
 """
 
+from __future__ import annotations
+
 import argparse
 import asyncio
 import json
@@ -26,15 +28,17 @@ import sys
 import threading
 import time
 from collections import deque
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Deque, Dict, List, Optional, Set, Tuple
+from typing import Any
 
 import can
 import can.cli
 from aiohttp import web
 
 from . import cli, coverage, log, names, proto, sec
-from .fleet import Fleet
+from .fleet import Fleet, Robot
+from .proto import Values
 
 STATIC = Path(__file__).resolve().parent / "web"
 PUSH_PERIOD_S = 0.1
@@ -55,7 +59,7 @@ def frame_bits(dlc: int) -> int:
 class View:
     """Everything the page shows, updated from frames (any thread) under one lock."""
 
-    def __init__(self, clients: Optional[List[coverage.Client]], mode: str):
+    def __init__(self, clients: list[coverage.Client] | None, mode: str) -> None:
         self.lock = threading.Lock()
         self.fleet = Fleet()
         self.clients = clients or []
@@ -63,18 +67,18 @@ class View:
         self.bus_error = ""
         self.bus_name = ""
         self.finished = False
-        self.trails: Dict[int, Any] = {}
-        self.events: Deque[Any] = deque(maxlen=EVENTS)
-        self.history: Deque[Any] = deque(maxlen=2400)
-        self.next_history = None
-        self.recent: Deque[Tuple[float, int]] = deque()  # (t, bits) in the last second
-        self.lost: Set[int] = set()
+        self.trails: dict[int, deque[tuple[float, float]]] = {}
+        self.events: deque[dict[str, Any]] = deque(maxlen=EVENTS)
+        self.history: deque[tuple[float, float, float]] = deque(maxlen=2400)  # (t, H_s, mean_arrival_s)
+        self.next_history: float | None = None
+        self.recent: deque[tuple[float, int]] = deque()  # (t, bits) in the last second
+        self.lost: set[int] = set()
         self.changed = asyncio.Event()
-        self.loop = None
+        self.loop: asyncio.AbstractEventLoop | None = None
         # Replay: (log time of the last frame fed, time.monotonic() then, the next frame's log
         # time, speed). The clock runs on from a frame at the replay's speed but never past the
         # next frame, so a replay that falls behind (a busy machine) shows no false losses.
-        self.replay_clock: Optional[Tuple[float, float, float, float]] = None
+        self.replay_clock: tuple[float, float, float, float] | None = None
 
     def now(self) -> float:
         """Bus time now: the wall clock live, the log's clock in a replay."""
@@ -85,16 +89,18 @@ class View:
             return min(t + (time.monotonic() - fed) * speed, next_t)
         return time.time()
 
-    def event(self, t, kind, text):
+    def event(self, t: float, kind: str, text: str) -> None:
+        """Add to the event stream (call with the lock held)."""
         self.events.append({"t": t, "kind": kind, "text": text})
 
     def feed(self, msg: can.Message) -> None:
+        """Account for one frame (from any thread); wakes the pusher on a state change."""
         with self.lock:
             changed = self._feed(msg)
         if changed and self.loop is not None:
             self.loop.call_soon_threadsafe(self.changed.set)
 
-    def _feed(self, msg) -> bool:
+    def _feed(self, msg: can.Message) -> bool:
         fleet, t = self.fleet, msg.timestamp
         before = {n: r.state for n, r in fleet.robots.items()}
         refused = sum(e.count for e in fleet.refused.values())
@@ -106,7 +112,7 @@ class View:
         if sum(e.count for e in fleet.refused.values()) != refused:
             self.event(t, "refused", f"0x{msg.arbitration_id:03X}: {fleet.refused[msg.arbitration_id].error}")
         name, node, values, error = log.decode_frame(msg)
-        if name and not error:
+        if name and node is not None and not error:
             robot = fleet.robots.get(node)
             if name == "TSC_POSE":
                 trail = self.trails.setdefault(node, deque(maxlen=TRAIL_POINTS))
@@ -114,7 +120,7 @@ class View:
                 if not trail or abs(trail[-1][0] - p[0]) + abs(trail[-1][1] - p[1]) >= TRAIL_STEP_M:
                     trail.append(p)
             elif name in ("TSC_WAYPOINT_ACK", "TSC_ACK") and values["Result"] != 0:
-                self.event(t, "nack", f"robot {node}: {robot.answer}")
+                self.event(t, "nack", f"robot {node}: {robot.answer if robot else '?'}")
             elif name == "TSC_ESTOP":
                 self.event(t, "estop", f"TSC_ESTOP {fleet.host.estop}")
                 changed = True
@@ -132,15 +138,17 @@ class View:
                 self.history.append((t, cov["H_s"], cov["mean_arrival_s"]))
         return changed
 
-    def _robots_with_pose(self):
-        return sorted(n for n, r in self.fleet.robots.items() if r.pose is not None and n != 0)
+    def _posed(self) -> list[tuple[int, Robot, Values]]:
+        """(node, robot, its pose) of every robot heard with a pose, by node id."""
+        return [(n, r, r.pose) for n, r in sorted(self.fleet.robots.items()) if r.pose is not None and n != 0]
 
-    def _coverage(self):
-        nodes = [n for n in self._robots_with_pose() if self.fleet.robots[n].speed_m_s]
-        if not self.clients or not nodes:
+    def _coverage(self) -> dict[str, Any] | None:
+        moving = [(n, v, pose) for n, r, pose in self._posed() if (v := r.speed_m_s)]
+        if not self.clients or not moving:
             return None
-        poses = [(self.fleet.robots[n].pose["X_m"], self.fleet.robots[n].pose["Y_m"]) for n in nodes]
-        speeds = [self.fleet.robots[n].speed_m_s for n in nodes]
+        nodes = [n for n, _, _ in moving]
+        poses = [(pose["X_m"], pose["Y_m"]) for _, _, pose in moving]
+        speeds = [v for _, v, _ in moving]
         served, _ = coverage.assign(self.clients, poses, speeds)
         H = coverage.cost(self.clients, poses, speeds)
         return {
@@ -152,27 +160,26 @@ class View:
     def check_losses(self) -> None:
         with self.lock:
             now = self.now()
-            for n in self._robots_with_pose():
-                r = self.fleet.robots[n]
+            for n, r, _ in self._posed():
                 if r.last_t is not None and now - r.last_t > LOST_AFTER_S and n not in self.lost and not self.finished:
                     self.lost.add(n)
                     self.event(now, "loss", f"robot {n}: not heard for {now - r.last_t:.1f} s")
 
-    def snapshot(self) -> dict:
+    def snapshot(self) -> dict[str, Any]:
+        """What the page draws (GET /api/state, pushed over /ws), JSON-ready."""
         with self.lock:
             now = self.now()
             fleet = self.fleet
             robots = []
-            for n in self._robots_with_pose():
-                r = fleet.robots[n]
+            for n, r, pose in self._posed():
                 wp = r.current_waypoint()
                 robots.append(
                     {
                         "node": n,
                         "state": r.state_name or "?",
-                        "x": r.pose["X_m"],
-                        "y": r.pose["Y_m"],
-                        "theta": r.pose["Theta_rad"],
+                        "x": pose["X_m"],
+                        "y": pose["Y_m"],
+                        "theta": pose["Theta_rad"],
                         "speed_m_s": r.speed_m_s,
                         "radius_m": r.radius_m,
                         "epoch": int(r.heartbeat["PlanEpoch"]) if r.heartbeat else None,
@@ -216,17 +223,31 @@ class View:
 
 
 class Server:
-    def __init__(self, view: View, bus_ns=None, replay=None, speed=1.0, keys=None):
+    """The web side (page, API, websocket pushes) and the frame source: a bus or a replay."""
+
+    def __init__(
+        self,
+        view: View,
+        bus_ns: argparse.Namespace | None = None,
+        replay: str | Path | None = None,
+        speed: float = 1.0,
+        keys: sec.Keys | None = None,
+    ) -> None:
         self.view, self.bus_ns, self.replay, self.speed = view, bus_ns, replay, speed
         self.keys = keys  # sec.Keys: only open and verified frames are shown
-        self.bus: Optional[can.BusABC] = None
-        self.notifier: Optional[can.Notifier] = None
-        self.sockets: Set[Any] = set()
+        self.bus: can.BusABC | None = None
+        self.notifier: can.Notifier | None = None
+        self.sockets: set[web.WebSocketResponse] = set()
         self.stop = threading.Event()
         self.retry_at = time.monotonic() + 2.0
 
     # ---- bus side ----
     def open_bus(self) -> bool:
+        """Open the bus of the command line's options; False (reason on the page) if it fails."""
+        if self.bus_ns is None:
+            with self.view.lock:
+                self.view.bus_error = "no bus options"
+            return False
         try:
             bus = can.cli.create_bus_from_namespace(self.bus_ns)
         except Exception as exc:  # noqa: BLE001 (python-can raises many kinds; all mean "no bus")
@@ -245,6 +266,8 @@ class Server:
 
     def play(self) -> None:
         """Replay thread: every frame at start + (t - t0) / speed."""
+        if self.replay is None:
+            return
         try:
             frames = list(log.read(self.replay))
             if self.keys is not None:
@@ -271,7 +294,8 @@ class Server:
         if self.view.loop is not None:
             self.view.loop.call_soon_threadsafe(self.view.changed.set)
 
-    def stop_all(self) -> dict:
+    def stop_all(self) -> dict[str, Any]:
+        """Send TSC_ESTOP STOP to every robot: {"ok": True} or {"ok": False, "error": why}."""
         if self.bus is None:
             why = "replay: no bus to send on" if self.replay else (self.view.bus_error or "no bus")
             return {"ok": False, "error": why}
@@ -286,16 +310,16 @@ class Server:
         return {"ok": True}
 
     # ---- web side ----
-    async def index(self, request):
+    async def index(self, request: web.Request) -> web.FileResponse:
         return web.FileResponse(STATIC / "index.html")
 
-    async def state(self, request):
+    async def state(self, request: web.Request) -> web.Response:
         return web.json_response(self.view.snapshot())
 
-    async def post_stop_all(self, request):
+    async def post_stop_all(self, request: web.Request) -> web.Response:
         return web.json_response(self.stop_all())
 
-    async def ws(self, request):
+    async def ws(self, request: web.Request) -> web.WebSocketResponse:
         sock = web.WebSocketResponse(heartbeat=10)
         await sock.prepare(request)
         self.sockets.add(sock)
@@ -309,7 +333,8 @@ class Server:
             self.sockets.discard(sock)
         return sock
 
-    async def pusher(self):
+    async def pusher(self) -> None:
+        """Push snapshots to the pages; check for lost robots and retry a missing bus."""
         view = self.view
         last_check = 0.0
         gap_s = 0.0  # least time between two pushes: PUSH_SHARE of it goes into building one
@@ -336,7 +361,7 @@ class Server:
                 )
                 await asyncio.sleep(max(0.0, t + gap_s - time.monotonic()))
 
-    async def on_startup(self, app):
+    async def on_startup(self, app: web.Application) -> None:
         self.view.loop = asyncio.get_running_loop()
         if self.replay is not None:
             threading.Thread(target=self.play, daemon=True).start()
@@ -344,7 +369,7 @@ class Server:
             self.open_bus()
         app["pusher"] = asyncio.create_task(self.pusher())
 
-    async def on_cleanup(self, app):
+    async def on_cleanup(self, app: web.Application) -> None:
         app["pusher"].cancel()
         self.stop.set()
         if self.notifier is not None:
@@ -353,6 +378,7 @@ class Server:
             self.bus.shutdown()
 
     def app(self) -> web.Application:
+        """The aiohttp application: /, /api/state, /api/stop-all, /ws, /static/."""
         app = web.Application()
         app.router.add_get("/", self.index)
         app.router.add_get("/api/state", self.state)
@@ -364,12 +390,12 @@ class Server:
         return app
 
 
-def _bus_text(ns) -> str:
+def _bus_text(ns: argparse.Namespace | None) -> str:
     parts = [f"{k} {getattr(ns, k)}" for k in ("interface", "channel") if getattr(ns, k, None)]
     return ", ".join(parts) or "python-can configuration"
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tsc-web", description="Live fleet view in the browser.")
     cli.add_bus_args(parser)
     parser.add_argument("--clients", metavar="CSV", help="clients (tsc-plan CSV, x,y[,w]) for the assignment and H")

@@ -8,12 +8,15 @@ SIL robots and a host). Run from the repository root (make bench-vcan).
 With --guest WHAT it is the part that runs inside the guest.
 """
 
+from __future__ import annotations
+
 import os
 import re
 import statistics
 import subprocess
 import sys
 import time
+from typing import Any
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 RUN = os.path.join(REPO, "tools", "vcan-run")
@@ -23,16 +26,16 @@ REPEAT = 3
 LOOP_N = 1_000_000
 WORKERS = 5
 GUEST_RUNS = 5 * REPEAT  # trivial, python-can, cpu+lateness, and -smp 1 and 2 interleaved
-BAR = None  # the tqdm bar of the host part (drawn only on a terminal)
+BAR: Any = None  # the tqdm bar of the host part (drawn only on a terminal)
 
 
-def cpu_loop():
+def cpu_loop() -> float:
     t = time.perf_counter()
     sum(i * i for i in range(LOOP_N))
     return time.perf_counter() - t
 
 
-def guest_part(what):
+def guest_part(what: str) -> None:
     if what == "cpu":
         print("cpu %.4f" % cpu_loop())
     elif what == "cpu+lateness":
@@ -73,7 +76,7 @@ def guest_part(what):
         print("import+open %.4f rtt_median %.6f rtt_max %.6f" % (t1 - t0, statistics.median(rtts), max(rtts)))
 
 
-def run(args):
+def run(args: list[str]) -> tuple[float, str, str]:
     t = time.monotonic()
     r = subprocess.run([RUN] + args, capture_output=True, text=True, cwd=REPO)
     if r.returncode != 0:
@@ -82,17 +85,17 @@ def run(args):
     return time.monotonic() - t, r.stdout, r.stderr
 
 
-def say(line):
+def say(line: str) -> None:
     """A result line on stdout, around the bar."""
     BAR.write(line, file=sys.stdout)
 
 
-def boot_to_command(stderr):
+def boot_to_command(stderr: str) -> float:
     m = re.search(r"boot to command ([\d.]+) s", stderr)
     return float(m.group(1)) if m else float("nan")
 
 
-def main():
+def main() -> None:
     global BAR
     from tsc_tools.cli import progress  # host part only: the guest part stays light to import
 
@@ -105,7 +108,7 @@ def main():
         boots.append(boot_to_command(err))
     say(
         "bench-vcan: mode %s, host cpus %d, load average %.1f, %d repeats (medians)"
-        % ("vm" if "vm (" in err else "native", os.cpu_count(), load, REPEAT)
+        % ("vm" if "vm (" in err else "native", os.cpu_count() or 1, load, REPEAT)
     )
     say(
         "trivial command: whole run %.2f s, boot to command %.2f s"
@@ -134,7 +137,7 @@ def main():
     )
     say("100 Hz sleep loop in an otherwise idle guest (Python): worst lateness %.2f ms over 3 s" % (1e3 * late))
 
-    par = {1: [], 2: []}
+    par: dict[int, list[float]] = {1: [], 2: []}
     for _ in range(REPEAT):  # interleaved, so a load change on the machine hits both
         for smp in (1, 2):
             par[smp].append(float(run(["--smp", str(smp), "--", PY, ME, "--guest", "parallel"])[1].split()[1]))

@@ -13,6 +13,8 @@ Layout:
   build/vcan/<abi>/initramfs.cpio    rebuilt when its inputs change (see initramfs.key)
 """
 
+from __future__ import annotations
+
 import fcntl
 import hashlib
 import lzma
@@ -23,6 +25,8 @@ import struct
 import subprocess
 import sys
 import tempfile
+from collections.abc import Sequence
+from typing import BinaryIO
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 INIT_SH = os.path.join(HERE, "init.sh")
@@ -54,33 +58,33 @@ OPTIONAL_MODULES = ["can-gw"]
 
 
 class CacheError(Exception):
-    pass
+    """The guest cannot be prepared; the text says what failed."""
 
 
 class Image:
     """A prepared guest: kernel path, initramfs path, kernel ABI, module names."""
 
-    def __init__(self, root, abi, modules):
+    def __init__(self, root: str, abi: str, modules: list[str]) -> None:
         self.dir = os.path.join(root, abi)
         self.abi = abi
         self.kernel = os.path.join(self.dir, "vmlinux")
         self.initrd = os.path.join(self.dir, "initramfs.cpio")
         self.modules = modules
 
-    def describe(self):
+    def describe(self) -> str:
         """e.g. 'linux-image-6.1.0-58-amd64 6.1.194-1 (can-gw: yes)'."""
         deb = (_read(os.path.join(self.dir, "package")) or "?").split()[-1]
         version = deb.split("_")[1] if deb.count("_") == 2 else "?"
         return "linux-image-%s %s (can-gw: %s)" % (self.abi, version, "yes" if "can-gw" in self.modules else "no")
 
 
-def _log(quiet, msg):
+def _log(quiet: bool, msg: str) -> None:
     if not quiet:
         print("vcan-run: " + msg, flush=True, file=sys.stderr)
 
 
-def resolve_kernel_package():
-    """The linux-image-<abi> package the meta package depends on, via apt-cache."""
+def resolve_kernel_package() -> tuple[str, str]:
+    """(linux-image-<abi> package, abi) the meta package depends on, via apt-cache."""
     try:
         out = subprocess.run(["apt-cache", "depends", META_PACKAGE], capture_output=True, text=True, check=True).stdout
     except (OSError, subprocess.CalledProcessError) as e:
@@ -93,7 +97,7 @@ def resolve_kernel_package():
     return m.group(1), m.group(2)
 
 
-def has_pvh_entry(elf):
+def has_pvh_entry(elf: bytes) -> bool:
     """True for a 64-bit ELF with a Xen note XEN_ELFNOTE_PHYS32_ENTRY (18) in a PT_NOTE."""
     if elf[:5] != b"\x7fELF\x02":
         return False
@@ -111,7 +115,7 @@ def has_pvh_entry(elf):
     return False
 
 
-def extract_vmlinux(vmlinuz, vmlinux):
+def extract_vmlinux(vmlinuz: str, vmlinux: str) -> None:
     """Decompress the ELF kernel inside an xz-compressed bzImage. QEMU boots it directly
     (PVH entry, CONFIG_PVH=y in Debian's kernel), which skips the guest-side
     decompression: about 2.8 s of a TCG boot."""
@@ -132,7 +136,7 @@ def extract_vmlinux(vmlinuz, vmlinux):
     os.replace(tmp, vmlinux)
 
 
-def _modinfo_depends(path):
+def _modinfo_depends(path: str) -> list[str]:
     """The `depends=` field of a .ko file's .modinfo strings (no tool needed)."""
     with open(path, "rb") as f:
         data = f.read()
@@ -142,7 +146,7 @@ def _modinfo_depends(path):
     return m.group(1).decode().split(",")
 
 
-def _module_index(moddir):
+def _module_index(moddir: str) -> dict[str, str]:
     """Map module name (dashes and underscores both) -> .ko path under moddir."""
     index = {}
     for dirpath, _, files in os.walk(moddir):
@@ -154,12 +158,13 @@ def _module_index(moddir):
     return index
 
 
-def order_modules(index, wanted, optional):
+def order_modules(index: dict[str, str], wanted: Sequence[str], optional: Sequence[str]) -> list[str]:
     """Names in load order: each module after its dependencies. Missing optional ones are
     dropped; a missing required one (or dependency) raises CacheError."""
-    order, seen = [], set()
+    order: list[str] = []
+    seen: set[str] = set()
 
-    def visit(name, chain):
+    def visit(name: str, chain: list[str]) -> None:
         key = name if name in index else name.replace("-", "_")
         if key not in index:
             raise CacheError("module %s not in the kernel package" % name)
@@ -184,11 +189,12 @@ def order_modules(index, wanted, optional):
 class _Cpio:
     """Writes newc entries (owner root, mtime 0) to a binary file."""
 
-    def __init__(self, out):
+    def __init__(self, out: BinaryIO) -> None:
         self.out = out
         self.ino = 0
 
-    def add(self, name, mode, data=b"", rdev=(0, 0)):
+    def add(self, name: str, mode: int, data: bytes = b"", rdev: tuple[int, int] = (0, 0)) -> None:
+        """One entry: `mode` holds the file type bits; rdev (major, minor) for a device."""
         self.ino += 1
         name_b = name.encode() + b"\x00"
         fields = [self.ino, mode, 0, 0, 1, 0, len(data), 0, 0, rdev[0], rdev[1], len(name_b), 0]
@@ -197,7 +203,9 @@ class _Cpio:
         self.out.write(data + b"\x00" * ((-len(data)) % 4))
 
 
-def write_initramfs(path, modules_dir, modules, init_text, busybox=BUSYBOX):
+def write_initramfs(
+    path: str, modules_dir: str, modules: Sequence[str], init_text: str, busybox: str = BUSYBOX
+) -> None:
     """A newc cpio: dirs, /dev/console, busybox, init, modules and their load order."""
     dirs = ["bin", "dev", "proc", "sys", "run", "ctl", "root", "lib", "lib/modules"]
     with open(busybox, "rb") as f:
@@ -219,7 +227,7 @@ def write_initramfs(path, modules_dir, modules, init_text, busybox=BUSYBOX):
     os.replace(tmp, path)
 
 
-def _initramfs_key(modules):
+def _initramfs_key(modules: Sequence[str]) -> str:
     st = os.stat(BUSYBOX)
     with open(INIT_SH, "rb") as f:
         init = f.read()
@@ -231,7 +239,7 @@ def _initramfs_key(modules):
     return h.hexdigest()
 
 
-def _read(path):
+def _read(path: str) -> str | None:
     try:
         with open(path) as f:
             return f.read().strip()
@@ -239,14 +247,14 @@ def _read(path):
         return None
 
 
-def _write(path, text):
+def _write(path: str, text: str) -> None:
     tmp = path + ".tmp.%d" % os.getpid()
     with open(tmp, "w") as f:
         f.write(text + "\n")
     os.replace(tmp, path)
 
 
-def _fetch_kernel(root, package, kdir, quiet):
+def _fetch_kernel(root: str, package: str, kdir: str, quiet: bool) -> str:
     """apt-get download + dpkg -x into a scratch dir; keep vmlinux and the modules."""
     deb_override = os.environ.get("VCAN_KERNEL_DEB")
     scratch = tempfile.mkdtemp(prefix=".fetch.", dir=root)
@@ -293,7 +301,7 @@ def _fetch_kernel(root, package, kdir, quiet):
         shutil.rmtree(scratch, ignore_errors=True)
 
 
-def ensure(root, quiet=False, refresh=False):
+def ensure(root: str, quiet: bool = False, refresh: bool = False) -> Image:
     """Return a ready Image, fetching/building what is missing. Safe to call from
     concurrent runs (an exclusive lock serialises the preparation)."""
     os.makedirs(root, exist_ok=True)
@@ -324,7 +332,10 @@ def ensure(root, quiet=False, refresh=False):
             got = _fetch_kernel(root, package, kdir, quiet)
             if got != abi:
                 raise CacheError("%s unpacked kernel %s, expected %s" % (package, got, abi))
-        modules = _read(os.path.join(kdir, "modules.order")).split()
+        order = _read(os.path.join(kdir, "modules.order"))
+        if order is None:
+            raise CacheError("%s: no modules.order" % kdir)
+        modules = order.split()
         key = _initramfs_key(modules)
         image = Image(root, abi, modules)
         if _read(os.path.join(kdir, "initramfs.key")) != key or not os.path.isfile(image.initrd):
@@ -336,14 +347,14 @@ def ensure(root, quiet=False, refresh=False):
         return image
 
 
-def _has_required(order):
+def _has_required(order: str | None) -> bool:
     """A cached module list holds every REQUIRED_MODULES entry (a cache made before one
     was added is fetched again)."""
     have = set((order or "").replace("-", "_").split())
     return bool(have) and all(m.replace("-", "_") in have for m in REQUIRED_MODULES)
 
 
-def _ready(root, pin):
+def _ready(root: str, pin: str) -> Image | None:
     """The cached Image if everything is present and current, else None (cheap: stats,
     two small reads and a hash of init.sh)."""
     pinned = _read(pin)
@@ -352,7 +363,7 @@ def _ready(root, pin):
     abi = pinned.splitlines()[0].strip()[len("linux-image-") :]
     kdir = os.path.join(root, abi)
     order = _read(os.path.join(kdir, "modules.order"))
-    if not _has_required(order) or not os.path.isfile(os.path.join(kdir, "vmlinux")):
+    if order is None or not _has_required(order) or not os.path.isfile(os.path.join(kdir, "vmlinux")):
         return None
     image = Image(root, abi, order.split())
     if not os.path.isfile(image.initrd):

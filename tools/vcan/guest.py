@@ -9,6 +9,8 @@ both streams' end markers (a per-run nonce) have arrived, so no byte is lost whe
 guest powers off.
 """
 
+from __future__ import annotations
+
 import os
 import secrets
 import select
@@ -19,6 +21,11 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from cache import Image
 
 PORTS = ("out", "err", "in", "ctl")
 GUEST_EXTRA_ENV = {"PYTHONDONTWRITEBYTECODE": "1", "VCAN_RUN_MODE": "vm"}
@@ -30,8 +37,18 @@ class Options:
     """What the caller chose (see tools/vcan-run --help)."""
 
     def __init__(
-        self, buses, rw_dirs, smp, mem_mb, timeout_s, verbose, forward_stdin, keep, txqueuelen, slcan_port=None
-    ):
+        self,
+        buses: list[str],
+        rw_dirs: list[str],
+        smp: int,
+        mem_mb: int,
+        timeout_s: float,
+        verbose: bool,
+        forward_stdin: bool,
+        keep: bool,
+        txqueuelen: int,
+        slcan_port: int | None = None,
+    ) -> None:
         self.buses = buses
         self.rw_dirs = rw_dirs
         self.smp = smp
@@ -44,19 +61,19 @@ class Options:
         self.slcan_port = slcan_port
 
 
-def _say(msg):
+def _say(msg: str) -> None:
     sys.stderr.write("vcan-run: %s\n" % msg)
     sys.stderr.flush()
 
 
-def _q(value):
+def _q(value: str | bytes) -> bytes:
     """Shell single-quoting for bytes (environment values need not be UTF-8)."""
     if isinstance(value, str):
         value = os.fsencode(value)
     return b"'" + value.replace(b"'", b"'\\''") + b"'"
 
 
-def command_script(argv, cwd, env):
+def command_script(argv: Sequence[str], cwd: str, env: Mapping[bytes, bytes]) -> bytes:
     """cmd.sh, run by the host's /bin/sh inside the guest: enter cwd, then exec the
     command with exactly `env` (env -i) and the caller's umask."""
     umask = os.umask(0)
@@ -83,7 +100,7 @@ def command_script(argv, cwd, env):
     )
 
 
-def guest_env(rw_dirs):
+def guest_env(rw_dirs: Sequence[str]) -> dict[bytes, bytes]:
     """The caller's environment plus GUEST_EXTRA_ENV. TMPDIR is kept only when it lies in
     a --rw export; anything else is read-only or absent in the guest, so it becomes /tmp."""
     env = dict(os.environb)
@@ -97,24 +114,24 @@ def guest_env(rw_dirs):
     return env
 
 
-def _write(path, data):
+def _write(path: str, data: str | bytes) -> None:
     with open(path, "wb") as f:
         f.write(data if isinstance(data, bytes) else data.encode())
 
 
-def _run_dir():
+def _run_dir() -> str:
     base = os.environ.get("TMPDIR") or "/tmp"
     if len(base) > 60 or not os.path.isdir(base):  # unix socket paths are short
         base = "/tmp"
     return tempfile.mkdtemp(prefix="vcan-run.", dir=base)
 
 
-def _opt(path):
+def _opt(path: str) -> str:
     """A path inside a QEMU -option value (commas are doubled)."""
     return path.replace(",", ",,")
 
 
-def qemu_argv(image, rundir, opts):
+def qemu_argv(image: Image, rundir: str, opts: Options) -> list[str]:
     """The QEMU command line: TCG (a KVM boot hung on the build machines), no default
     devices, serial console to a file, 9p exports, one virtio-serial port per stream."""
     sm = "passthrough" if os.geteuid() == 0 else "none"  # passthrough needs root to chown
@@ -177,12 +194,13 @@ class _EndFilter:
     """Passes a stream through, stripping the end marker; holds back only a tail that
     could be the marker's beginning (the marker starts with a NUL, so text never waits)."""
 
-    def __init__(self, marker):
+    def __init__(self, marker: bytes) -> None:
         self.marker = marker
         self.held = b""
         self.done = False
 
-    def feed(self, data):
+    def feed(self, data: bytes) -> bytes:
+        """What of `data` (after what was held back) can be passed on now."""
         buf = self.held + data
         if buf.endswith(self.marker):
             self.done = True
@@ -196,12 +214,13 @@ class _EndFilter:
         self.held = buf[len(buf) - keep :]
         return buf[: len(buf) - keep]
 
-    def flush(self):
+    def flush(self) -> bytes:
+        """What is still held back (the stream ended without its marker)."""
         data, self.held = self.held, b""
         return data
 
 
-def _write_all(fd, data):
+def _write_all(fd: int, data: bytes) -> bool:
     """Write everything to fd; False when the reader is gone (EPIPE)."""
     while data:
         try:
@@ -218,41 +237,44 @@ def _write_all(fd, data):
 class _Relay:
     """The host side of the four ports, driven by one select loop."""
 
-    def __init__(self, rundir, marker, forward_stdin):
+    def __init__(self, rundir: str, marker: bytes, forward_stdin: bool) -> None:
         try:
             os.fstat(sys.stdin.fileno())
         except (OSError, ValueError, AttributeError):  # stdin closed: nothing to forward
             forward_stdin = False
-        self.listeners = {}
+        self.listeners: dict[socket.socket, str] = {}
         for name in PORTS:
             s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
             s.bind(os.path.join(rundir, name + ".sock"))
             s.listen(1)
             self.listeners[s] = name
-        self.conns = {}
+        self.conns: dict[str, socket.socket] = {}
         self.filters = {"out": _EndFilter(marker), "err": _EndFilter(marker)}
         self.sinks = {"out": sys.stdout.fileno(), "err": sys.stderr.fileno()}
         self.forward_stdin = forward_stdin
         self.stdin_open = forward_stdin
         self.pending_in = b""
-        self.half_closed = []
+        self.half_closed: list[socket.socket] = []
         self.ctl_buf = b""
-        self.started_at = None
-        self.status = None
+        self.started_at: float | None = None
+        self.status: int | None = None
         self.acked = False
 
-    def close(self):
+    def close(self) -> None:
+        """Close every socket of the relay."""
         for s in list(self.listeners) + list(self.conns.values()) + self.half_closed:
             s.close()
 
-    def finished(self):
+    def finished(self) -> bool:
+        """The guest acked, or reported its status with both streams ended."""
         return self.acked or (self.status is not None and self._streams_done())
 
-    def _streams_done(self):
+    def _streams_done(self) -> bool:
         return all(f.done for f in self.filters.values())
 
-    def step(self, timeout):
-        rd = list(self.listeners) + [c for n, c in self.conns.items() if n != "in"]
+    def step(self, timeout: float) -> None:
+        """One select round (at most `timeout` s): accept, relay, forward stdin."""
+        rd: list[socket.socket | int] = [*self.listeners, *(c for n, c in self.conns.items() if n != "in")]
         wr = []
         if "in" in self.conns:
             if self.pending_in:
@@ -263,14 +285,14 @@ class _Relay:
         for s in r:
             if s in self.listeners:
                 self._accept(s)
-            elif s == sys.stdin.fileno():
+            elif not isinstance(s, socket.socket):  # the one plain fd: stdin
                 self._read_stdin()
             else:
                 self._read(s)
         if w:
             self._write_in()
 
-    def drain(self):
+    def drain(self) -> None:
         """After QEMU is gone: take what is still buffered in the sockets."""
         for name, c in list(self.conns.items()):
             if name == "in":
@@ -287,7 +309,7 @@ class _Relay:
         for name, f in self.filters.items():
             self._emit(name, f.flush())
 
-    def _accept(self, listener):
+    def _accept(self, listener: socket.socket) -> None:
         name = self.listeners.pop(listener)
         conn, _ = listener.accept()
         listener.close()
@@ -296,7 +318,7 @@ class _Relay:
         if name == "in" and not self.forward_stdin:
             self._close_in()
 
-    def _read(self, conn):
+    def _read(self, conn: socket.socket) -> None:
         name = next(n for n, c in self.conns.items() if c is conn)
         try:
             data = conn.recv(65536)
@@ -310,7 +332,7 @@ class _Relay:
             return
         self._deliver(name, data)
 
-    def _deliver(self, name, data):
+    def _deliver(self, name: str, data: bytes) -> None:
         if name == "ctl":
             self.ctl_buf += data
             while b"\n" in self.ctl_buf:
@@ -320,19 +342,19 @@ class _Relay:
             self._emit(name, self.filters[name].feed(data))
         self._maybe_ack()
 
-    def _emit(self, name, data):
+    def _emit(self, name: str, data: bytes) -> None:
         """To our stdout/stderr; once a reader has gone, the rest is dropped (the guest
         command is not told, unlike a native SIGPIPE)."""
         if name in self.sinks and not _write_all(self.sinks[name], data):
             del self.sinks[name]
 
-    def _control(self, words):
+    def _control(self, words: list[str]) -> None:
         if words == ["start"]:
             self.started_at = time.monotonic()
         elif len(words) == 2 and words[0] == "status" and words[1].isdigit():
             self.status = int(words[1])
 
-    def _maybe_ack(self):
+    def _maybe_ack(self) -> None:
         if self.status is not None and self._streams_done() and not self.acked and "ctl" in self.conns:
             try:
                 self.conns["ctl"].send(b"ack\n")
@@ -340,7 +362,7 @@ class _Relay:
                 pass
             self.acked = True
 
-    def _read_stdin(self):
+    def _read_stdin(self) -> None:
         try:
             data = os.read(sys.stdin.fileno(), 65536)
         except OSError:
@@ -351,7 +373,7 @@ class _Relay:
         else:
             self._close_in()
 
-    def _write_in(self):
+    def _write_in(self) -> None:
         try:
             n = self.conns["in"].send(self.pending_in)
         except BlockingIOError:
@@ -362,7 +384,7 @@ class _Relay:
             return
         self.pending_in = self.pending_in[n:]
 
-    def _close_in(self):
+    def _close_in(self) -> None:
         """End of stdin. A half-close: QEMU then reads what is still queued and passes
         the EOF on (closing outright makes it drop unread data)."""
         self.stdin_open = False
@@ -375,7 +397,7 @@ class _Relay:
             self.half_closed.append(conn)
 
 
-def _console_tail(rundir, lines=15):
+def _console_tail(rundir: str, lines: int = 15) -> str:
     try:
         with open(os.path.join(rundir, "console.log"), errors="replace") as f:
             text = f.read().splitlines()
@@ -384,7 +406,7 @@ def _console_tail(rundir, lines=15):
     return "\n".join("  | " + line for line in text[-lines:])
 
 
-def _read(path):
+def _read(path: str) -> str | None:
     try:
         with open(path, errors="replace") as f:
             return f.read().strip()
@@ -392,7 +414,7 @@ def _read(path):
         return None
 
 
-def run(image, argv, opts):
+def run(image: Image, argv: Sequence[str], opts: Options) -> int:
     """Boot the guest, run argv there, return its exit status (124 on timeout, 125 when
     the guest itself failed)."""
     t0 = time.monotonic()
@@ -456,7 +478,7 @@ def run(image, argv, opts):
             shutil.rmtree(rundir, ignore_errors=True)
 
 
-def _outcome(relay, rundir, opts, timed_out, t0):
+def _outcome(relay: _Relay, rundir: str, opts: Options, timed_out: bool, t0: float) -> int:
     status = relay.status
     if status is None:
         s = _read(os.path.join(rundir, "status"))

@@ -6,18 +6,21 @@ Without one (--no-netns, or unshare refused) the buses are created in the curren
 namespace and deleted afterwards; buses that already existed are used and left alone.
 """
 
+from __future__ import annotations
+
 import os
 import secrets
 import shlex
 import signal
 import subprocess
 import sys
+from collections.abc import Mapping, Sequence
 
 EXIT_TIMEOUT = 124
 EXIT_RUNNER = 125
 
 
-def _quiet_run(argv):
+def _quiet_run(argv: Sequence[str]) -> bool:
     try:
         return (
             subprocess.run(
@@ -29,7 +32,7 @@ def _quiet_run(argv):
         return False
 
 
-def probe():
+def probe() -> str | None:
     """'netns' when vcan can be created in a private namespace, 'host' when only in the
     current one, None when this kernel (or this user) cannot create vcan links."""
     if _quiet_run(["unshare", "--net", "--", "ip", "link", "add", "dev", "vcan0", "type", "vcan"]):
@@ -41,25 +44,25 @@ def probe():
     return None
 
 
-def _say(msg):
+def _say(msg: str) -> None:
     sys.stderr.write("vcan-run: %s\n" % msg)
     sys.stderr.flush()
 
 
-def _ip(*args):
+def _ip(*args: str) -> tuple[int, str]:
     r = subprocess.run(["ip"] + list(args), stdin=subprocess.DEVNULL, capture_output=True, text=True)
     return r.returncode, r.stderr.strip()
 
 
-def _link_exists(name):
+def _link_exists(name: str) -> bool:
     return os.path.exists("/sys/class/net/%s" % name)
 
 
-def _signal_status(rc):
+def _signal_status(rc: int) -> int:
     return 128 - rc if rc < 0 else rc
 
 
-def _kill(proc, own_group, sig):
+def _kill(proc: subprocess.Popen[bytes], own_group: bool, sig: int) -> None:
     try:
         if own_group:
             os.killpg(proc.pid, sig)
@@ -69,7 +72,7 @@ def _kill(proc, own_group, sig):
         pass
 
 
-def _wait(proc, timeout_s, own_group):
+def _wait(proc: subprocess.Popen[bytes], timeout_s: float, own_group: bool) -> int:
     """The command's exit status; on timeout it (and its group) is killed: 124. If we are
     interrupted or terminated meanwhile, the command gets SIGTERM (1 s), then SIGKILL."""
     try:
@@ -89,7 +92,7 @@ def _wait(proc, timeout_s, own_group):
         raise
 
 
-def _spawn(argv, env):
+def _spawn(argv: Sequence[str], env: Mapping[str, str]) -> tuple[subprocess.Popen[bytes] | None, bool]:
     """Start argv; in its own process group (so a timeout ends its children too) unless
     stdin is a terminal, where that would stop an interactive command (SIGTTIN)."""
     own_group = not os.isatty(0)
@@ -104,7 +107,8 @@ def _spawn(argv, env):
     return proc, own_group
 
 
-def run(argv, buses, txqueuelen, timeout_s, use_netns):
+def run(argv: Sequence[str], buses: Sequence[str], txqueuelen: int, timeout_s: float, use_netns: bool) -> int:
+    """Run argv on fresh vcan buses of this kernel; its exit status (124 timeout, 125 setup failed)."""
     env = dict(os.environ, VCAN_RUN_MODE="native")
     if use_netns:
         setup = (

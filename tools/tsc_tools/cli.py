@@ -1,9 +1,10 @@
-"""What every tool's command line shares: python-can bus arguments, clean stops, id parsing.
+"""What every tool's command line shares: python-can bus arguments, the DBC, clean stops, id parsing.
 
 Bus arguments are python-can's own (can.cli): -i/--interface, -c/--channel, -b/--bitrate and
 friends. Whatever is not given on the command line comes from python-can's configuration
 (~/.canrc, can.ini, CAN_INTERFACE/CAN_CHANNEL/CAN_BITRATE, CAN_CONFIG), so a tool works on
-socketcan, virtual, udp_multicast or a USB adapter alike.
+socketcan, virtual, udp_multicast or a USB adapter alike. `--dbc PATH` replaces the DBC the
+tools read (tsc_tools.proto: the packaged one, or TSC_DBC's).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from typing import Any, NoReturn
 
 import can
 import can.cli
+import cantools
 from tqdm import tqdm
 
 from . import proto
@@ -27,6 +29,27 @@ from . import proto
 def add_bus_args(parser: argparse.ArgumentParser, filters: bool = False) -> None:
     """Add python-can's bus options (and --filter if `filters`) to `parser`."""
     can.cli.add_bus_arguments(parser, filter_arg=filters)
+
+
+def add_dbc_arg(parser: argparse.ArgumentParser) -> None:
+    """Add --dbc PATH to `parser` (for --help; use_dbc_arg() applies it)."""
+    parser.add_argument(
+        "--dbc", metavar="PATH", help="the DBC to use (default: $TSC_DBC, else the one installed with tsc_tools)"
+    )
+
+
+def use_dbc_arg(argv: Sequence[str] | None) -> None:
+    """Load the DBC of --dbc PATH in `argv` (None: sys.argv), else the default one, before
+    the full parse, which needs it already (tsc-send's subcommands, --message names). A DBC
+    that cannot be read ends the tool with status 2, naming the file."""
+    pre = argparse.ArgumentParser(prog=os.path.basename(sys.argv[0]), add_help=False, allow_abbrev=False)
+    pre.add_argument("--dbc")
+    path = pre.parse_known_args(sys.argv[1:] if argv is None else argv)[0].dbc
+    try:
+        proto.use_dbc(path)
+    except (OSError, ValueError, cantools.database.Error) as err:
+        where = f"--dbc {path}" if path else f"{proto.DBC_PATH} (TSC_DBC, else the packaged DBC)"
+        die(f"{where}: cannot read the DBC: {getattr(err, 'strerror', None) or err}", 2)
 
 
 def open_bus(ns: argparse.Namespace, **kwargs: Any) -> can.BusABC:

@@ -180,11 +180,14 @@ def write_csv(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    cli.use_dbc_arg(argv)
     parser = argparse.ArgumentParser(prog="tsc-log", description="Record the fleet bus, or decode a log to CSV.")
+    cli.add_dbc_arg(parser)  # also before the command: tsc-log --dbc PATH decode ...
     sub = parser.add_subparsers(dest="command", required=True)
     rec = sub.add_parser("record", help="record the bus to FILE (.log candump -L, .asc or .blf, by suffix)")
     cli.add_bus_args(rec, filters=True)
     rec.add_argument("file", metavar="FILE")
+    cli.add_dbc_arg(rec)
     rec.add_argument(
         "--duration", type=cli.positive, metavar="S", help="stop after S seconds (default: Ctrl-C/SIGTERM)"
     )
@@ -194,11 +197,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     dec.add_argument("--message", type=cli.message_name, help="only this message, one column per signal")
     dec.add_argument("--choices", action="store_true", help="value-table names instead of numbers")
     dec.add_argument("--relative", action="store_true", help="t_s from the first written frame")
+    cli.add_dbc_arg(dec)
     exp = sub.add_parser("export", help="write a run (bus log, summary.json) as MCAP for Foxglove")
     exp.add_argument("file", metavar="RUN", help="a run folder (bus.log, summary.json) or a log file")
     exp.add_argument("--mcap", required=True, metavar="OUT", help="the .mcap file to write")
     exp.add_argument("--clients", metavar="CSV", help="clients (x,y[,w]); default: summary.json's")
     sec.add_key_arg(exp)
+    cli.add_dbc_arg(exp)
     ns = parser.parse_args(argv)
 
     if ns.command == "export":

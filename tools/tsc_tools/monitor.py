@@ -206,8 +206,10 @@ def _redraw(fleet: Fleet, now: float | None) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    cli.use_dbc_arg(argv)
     parser = argparse.ArgumentParser(prog="tsc-monitor", description=__doc__.split("\n")[0])
     cli.add_bus_args(parser, filters=True)
+    cli.add_dbc_arg(parser)
     parser.add_argument("--duration", type=cli.positive, metavar="S", help="stop after S seconds")
     parser.add_argument("--once", action="store_true", help="no live redraw: print the final table only")
     parser.add_argument("--refresh", type=cli.positive, default=0.5, metavar="S", help="redraw period (default 0.5 s)")

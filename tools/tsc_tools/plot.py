@@ -430,12 +430,14 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    cli.use_dbc_arg(argv)
     parser = argparse.ArgumentParser(prog="tsc-plot", description=__doc__.split("\n")[0])
     parser.add_argument("input", help="run folder, summary.json, or bus log (.log/.asc/.blf/candump text, - = stdin)")
     parser.add_argument("-o", "--output", help="PNG to write (default: plot.png in a run folder, else INPUT.png)")
     parser.add_argument("--size", type=_size, default=(1500, 500), metavar="WxH", help="pixels (default 1500x500)")
     parser.add_argument("--dpi", type=cli.positive_int, default=100)
     parser.add_argument("--title", help="figure title (default from the input)")
+    cli.add_dbc_arg(parser)
     ns = parser.parse_args(argv)
     src = Path(ns.input)
     if ns.input == "-" and not ns.output:

@@ -51,12 +51,14 @@ def dbc_path() -> Path:
     return _active or DBC_PATH
 
 
-def use_dbc(path: str | Path) -> Database:
-    """Read the wire description from `path` from now on (the tools' --dbc). Loads it at
-    once, so a missing or malformed file raises here (OSError, cantools' parse errors)."""
+def use_dbc(path: str | Path | None) -> Database:
+    """Read the wire description from `path` from now on (the tools' --dbc); None: back to
+    TSC_DBC's or the packaged one. Loads it at once, so a missing or malformed file raises
+    here (OSError, cantools' errors), and the codec keeps the DBC it had."""
     global _active
-    db = _load(Path(path))
-    _active = Path(path)
+    chosen = Path(path) if path else None
+    db = _load(chosen or DBC_PATH)
+    _active = chosen
     find.cache_clear()
     return db
 

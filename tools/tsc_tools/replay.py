@@ -86,8 +86,10 @@ def _fresh(msg: can.Message) -> can.Message:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    cli.use_dbc_arg(argv)
     parser = argparse.ArgumentParser(prog="tsc-replay", description=__doc__.split("\n")[0])
     cli.add_bus_args(parser)
+    cli.add_dbc_arg(parser)
     parser.add_argument("file", metavar="LOG", help=".log/.asc/.blf, candump -L text, or - for stdin")
     pace = parser.add_mutually_exclusive_group()
     pace.add_argument("--speed", type=cli.positive, default=1.0, metavar="X", help="time scale (default 1 = original)")

@@ -228,6 +228,7 @@ def parser() -> argparse.ArgumentParser:
     """The command line: one subcommand per HOST message of the DBC."""
     common = argparse.ArgumentParser(add_help=False)
     cli.add_bus_args(common)
+    cli.add_dbc_arg(common)
     common.add_argument(
         "--wait-ack",
         type=cli.positive,
@@ -244,6 +245,7 @@ def parser() -> argparse.ArgumentParser:
         help="with --key-file: wait up to S seconds for the freshness exchange (default 3)",
     )
     top = argparse.ArgumentParser(prog="tsc-send", description=__doc__.split("\n\n")[0])
+    cli.add_dbc_arg(top)  # also before the command: tsc-send --dbc PATH waypoint ...
     sub = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for msg in proto.database().messages:
         if "HOST" not in msg.senders or msg.name.startswith("TSC_AUTH"):
@@ -285,6 +287,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    cli.use_dbc_arg(argv)
     top = parser()
     ns = top.parse_args(argv)
     if "node" not in ns:

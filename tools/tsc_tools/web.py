@@ -396,8 +396,10 @@ def _bus_text(ns: argparse.Namespace | None) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    cli.use_dbc_arg(argv)
     parser = argparse.ArgumentParser(prog="tsc-web", description="Live fleet view in the browser.")
     cli.add_bus_args(parser)
+    cli.add_dbc_arg(parser)
     parser.add_argument("--clients", metavar="CSV", help="clients (tsc-plan CSV, x,y[,w]) for the assignment and H")
     parser.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=8080, help="port to serve on (default 8080)")

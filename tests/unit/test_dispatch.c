@@ -16,6 +16,7 @@
 #include "opt/tsc_opt.h"
 #include "robot/tsc_robot.h"
 #include "sil/tsc_plant.h"
+#include "tsc_check.h"
 
 #define MS 1000u
 #define S_US 1000000u
@@ -1087,7 +1088,7 @@ static void sim_add(uint8_t node, double x, double y, double theta, double speed
     cfg.reg.speed_m_s = (float)speed;
     cfg.reg.profile = TSC_PROFILE_UNICYCLE;
     cfg.reg.omega_max_rad_s = 3.14159265f;
-    ck_assert_uint_eq(tsc_robot_init(&s->robot, &cfg), TSC_WIRE_RESULT_OK);
+    ck_assert_int_eq(tsc_robot_init(&s->robot, &cfg), TSC_NODE_OK);
     tsc_plant_config_t pc;
     tsc_plant_config_default(&pc, TSC_PROFILE_UNICYCLE);
     pc.x_m = x;
@@ -1432,9 +1433,5 @@ static Suite *suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(suite());
-    srunner_run_all(sr, CK_NORMAL);
-    int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(suite());
 }

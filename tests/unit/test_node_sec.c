@@ -11,6 +11,7 @@
 #include "core/tsc_node.h"
 #include "tsc_proto.h"
 #include "tsc_sec.h"
+#include "tsc_check.h"
 
 #define NODE 3u
 #define PERIOD_US 10000u
@@ -69,7 +70,7 @@ static void node_init(uint8_t seed_byte)
     ck_assert_int_eq(tsc_sec_derive(FLEET, NODE, &rig.robot_keys), TSC_SEC_OK);
     cfg.keys = &rig.robot_keys;
     memset(cfg.sec_seed, seed_byte, sizeof cfg.sec_seed);
-    ck_assert_uint_eq(tsc_node_init(&rig.node, &cfg), TSC_WIRE_RESULT_OK);
+    ck_assert_int_eq(tsc_node_init(&rig.node, &cfg), TSC_NODE_OK);
 }
 
 /* The host seals f onto the bus (and the recorder keeps it). */
@@ -468,7 +469,7 @@ START_TEST(stop_latency_unchanged)
         if (!secure) {
             tsc_node_config_t cfg = rig.node.cfg;
             cfg.keys = NULL;
-            ck_assert_uint_eq(tsc_node_init(&rig.node, &cfg), TSC_WIRE_RESULT_OK);
+            ck_assert_int_eq(tsc_node_init(&rig.node, &cfg), TSC_NODE_OK);
         }
         run_ms(300);
         tsc_can_frame_t w = waypoint(7, 0, true, 5.0f, 0.0f);
@@ -668,9 +669,5 @@ static Suite *suite(void)
 
 int main(void)
 {
-    SRunner *r = srunner_create(suite());
-    srunner_run_all(r, CK_NORMAL);
-    int failed = srunner_ntests_failed(r);
-    srunner_free(r);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(suite());
 }

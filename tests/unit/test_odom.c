@@ -4,6 +4,7 @@
 #include <stdlib.h>
 
 #include "core/tsc_odom.h"
+#include "tsc_check.h"
 
 #define M_PER_TICK (0.002436916871363930f * 0.035f)
 #define PI_F       3.14159265358979f
@@ -19,7 +20,7 @@ static tsc_odom_t odom_at(float x, float y, float theta)
 }
 
 /* One sample with the gyro present. */
-static tsc_odom_result_t feed(tsc_odom_t *o, uint16_t l, uint16_t r, int16_t gyro)
+static int feed(tsc_odom_t *o, uint16_t l, uint16_t r, int16_t gyro)
 {
     const tsc_odom_sample_t s = {.left_ticks = l, .right_ticks = r, .has_gyro = true,
                                  .gyro_cdeg = gyro};
@@ -279,9 +280,5 @@ static Suite *odom_suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(odom_suite());
-    srunner_run_all(sr, CK_NORMAL);
-    const int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(odom_suite());
 }

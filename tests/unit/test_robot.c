@@ -8,6 +8,7 @@
 
 #include "robot/tsc_robot.h"
 #include "sil/tsc_plant.h"
+#include "tsc_check.h"
 
 #define NODE_ID 3u
 #define PERIOD_S 0.01
@@ -93,7 +94,7 @@ static void setup_answering(tsc_profile_t profile, float speed, double theta, bo
     cfg.reg.speed_m_s = speed;
     cfg.reg.profile = profile;
     cfg.reg.omega_max_rad_s = (float)PI;
-    ck_assert_uint_eq(tsc_robot_init(&robot, &cfg), TSC_WIRE_RESULT_OK);
+    ck_assert_int_eq(tsc_robot_init(&robot, &cfg), TSC_NODE_OK);
     tsc_plant_config_t pc;
     tsc_plant_config_default(&pc, profile);
     pc.theta_rad = theta;
@@ -439,9 +440,5 @@ static Suite *robot_suite(void)
 
 int main(void)
 {
-    SRunner *sr = srunner_create(robot_suite());
-    srunner_run_all(sr, CK_NORMAL);
-    int failed = srunner_ntests_failed(sr);
-    srunner_free(sr);
-    return failed == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+    return tsc_check_run(robot_suite());
 }

@@ -166,7 +166,7 @@ int tsc_node_init(tsc_node_t *n, const tsc_node_config_t *cfg)
     n->cfg = *cfg;
     tsc_peers_init(&n->peers);
     n->odom = odom;
-    n->state = TSC_NODE_BOOT;
+    n->state = TSC_NODE_STATE_BOOT;
     tsc_wpq_init(&n->queue);
     n->reg_out.mode = TSC_REG_MODE_DIRECT;
     n->reg.mode = TSC_REG_MODE_DIRECT;
@@ -284,12 +284,12 @@ static void stop_tracking(tsc_node_t *n)
 /* Where a release (CLEAR, heartbeat back) leads: IDLE, or BOOT while odometry has no sample. */
 static tsc_node_state_t released_state(const tsc_node_t *n)
 {
-    return n->have_base ? TSC_NODE_IDLE : TSC_NODE_BOOT;
+    return n->have_base ? TSC_NODE_STATE_IDLE : TSC_NODE_STATE_BOOT;
 }
 
 static void enter(tsc_node_t *n, tsc_node_state_t state)
 {
-    if (state == TSC_NODE_ESTOP || state == TSC_NODE_SAFE_STOP || state == TSC_NODE_IDLE) {
+    if (state == TSC_NODE_STATE_ESTOP || state == TSC_NODE_STATE_SAFE_STOP || state == TSC_NODE_STATE_IDLE) {
         stop_tracking(n);
     }
     n->state = state;
@@ -311,8 +311,8 @@ static void on_estop(tsc_node_t *n, const tsc_can_frame_t *f, tsc_node_out_t *ou
         return;
     }
     if (m.command == TSC_WIRE_COMMAND_STOP) {
-        enter(n, TSC_NODE_ESTOP);
-    } else if (n->state == TSC_NODE_ESTOP) {
+        enter(n, TSC_NODE_STATE_ESTOP);
+    } else if (n->state == TSC_NODE_STATE_ESTOP) {
         enter(n, released_state(n));
     }
     send_ack(n, out, TSC_ESTOP_FUNCTION, 0u, TSC_WIRE_RESULT_OK, 0u);
@@ -330,7 +330,7 @@ static void on_host_heartbeat(tsc_node_t *n, const tsc_can_frame_t *f)
     }
     n->watchdog_armed = true;
     n->last_host_heartbeat_us = n->now_us;
-    if (n->state == TSC_NODE_SAFE_STOP) {
+    if (n->state == TSC_NODE_STATE_SAFE_STOP) {
         enter(n, released_state(n));
     }
 }
@@ -352,9 +352,9 @@ static uint8_t wpq_reason(int rc)
 static uint8_t waypoint_state_reason(const tsc_node_t *n)
 {
     switch (n->state) {
-    case TSC_NODE_BOOT:
-    case TSC_NODE_SAFE_STOP: return TSC_WIRE_RESULT_NOT_READY;
-    case TSC_NODE_ESTOP: return TSC_WIRE_RESULT_ESTOP_LATCHED;
+    case TSC_NODE_STATE_BOOT:
+    case TSC_NODE_STATE_SAFE_STOP: return TSC_WIRE_RESULT_NOT_READY;
+    case TSC_NODE_STATE_ESTOP: return TSC_WIRE_RESULT_ESTOP_LATCHED;
     default: return TSC_WIRE_RESULT_OK;
     }
 }
@@ -382,8 +382,8 @@ static void on_waypoint(tsc_node_t *n, const tsc_can_frame_t *f, tsc_node_out_t 
             if (!had_epoch || n->queue.epoch != epoch_before) {
                 n->tracking_target = false; /* a new plan replaced the queue */
             }
-            if (n->state == TSC_NODE_IDLE || n->state == TSC_NODE_HOLD) {
-                n->state = TSC_NODE_TRACKING;
+            if (n->state == TSC_NODE_STATE_IDLE || n->state == TSC_NODE_STATE_HOLD) {
+                n->state = TSC_NODE_STATE_TRACKING;
             }
         }
     }
@@ -398,7 +398,7 @@ static void on_waypoint(tsc_node_t *n, const tsc_can_frame_t *f, tsc_node_out_t 
 static int config_apply(tsc_node_t *n, const tsc_config_msg_t *m, uint8_t *bad_signal)
 {
     tsc_node_config_t c = n->cfg;
-    bool moving = n->state == TSC_NODE_TRACKING;
+    bool moving = n->state == TSC_NODE_STATE_TRACKING;
     switch (m->page) {
     case TSC_WIRE_PAGE_MOTION:
         if (moving) {
@@ -648,7 +648,7 @@ static void track(tsc_node_t *n, float dt_s, tsc_node_out_t *out)
     /* Bounded: at most every queued waypoint is reached within one step. */
     for (unsigned guard = 0u; guard <= TSC_WPQ_CAPACITY; guard++) {
         if (tsc_wpq_front(&n->queue) == NULL) {
-            n->state = TSC_NODE_HOLD;
+            n->state = TSC_NODE_STATE_HOLD;
             return;
         }
         if (!n->tracking_target) {
@@ -670,7 +670,7 @@ static void track(tsc_node_t *n, float dt_s, tsc_node_out_t *out)
         n->tracking_target = false;
         n->blocked = false;
         if (final) {
-            n->state = TSC_NODE_HOLD;
+            n->state = TSC_NODE_STATE_HOLD;
             return;
         }
     }
@@ -709,10 +709,10 @@ static void control(tsc_node_t *n, uint32_t period_us, tsc_node_out_t *out)
 {
     out->v_m_s = 0.0f;
     out->omega_rad_s = 0.0f;
-    if (n->state == TSC_NODE_TRACKING) {
+    if (n->state == TSC_NODE_STATE_TRACKING) {
         track(n, (float)period_us * 1e-6f, out);
     }
-    if (n->state != TSC_NODE_TRACKING || base_fault(n, period_us)) {
+    if (n->state != TSC_NODE_STATE_TRACKING || base_fault(n, period_us)) {
         out->v_m_s = 0.0f;
         out->omega_rad_s = 0.0f;
         n->blocked = false;
@@ -853,8 +853,8 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
         n->last_base_us = now_us;
         n->have_base = true;
         (void)tsc_odom_update(&n->odom, &in->base);
-        if (n->state == TSC_NODE_BOOT) {
-            n->state = TSC_NODE_IDLE;
+        if (n->state == TSC_NODE_STATE_BOOT) {
+            n->state = TSC_NODE_STATE_IDLE;
         }
     }
     const size_t rx_max = tsc_node_rx_max(n);
@@ -870,9 +870,9 @@ void tsc_node_step(tsc_node_t *n, uint64_t now_us, const tsc_node_in_t *in, tsc_
             on_frame(n, &verified, out);
         }
     }
-    if (n->watchdog_armed && n->state != TSC_NODE_ESTOP && n->state != TSC_NODE_SAFE_STOP &&
+    if (n->watchdog_armed && n->state != TSC_NODE_STATE_ESTOP && n->state != TSC_NODE_STATE_SAFE_STOP &&
         elapsed_reaches(now_us, n->last_host_heartbeat_us, n->cfg.heartbeat_timeout_ms, period_us)) {
-        enter(n, TSC_NODE_SAFE_STOP);
+        enter(n, TSC_NODE_STATE_SAFE_STOP);
     }
     control(n, period_us, out);
     n->last_v_m_s = out->v_m_s;
@@ -902,7 +902,7 @@ tsc_node_view_t tsc_node_view(const tsc_node_t *n)
     tsc_node_view_t v;
     v.state = n->state;
     v.pose = tsc_odom_pose(&n->odom);
-    bool tracking = n->state == TSC_NODE_TRACKING;
+    bool tracking = n->state == TSC_NODE_STATE_TRACKING;
     v.alpha_rad = tracking ? n->reg_out.alpha_rad : 0.0f;
     v.rho_m = tracking ? n->reg_out.rho_m : distance_to_target(n, &v.pose);
     v.omega_rad_s = n->last_omega_rad_s;

@@ -300,7 +300,7 @@ typedef struct {
 } tsc_dispatch_out_t;
 
 /* Defaults: direct mode, global method (tsc_opt defaults), 1 robot expected, discovery 10 s,
- * configuration 5 s, lost after 1.5 s, rto 200 ms doubling to 3.2 s, H every 250 ms, stop
+ * configuration 10 s, lost after 1.5 s, rto 200 ms doubling to 800 ms, H every 250 ms, stop
  * within 1 s, 3 re-plans, tolerance 0.05 m, certificates within 1 s, profile as reported,
  * omega_max pi, 100 Hz, p 0.75, q 2, k 2, eta 0.5, arrival 0.05 m, watchdog 1000 ms, telemetry
  * at the DBC periods, separation from the footprints with a 0.05 m margin. */

@@ -11,37 +11,38 @@
 
 #define PROG "tsc-dispatch"
 
+/* A printf format: the defaults come from tsc_dispatch_config_default (print_usage). */
 static const char USAGE[] =
     "usage: " PROG " --can IFACE --clients CLIENTS.csv [options]\n"
     "  --can IFACE             SocketCAN interface (vcan0, can0)\n"
     "  --clients FILE          clients CSV, header x,y or x,y,w; a rewrite (mtime) re-plans\n"
-    "  --robots N              robots to wait for, 1..127 (default 1); more are used if heard\n"
+    "  --robots N              robots to wait for, 1..127 (default %u); more are used if heard\n"
     "  --robots-file FILE      id,x,y,theta,speed: the speeds to configure (poses come from TSC_POSE)\n"
-    "  --discover-timeout S    stop waiting for N robots after S s (default 10)\n"
+    "  --discover-timeout S    stop waiting for N robots after S s (default %g)\n"
     "  --mode direct|paper     direct: the optimum as one final waypoint; paper: one waypoint per\n"
     "                          optimizer iteration (default direct)\n"
     "  --method M              global | exact | paper (default: global in direct, paper in paper mode)\n"
     "  --restarts N --seed N --max-iter N   optimizer settings, as tsc-plan\n"
     "  --certify-seconds S     prove a lower bound on H for each plan within S s of wall time\n"
-    "                          (default 1; 0: no certificates)\n"
+    "                          (default %g; 0: no certificates)\n"
     "  --threads N             planner threads, 1..64 (default 1: the planner runs in the\n"
     "                          background and leaves the other cores to robots beside it)\n"
-    "  --tolerance M           deployed once the plan moves less than M metres (default 0.05)\n"
+    "  --tolerance M           deployed once the plan moves less than M metres (default %g)\n"
     "  --speedup S             simulated time runs S times faster than wall time (default 1; use the\n"
     "                          SIL robots' value). Every time below is simulated.\n"
     "  --profile kobuki|unicycle  base profile to configure (default: as each robot reports)\n"
-    "  --omega-max W           unicycle turn-rate limit, rad/s (default 3.14159)\n"
-    "  --loop-hz N             robots' control loop rate (default 100)\n"
-    "  --gains P,Q,K           fixed-time exponents and linear gain (default 0.75,2,2)\n"
-    "  --eta E                 settling fraction of eq. 22 (default 0.5)\n"
-    "  --arrival M             arrival radius, metres (default 0.05)\n"
+    "  --omega-max W           unicycle turn-rate limit, rad/s (default %g)\n"
+    "  --loop-hz N             robots' control loop rate (default %u)\n"
+    "  --gains P,Q,K           fixed-time exponents and linear gain (default %g,%g,%g)\n"
+    "  --eta E                 settling fraction of eq. 22 (default %g)\n"
+    "  --arrival M             arrival radius, metres (default %g)\n"
     "  --separation-m M        keep M metres between robot centres (robots and plans); 0: no\n"
     "                          avoidance at all (the paper's behaviour); default: each pair's\n"
     "                          footprint radii (TSC_STATUS.Radius_m) plus the margin\n"
-    "  --margin-m M            added to the footprints for the default separation (default 0.05)\n"
-    "  --watchdog-ms MS        robots' host-heartbeat timeout (default 1000)\n"
-    "  --lost-timeout S        a robot silent this long is lost (default 1.5)\n"
-    "  --rto-ms MIN[,MAX]      retransmission timeout and its cap (default 200,3200; MAX 16 x MIN)\n"
+    "  --margin-m M            added to the footprints for the default separation (default %g)\n"
+    "  --watchdog-ms MS        robots' host-heartbeat timeout (default %u)\n"
+    "  --lost-timeout S        a robot silent this long is lost (default %g)\n"
+    "  --rto-ms MIN[,MAX]      retransmission timeout and its cap (default %u,%u; MAX 16 x MIN)\n"
     "  --clear-estop           release robots found latched in ESTOP\n"
     "  --until-deployed        exit 0 once the fleet is deployed\n"
     "  --timeout S             exit 1 if not deployed within S s\n"
@@ -57,6 +58,15 @@ static const char USAGE[] =
     "robot N was taken off the floor (it leaves the plan; the robots stop avoiding it).\n"
     "SIGINT/SIGTERM: broadcast TSC_ESTOP STOP, exit 0 once every robot confirmed it (1 if not).\n"
     "Exit: 0 deployed (--until-deployed) or stopped; 1 failure; 2 bad usage or input; 3 no robot.\n";
+
+static void print_usage(void)
+{
+    tsc_dispatch_config_t d;
+    tsc_dispatch_config_default(&d);
+    printf(USAGE, (unsigned)d.expected_robots, d.discover_timeout_ms / 1000.0, d.certify_s, d.tolerance_m,
+           d.omega_max_rad_s, (unsigned)d.loop_rate_hz, d.p, d.q, d.k_1_s, d.eta, d.arrival_radius_m, d.margin_m,
+           (unsigned)d.watchdog_ms, d.lost_timeout_ms / 1000.0, (unsigned)d.rto_min_ms, (unsigned)d.rto_max_ms);
+}
 
 static int usage_error(const char *fmt, const char *what)
 {
@@ -216,7 +226,7 @@ int tsc_dispatch_parse(int argc, char **argv, tsc_dispatch_opts_t *o)
     while ((c = getopt_long(argc, argv, "h", longs, NULL)) != -1) {
         const char *name = optind > 0 && optind <= argc ? argv[optind - 1] : "?";
         if (c == O_HELP || c == 'h') {
-            fputs(USAGE, stdout);
+            print_usage();
             return TSC_DISPATCH_HELP;
         }
         if (c == '?' || c == ':') {

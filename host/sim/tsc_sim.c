@@ -364,7 +364,7 @@ static void script_tick(tsc_sim_t *s, uint64_t now_us)
     bool all = s->script_sent && !s->deployed;
     for (size_t i = 0; i < s->m && all; i++) {
         const tsc_node_t *n = &s->rigs[i].robot.node;
-        all = !alive(s, i, now_us) || (n->state == TSC_NODE_HOLD && n->have_target);
+        all = !alive(s, i, now_us) || (n->state == TSC_NODE_STATE_HOLD && n->have_target);
     }
     if (all && (double)now_us * 1e-6 > s->cfg.script_start_s + 0.2) {
         s->deployed = true;

@@ -106,11 +106,11 @@ static void plant_row(const tsc_reg_params_t *op, const target_t *c, double boun
         exit(1);
     }
     const uint64_t limit_us = (uint64_t)((cap / (double)op->speed_m_s + 5.0) * 1e6);
-    while (rig.robot.node.state != TSC_NODE_HOLD && rig.now_us < limit_us) {
+    while (rig.robot.node.state != TSC_NODE_STATE_HOLD && rig.now_us < limit_us) {
         tsc_sim_rig_tick(&rig);
         rig.out_len = 0u; /* telemetry is not looked at */
     }
-    const bool arrived = rig.robot.node.state == TSC_NODE_HOLD;
+    const bool arrived = rig.robot.node.state == TSC_NODE_STATE_HOLD;
     const double t_s = (double)rig.now_us * 1e-6, path_m = rig.path_m;
     const tsc_plant_pose_t h = tsc_sim_rig_pose(&rig);
     const double miss_hold_m = hypot(h.x_m - c->tx_m, h.y_m - c->ty_m);

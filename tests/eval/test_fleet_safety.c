@@ -216,8 +216,8 @@ START_TEST(host_lost_mid_crossing)
     sc.cfg.max_time_s = 20.0;
     result_t res = play(&sc, "host lost mid-crossing");
     ck_assert(!res.st.deployed);
-    ck_assert_uint_eq(res.states[0], TSC_NODE_SAFE_STOP);
-    ck_assert_uint_eq(res.states[1], TSC_NODE_SAFE_STOP);
+    ck_assert_uint_eq(res.states[0], TSC_NODE_STATE_SAFE_STOP);
+    ck_assert_uint_eq(res.states[1], TSC_NODE_STATE_SAFE_STOP);
     ck_assert_msg(res.gap_m >= CLEARANCE_M, "%.3f m clear of contact", res.gap_m);
     ck_assert_uint_eq(res.st.contacts, 0u);
 }

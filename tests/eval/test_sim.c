@@ -39,13 +39,13 @@ START_TEST(rig_drives_to_a_waypoint_and_reports)
     const tsc_can_frame_t f = waypoint(5u, 1.0, 0.5);
     ck_assert(tsc_sim_rig_deliver(&rig, &f));
     size_t sent = 0;
-    while (rig.robot.node.state != TSC_NODE_HOLD && rig.now_us < 30000000u) {
+    while (rig.robot.node.state != TSC_NODE_STATE_HOLD && rig.now_us < 30000000u) {
         tsc_sim_rig_tick(&rig);
         tsc_can_frame_t buf[TSC_SIM_OUTBOX_MAX];
         sent += tsc_sim_rig_take(&rig, buf, TSC_SIM_OUTBOX_MAX);
         ck_assert_uint_eq(rig.out_len, 0u);
     }
-    ck_assert_int_eq(rig.robot.node.state, TSC_NODE_HOLD);
+    ck_assert_int_eq(rig.robot.node.state, TSC_NODE_STATE_HOLD);
     const tsc_plant_pose_t p = tsc_sim_rig_pose(&rig);
     ck_assert_double_le(hypot(p.x_m - 1.0, p.y_m - 0.5), 0.05);
     ck_assert_double_ge(rig.path_m, hypot(1.0, 0.5) - 0.05);

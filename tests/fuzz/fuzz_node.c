@@ -322,7 +322,7 @@ static void check_command(const tsc_node_view_t *v, bool base_event)
     FUZZ_CHECK(fabsf(w) <= w_max, "|omega| %.9g > omega_max %.9g at v %.9g", (double)w,
                (double)w_max, (double)vel);
     const bool moving = vel != 0.0f || w != 0.0f;
-    FUZZ_CHECK(!moving || v->state == TSC_NODE_TRACKING, "moving in state %s",
+    FUZZ_CHECK(!moving || v->state == TSC_NODE_STATE_TRACKING, "moving in state %s",
                tsc_wire_state_name((unsigned)v->state));
     FUZZ_CHECK(!moving || !base_event, "moving during a base event");
     FUZZ_CHECK(!moving || !elapsed(rig.model.last_base_us, cfg->base_timeout_ms),
@@ -330,7 +330,7 @@ static void check_command(const tsc_node_view_t *v, bool base_event)
                (unsigned long long)(rig.now_us - rig.model.last_base_us), cfg->base_timeout_ms);
     const bool starved = rig.model.watchdog_armed &&
                          elapsed(rig.model.last_heartbeat_us, cfg->heartbeat_timeout_ms);
-    FUZZ_CHECK(!starved || v->state == TSC_NODE_SAFE_STOP || v->state == TSC_NODE_ESTOP,
+    FUZZ_CHECK(!starved || v->state == TSC_NODE_STATE_SAFE_STOP || v->state == TSC_NODE_STATE_ESTOP,
                "state %s %llu us after the last host heartbeat (timeout %u ms)",
                tsc_wire_state_name((unsigned)v->state),
                (unsigned long long)(rig.now_us - rig.model.last_heartbeat_us),
@@ -348,7 +348,7 @@ static void check_order(const tsc_node_view_t *v, unsigned queued)
         m->last_seq = -1;
         m->was_tracking = false;
     }
-    if (v->state == TSC_NODE_TRACKING) {
+    if (v->state == TSC_NODE_STATE_TRACKING) {
         const bool resumed = !m->was_tracking;
         const bool popped = (unsigned)m->depth + queued > v->queue_depth;
         FUZZ_CHECK((resumed || popped) ? (int)v->seq > m->last_seq : (int)v->seq == m->last_seq,
@@ -356,7 +356,7 @@ static void check_order(const tsc_node_view_t *v, unsigned queued)
                    resumed ? "tracking resumed" : popped ? "a waypoint was popped" : "same waypoint");
         m->last_seq = v->seq;
     }
-    m->was_tracking = v->state == TSC_NODE_TRACKING;
+    m->was_tracking = v->state == TSC_NODE_STATE_TRACKING;
     m->depth = v->queue_depth;
 }
 
@@ -412,7 +412,7 @@ static void one_step(const tsc_node_in_t *in, uint64_t dt_us)
                (double)v.target.x_m, (double)v.target.y_m);
     FUZZ_CHECK(v.queue_depth <= TSC_WPQ_CAPACITY, "queue depth %u", v.queue_depth);
     FUZZ_CHECK(v.encode_errors == 0u, "%u telemetry encode errors", (unsigned)v.encode_errors);
-    FUZZ_CHECK((v.state == TSC_NODE_ESTOP) == rig.model.estop_latched, "state %s, estop %s",
+    FUZZ_CHECK((v.state == TSC_NODE_STATE_ESTOP) == rig.model.estop_latched, "state %s, estop %s",
                tsc_wire_state_name((unsigned)v.state),
                rig.model.estop_latched ? "latched" : "clear");
     check_command(&v, in->base_event);

@@ -353,10 +353,10 @@ static void cover(coverage_t *c, tsc_node_state_t before, const tsc_robot_t *r, 
 {
     tsc_node_state_t now = r->node.state;
     c->steps++;
-    c->tracking_steps += now == TSC_NODE_TRACKING ? 1u : 0u;
-    c->arrivals += (before == TSC_NODE_TRACKING && now == TSC_NODE_HOLD) ? 1u : 0u;
-    c->estops += (before == TSC_NODE_TRACKING && now == TSC_NODE_ESTOP) ? 1u : 0u;
-    c->watchdog_trips += (before == TSC_NODE_TRACKING && now == TSC_NODE_SAFE_STOP) ? 1u : 0u;
+    c->tracking_steps += now == TSC_NODE_STATE_TRACKING ? 1u : 0u;
+    c->arrivals += (before == TSC_NODE_STATE_TRACKING && now == TSC_NODE_STATE_HOLD) ? 1u : 0u;
+    c->estops += (before == TSC_NODE_STATE_TRACKING && now == TSC_NODE_STATE_ESTOP) ? 1u : 0u;
+    c->watchdog_trips += (before == TSC_NODE_STATE_TRACKING && now == TSC_NODE_STATE_SAFE_STOP) ? 1u : 0u;
     c->avoid_steps += r->node.safety.active ? 1u : 0u;
     c->frames_out += (unsigned long)o->n_tx;
     for (size_t i = 0u; i < o->n_tx; i++) {

@@ -1247,7 +1247,7 @@ START_TEST(test_sil_direct_deploys_to_the_optimum)
         for (size_t k = 0; k + 1u < r->n_wps; k++) {
             ck_assert(!r->wps[k].final && r->wps[k].epoch == r->wps[r->n_wps - 1u].epoch);
         }
-        ck_assert_uint_eq(tsc_node_view(&sim_g.r[n - 1u].robot.node).state, TSC_NODE_HOLD);
+        ck_assert_uint_eq(tsc_node_view(&sim_g.r[n - 1u].robot.node).state, TSC_NODE_STATE_HOLD);
         ck_assert_uint_eq(r->link.retransmissions, 0u);
     }
     ck_assert(sim_g.d->n_H > 4u);
@@ -1322,19 +1322,19 @@ START_TEST(test_sil_dead_host_trips_every_watchdog)
     ck_assert(!sim_run(3u * S_US, true));
     size_t moving = 0;
     for (size_t k = 0; k < 4u; k++) {
-        moving += tsc_node_view(&sim_g.r[k].robot.node).state == TSC_NODE_TRACKING ? 1u : 0u;
+        moving += tsc_node_view(&sim_g.r[k].robot.node).state == TSC_NODE_STATE_TRACKING ? 1u : 0u;
     }
     ck_assert_uint_ge(moving, 2u);
     sim_g.host_alive = false;
     uint64_t last = sim_g.last_host_hb;
     (void)sim_run(last + 1000u * MS - SIM_STEP_US, false);
     for (size_t k = 0; k < 4u; k++) {
-        ck_assert_uint_ne(tsc_node_view(&sim_g.r[k].robot.node).state, TSC_NODE_SAFE_STOP);
+        ck_assert_uint_ne(tsc_node_view(&sim_g.r[k].robot.node).state, TSC_NODE_STATE_SAFE_STOP);
     }
     (void)sim_run(last + 1000u * MS + SIM_STEP_US, false);
     tsc_plant_pose_t before[4];
     for (size_t k = 0; k < 4u; k++) {
-        ck_assert_uint_eq(tsc_node_view(&sim_g.r[k].robot.node).state, TSC_NODE_SAFE_STOP);
+        ck_assert_uint_eq(tsc_node_view(&sim_g.r[k].robot.node).state, TSC_NODE_STATE_SAFE_STOP);
         before[k] = tsc_plant_pose(&sim_g.r[k].plant);
     }
     (void)sim_run(sim_g.now + 2u * S_US, false);

@@ -185,7 +185,7 @@ static void rig_ready(void)
     rig_default();
     send_heartbeat();
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_IDLE);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_IDLE);
 }
 
 /* Keeps the host heartbeat going while running. */
@@ -230,10 +230,10 @@ START_TEST(boot_announces_then_idle_on_first_base_sample)
     send_waypoint(1, 0, true, 1.0f, 0.0f);
     rig_step();
     ck_assert_uint_eq(last_waypoint_ack().result, TSC_WIRE_RESULT_NOT_READY);
-    ck_assert_int_eq(state(), TSC_NODE_BOOT);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_BOOT);
     rig.base_alive = true;
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_IDLE);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_IDLE);
 }
 END_TEST
 
@@ -243,21 +243,21 @@ START_TEST(releases_return_to_boot_without_a_base)
     rig.base_alive = false;
     send_estop(TSC_WIRE_COMMAND_STOP, TSC_NODE_BROADCAST);
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_ESTOP);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_ESTOP);
     send_estop(TSC_WIRE_COMMAND_CLEAR, TSC_NODE_BROADCAST);
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_BOOT);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_BOOT);
     send_heartbeat();
     rig_step();
     rig_run_ms(1500); /* watchdog trips */
-    ck_assert_int_eq(state(), TSC_NODE_SAFE_STOP);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_SAFE_STOP);
     send_heartbeat();
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_BOOT);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_BOOT);
     rig.base_alive = true;
     send_heartbeat();
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_IDLE);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_IDLE);
 }
 END_TEST
 
@@ -265,7 +265,7 @@ START_TEST(boot_announce_comes_first_even_with_a_base)
 {
     rig_default();
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_IDLE);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_IDLE);
     ck_assert_uint_eq(count_sent(&tsc_robot_heartbeat_desc), 1u);
     tsc_robot_heartbeat_msg_t m;
     uint8_t node = 0;
@@ -282,10 +282,10 @@ START_TEST(tracks_at_constant_speed_and_holds_at_final)
     tsc_waypoint_ack_msg_t a = last_waypoint_ack();
     ck_assert_uint_eq(a.result, TSC_WIRE_RESULT_OK);
     ck_assert_uint_eq(a.queue_depth, 1u);
-    ck_assert_int_eq(state(), TSC_NODE_TRACKING);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_TRACKING);
     ck_assert_float_eq_tol(rig.out.v_m_s, 0.2f, 1e-6f);
     int steps = 0;
-    while (state() == TSC_NODE_TRACKING && steps < 3000) {
+    while (state() == TSC_NODE_STATE_TRACKING && steps < 3000) {
         assert_cruise_or_braking(1.0, 0.5, 0.2);
         if (steps % 10 == 0) {
             send_heartbeat();
@@ -293,7 +293,7 @@ START_TEST(tracks_at_constant_speed_and_holds_at_final)
         rig_step();
         steps++;
     }
-    ck_assert_int_eq(state(), TSC_NODE_HOLD);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_HOLD);
     ck_assert(rig.out.v_m_s == 0.0f && rig.out.omega_rad_s == 0.0f);
     double miss = hypot(rig.x - 1.0, rig.y - 0.5);
     ck_assert_msg(miss <= ARRIVAL_M + 0.2 * 0.01, "stopped %.3f m from the target", miss);
@@ -315,7 +315,7 @@ START_TEST(unicycle_keeps_constant_speed_to_the_end)
     send_waypoint(1, 0, true, 2.0f, 1.0f);
     rig_step();
     int steps = 0;
-    while (state() == TSC_NODE_TRACKING && steps < 3000) {
+    while (state() == TSC_NODE_STATE_TRACKING && steps < 3000) {
         ck_assert_float_eq_tol(rig.out.v_m_s, 0.8f, 1e-6f);
         if (steps % 10 == 0) {
             send_heartbeat();
@@ -323,7 +323,7 @@ START_TEST(unicycle_keeps_constant_speed_to_the_end)
         rig_step();
         steps++;
     }
-    ck_assert_int_eq(state(), TSC_NODE_HOLD);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_HOLD);
     ck_assert_double_le(hypot(rig.x - 2.0, rig.y - 1.0), ARRIVAL_M + 0.8 * 0.01);
 }
 END_TEST
@@ -337,7 +337,7 @@ START_TEST(intermediate_waypoints_are_passed_through)
     rig_step();
     int steps = 0;
     uint8_t last_seq = 0;
-    while (state() == TSC_NODE_TRACKING && steps < 5000) {
+    while (state() == TSC_NODE_STATE_TRACKING && steps < 5000) {
         assert_cruise_or_braking(1.5, 0.3, 0.2); /* never slows down in between */
         uint8_t seq = tsc_node_view(&rig.node).seq;
         ck_assert_uint_ge(seq, last_seq); /* in order */
@@ -348,7 +348,7 @@ START_TEST(intermediate_waypoints_are_passed_through)
         rig_step();
         steps++;
     }
-    ck_assert_int_eq(state(), TSC_NODE_HOLD);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_HOLD);
     ck_assert_uint_eq(tsc_node_view(&rig.node).seq, 2u);
     ck_assert_double_le(hypot(rig.x - 1.5, rig.y - 0.3), ARRIVAL_M + 0.2 * 0.01);
 }
@@ -360,13 +360,13 @@ START_TEST(queue_running_dry_holds_then_resumes)
     send_waypoint(1, 0, false, 0.4f, 0.0f);
     rig_step();
     run_with_heartbeat_ms(4000);
-    ck_assert_int_eq(state(), TSC_NODE_HOLD);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_HOLD);
     ck_assert(rig.out.v_m_s == 0.0f);
     send_waypoint(1, 1, true, 0.8f, 0.0f);
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_TRACKING);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_TRACKING);
     run_with_heartbeat_ms(4000);
-    ck_assert_int_eq(state(), TSC_NODE_HOLD);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_HOLD);
     ck_assert_double_le(fabs(rig.x - 0.8), ARRIVAL_M + 0.2 * 0.01);
 }
 END_TEST
@@ -450,7 +450,7 @@ START_TEST(malformed_waypoints_are_nacked_with_the_field)
     ck_assert_uint_eq(a.result, TSC_WIRE_RESULT_OUT_OF_RANGE);
     ck_assert_uint_eq(a.bad_signal, TSC_WAYPOINT_SIG_X_M);
     ck_assert_uint_eq(a.queue_depth, 0u);
-    ck_assert_int_eq(state(), TSC_NODE_IDLE);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_IDLE);
     ck_assert_uint_eq(tsc_node_view(&rig.node).frames_refused, refused_before + 2u);
 }
 END_TEST
@@ -471,7 +471,7 @@ START_TEST(frames_for_others_are_ignored)
     queue_rx(&ext);
     rig_step();
     ck_assert_ptr_null(sent(&tsc_waypoint_ack_desc));
-    ck_assert_int_eq(state(), TSC_NODE_IDLE);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_IDLE);
     ck_assert_uint_eq(tsc_node_view(&rig.node).frames_refused, 0u);
 }
 END_TEST
@@ -483,10 +483,10 @@ START_TEST(estop_latches_until_clear)
     rig_ready();
     send_waypoint(1, 0, true, 2.0f, 0.0f);
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_TRACKING);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_TRACKING);
     send_estop(TSC_WIRE_COMMAND_STOP, TSC_NODE_BROADCAST);
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_ESTOP);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_ESTOP);
     ck_assert(rig.out.v_m_s == 0.0f && rig.out.omega_rad_s == 0.0f);
     tsc_ack_msg_t a = last_ack();
     ck_assert_uint_eq(a.function, TSC_ESTOP_FUNCTION);
@@ -497,15 +497,15 @@ START_TEST(estop_latches_until_clear)
     /* Latched: heartbeats, time and a heartbeat loss do not release it. */
     run_with_heartbeat_ms(500);
     rig_run_ms(1500);
-    ck_assert_int_eq(state(), TSC_NODE_ESTOP);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_ESTOP);
     /* A CLEAR for another robot does not release it either. */
     send_estop(TSC_WIRE_COMMAND_CLEAR, NODE_ID + 1u);
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_ESTOP);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_ESTOP);
     send_heartbeat();
     send_estop(TSC_WIRE_COMMAND_CLEAR, NODE_ID);
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_IDLE);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_IDLE);
     ck_assert_uint_eq(tsc_node_view(&rig.node).queue_depth, 0u); /* the old plan is gone */
 }
 END_TEST
@@ -515,12 +515,12 @@ START_TEST(estop_for_another_robot_or_malformed_does_nothing)
     rig_ready();
     send_estop(TSC_WIRE_COMMAND_STOP, NODE_ID + 1u);
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_IDLE);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_IDLE);
     ck_assert_ptr_null(sent(&tsc_ack_desc));
     tsc_can_frame_t f = {.id = TSC_ESTOP_ID, .dlc = 2u, .flags = 0u, .data = {9, 0}};
     queue_rx(&f);
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_IDLE);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_IDLE);
     tsc_ack_msg_t a = last_ack();
     ck_assert_uint_eq(a.result, TSC_WIRE_RESULT_OUT_OF_RANGE);
     ck_assert_uint_eq(a.bad_signal, TSC_ESTOP_SIG_COMMAND);
@@ -538,10 +538,10 @@ START_TEST(watchdog_unarmed_until_first_heartbeat)
     rig_default();
     rig_step();
     rig_run_ms(5000);
-    ck_assert_int_eq(state(), TSC_NODE_IDLE);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_IDLE);
     send_waypoint(1, 0, true, 0.5f, 0.0f);
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_TRACKING);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_TRACKING);
 }
 END_TEST
 
@@ -552,11 +552,11 @@ START_TEST(watchdog_trips_within_timeout_and_recovers)
     uint64_t last_hb_us = rig.now_us;
     send_heartbeat();
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_TRACKING);
-    while (state() == TSC_NODE_TRACKING && rig.now_us < last_hb_us + 3000000u) {
+    ck_assert_int_eq(state(), TSC_NODE_STATE_TRACKING);
+    while (state() == TSC_NODE_STATE_TRACKING && rig.now_us < last_hb_us + 3000000u) {
         rig_step();
     }
-    ck_assert_int_eq(state(), TSC_NODE_SAFE_STOP);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_SAFE_STOP);
     uint64_t tripped_after_us = rig.now_us - PERIOD_US - last_hb_us;
     ck_assert_msg(tripped_after_us <= 1000000u && tripped_after_us > 1000000u - 2u * PERIOD_US,
                   "tripped after %llu us", (unsigned long long)tripped_after_us);
@@ -566,7 +566,7 @@ START_TEST(watchdog_trips_within_timeout_and_recovers)
     ck_assert_uint_eq(last_waypoint_ack().result, TSC_WIRE_RESULT_NOT_READY);
     send_heartbeat();
     rig_step();
-    ck_assert_int_eq(state(), TSC_NODE_IDLE);
+    ck_assert_int_eq(state(), TSC_NODE_STATE_IDLE);
     ck_assert_uint_eq(tsc_node_view(&rig.node).queue_depth, 0u);
     /* The epoch is remembered: the old plan cannot come back. */
     send_waypoint(1, 0, true, 3.0f, 0.0f);
@@ -851,7 +851,7 @@ START_TEST(base_fault_stops_the_base)
     }
     ck_assert_int_le(steps * (int)(PERIOD_US / 1000u), 200);
     ck_assert(tsc_node_view(&rig.node).base_fault);
-    ck_assert_int_eq(state(), TSC_NODE_TRACKING); /* resumes when the base is back */
+    ck_assert_int_eq(state(), TSC_NODE_STATE_TRACKING); /* resumes when the base is back */
     rig.base_alive = true;
     rig_step();
     ck_assert(rig.out.v_m_s > 0.0f);

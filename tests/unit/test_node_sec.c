@@ -219,7 +219,7 @@ static void setup(void)
     run_ms(300); /* boot, challenges both ways */
     ck_assert(tsc_sec_synced(&rig.node.sec, 0));
     ck_assert(tsc_sec_synced(&rig.host, NODE));
-    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_IDLE);
+    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_STATE_IDLE);
 }
 
 /* A legitimate plan, driven to completion, recorded for the replays; then stopped and
@@ -229,7 +229,7 @@ static void legitimate_run(void)
     tsc_can_frame_t w = waypoint(7, 0, true, 0.5f, 0.0f);
     host_send(&w);
     run_ms(50);
-    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_TRACKING);
+    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_STATE_TRACKING);
     tsc_config_msg_t cm;
     memset(&cm, 0, sizeof cm);
     cm.page = TSC_WIRE_PAGE_TELEMETRY;
@@ -248,7 +248,7 @@ static void legitimate_run(void)
     ck_assert_int_eq(tsc_estop_pack(&e, &f, NULL), TSC_CODEC_OK);
     host_send(&f);
     run_ms(50);
-    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_IDLE);
+    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_STATE_IDLE);
 }
 
 static void report(const char *what, unsigned attempts, unsigned obeyed)
@@ -264,7 +264,7 @@ static void host_still_obeyed(void)
     tsc_can_frame_t w = waypoint(900, 0, true, 2.0f, 0.0f);
     host_send(&w);
     run_ms(100);
-    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_TRACKING);
+    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_STATE_TRACKING);
 }
 
 START_TEST(forged_waypoints_and_configs)
@@ -294,7 +294,7 @@ START_TEST(forged_pose_fixes_and_clears_in_estop)
     ck_assert_int_eq(tsc_estop_pack(&e, &stop, NULL), TSC_CODEC_OK);
     put(&stop); /* open: anyone may stop a robot */
     run_ms(20);
-    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_ESTOP);
+    ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_STATE_ESTOP);
     unsigned obeyed = 0, n = 0;
     for (; n < 1000; n++) {
         snapshot_t before = snap();
@@ -351,7 +351,7 @@ START_TEST(replays_in_run_and_after_restart)
             step();
             step();
             before_sync++;
-            obeyed += tsc_node_view(&rig.node).state == TSC_NODE_TRACKING ||
+            obeyed += tsc_node_view(&rig.node).state == TSC_NODE_STATE_TRACKING ||
                       tsc_node_view(&rig.node).sec.verified != verified;
         }
     }
@@ -479,7 +479,7 @@ START_TEST(stop_latency_unchanged)
             put(&w);
         }
         run_ms(200);
-        ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_TRACKING);
+        ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_STATE_TRACKING);
         ck_assert(rig.out.v_m_s > 0.0f);
         for (unsigned i = 0; secure && i < (TSC_NODE_RX_MAX - 2u) / 2u; i++) {
             tsc_can_frame_t f = random_waypoint(), a = random_auth(0);
@@ -492,7 +492,7 @@ START_TEST(stop_latency_unchanged)
         put(&f); /* nobody's authenticator: STOP is open */
         ck_assert_uint_le(rig.n_bus, TSC_NODE_RX_MAX);
         step();
-        ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_ESTOP);
+        ck_assert_int_eq(tsc_node_view(&rig.node).state, TSC_NODE_STATE_ESTOP);
         ck_assert(rig.out.v_m_s == 0.0f && rig.out.omega_rad_s == 0.0f);
     }
 }

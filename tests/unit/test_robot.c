@@ -126,7 +126,7 @@ static double run_to_hold(double limit_s)
         tsc_robot_step(&robot, &port, t_us);
         tsc_plant_step(&plant, PERIOD_S);
         t_us += (uint64_t)(PERIOD_S * 1e6);
-        if (robot.node.state == TSC_NODE_HOLD) {
+        if (robot.node.state == TSC_NODE_STATE_HOLD) {
             return t;
         }
     }
@@ -283,7 +283,7 @@ START_TEST(silent_base_is_reported_not_waited_on)
         if (unplugged) {
             ck_assert(v.base_fault); /* no feedback at all: the node's base timeout */
         } else {
-            ck_assert_int_eq(v.state, TSC_NODE_HOLD); /* drove there meanwhile */
+            ck_assert_int_eq(v.state, TSC_NODE_STATE_HOLD); /* drove there meanwhile */
             tsc_plant_pose_t p = tsc_plant_pose(&plant);
             ck_assert_double_lt(hypot(p.x_m - 0.6, p.y_m), 0.03);
         }

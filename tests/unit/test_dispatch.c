@@ -317,6 +317,13 @@ static void fx_pose(fx_t *fx, uint8_t node, float x, float y)
     fx_rx(fx, &f);
 }
 
+/* A robot announcing itself IDLE at speed, then its pose: what discovery waits for. */
+static void fx_idle_robot(fx_t *fx, uint8_t node, float speed, float x, float y)
+{
+    fx_heartbeat(fx, node, TSC_WIRE_STATE_IDLE, speed, 0u);
+    fx_pose(fx, node, x, y);
+}
+
 static void fx_ack(fx_t *fx, uint8_t node, tsc_ack_msg_t a)
 {
     tsc_can_frame_t f;
@@ -447,10 +454,8 @@ START_TEST(test_robot_ready_during_first_plan_is_planned_in)
 {
     fx_t fx;
     fx_new(&fx, 2u, TSC_DISPATCH_MODE_DIRECT);
-    fx_heartbeat(&fx, 3u, TSC_WIRE_STATE_IDLE, 0.5f, 0u);
-    fx_pose(&fx, 3u, 1.0f, 1.0f);
-    fx_heartbeat(&fx, 5u, TSC_WIRE_STATE_IDLE, 0.7f, 0u);
-    fx_pose(&fx, 5u, 3.0f, 3.0f);
+    fx_idle_robot(&fx, 3u, 0.5f, 1.0f, 1.0f);
+    fx_idle_robot(&fx, 5u, 0.7f, 3.0f, 3.0f);
     fx_tick(&fx, 50u);
     ck_assert(!fx.d->discovering);
     fx_configure(&fx, 3u);
@@ -480,10 +485,8 @@ START_TEST(test_config_nack_excludes_with_reason)
 {
     fx_t fx;
     fx_new(&fx, 2u, TSC_DISPATCH_MODE_DIRECT);
-    fx_heartbeat(&fx, 1u, TSC_WIRE_STATE_IDLE, 0.5f, 0u);
-    fx_pose(&fx, 1u, 1.0f, 1.0f);
-    fx_heartbeat(&fx, 2u, TSC_WIRE_STATE_IDLE, 0.6f, 0u);
-    fx_pose(&fx, 2u, 2.0f, 1.0f);
+    fx_idle_robot(&fx, 1u, 0.5f, 1.0f, 1.0f);
+    fx_idle_robot(&fx, 2u, 0.6f, 2.0f, 1.0f);
     fx_tick(&fx, 50u);
     fx_configure(&fx, 1u);
     fx_ack(&fx, 2u, cfg_ack(0u, TSC_WIRE_RESULT_NO_TURN_AUTHORITY, TSC_CONFIG_SIG_SPEED_M_S));
@@ -507,10 +510,8 @@ START_TEST(test_lost_then_back_replans)
 {
     fx_t fx;
     fx_new(&fx, 2u, TSC_DISPATCH_MODE_DIRECT);
-    fx_heartbeat(&fx, 1u, TSC_WIRE_STATE_IDLE, 0.5f, 0u);
-    fx_pose(&fx, 1u, 1.0f, 1.0f);
-    fx_heartbeat(&fx, 2u, TSC_WIRE_STATE_IDLE, 0.6f, 0u);
-    fx_pose(&fx, 2u, 3.0f, 3.0f);
+    fx_idle_robot(&fx, 1u, 0.5f, 1.0f, 1.0f);
+    fx_idle_robot(&fx, 2u, 0.6f, 3.0f, 3.0f);
     fx_tick(&fx, 50u);
     fx_configure(&fx, 1u);
     fx_configure(&fx, 2u);
@@ -555,10 +556,8 @@ START_TEST(test_back_with_current_epoch_keeps_configuration)
 {
     fx_t fx;
     fx_new(&fx, 2u, TSC_DISPATCH_MODE_DIRECT);
-    fx_heartbeat(&fx, 1u, TSC_WIRE_STATE_IDLE, 0.5f, 0u);
-    fx_pose(&fx, 1u, 1.0f, 1.0f);
-    fx_heartbeat(&fx, 2u, TSC_WIRE_STATE_IDLE, 0.6f, 0u);
-    fx_pose(&fx, 2u, 3.0f, 3.0f);
+    fx_idle_robot(&fx, 1u, 0.5f, 1.0f, 1.0f);
+    fx_idle_robot(&fx, 2u, 0.6f, 3.0f, 3.0f);
     fx_tick(&fx, 50u);
     fx_configure(&fx, 1u);
     fx_configure(&fx, 2u);
@@ -626,10 +625,8 @@ START_TEST(test_stop_waits_for_every_robot)
 {
     fx_t fx;
     fx_new(&fx, 2u, TSC_DISPATCH_MODE_DIRECT);
-    fx_heartbeat(&fx, 1u, TSC_WIRE_STATE_IDLE, 0.5f, 0u);
-    fx_pose(&fx, 1u, 1.0f, 1.0f);
-    fx_heartbeat(&fx, 2u, TSC_WIRE_STATE_IDLE, 0.6f, 0u);
-    fx_pose(&fx, 2u, 3.0f, 3.0f);
+    fx_idle_robot(&fx, 1u, 0.5f, 1.0f, 1.0f);
+    fx_idle_robot(&fx, 2u, 0.6f, 3.0f, 3.0f);
     fx_tick(&fx, 50u);
     tsc_dispatch_stop(fx.d, fx.now, &out_g);
     ck_assert_uint_eq(count_tx(&out_g, TSC_ESTOP_ID), 1u);
@@ -653,8 +650,7 @@ START_TEST(test_stop_waits_for_every_robot)
     tsc_dispatch_free(fx.d);
 
     fx_new(&fx, 1u, TSC_DISPATCH_MODE_DIRECT);
-    fx_heartbeat(&fx, 1u, TSC_WIRE_STATE_IDLE, 0.5f, 0u);
-    fx_pose(&fx, 1u, 1.0f, 1.0f);
+    fx_idle_robot(&fx, 1u, 0.5f, 1.0f, 1.0f);
     tsc_dispatch_stop(fx.d, fx.now, &out_g);
     fx_tick(&fx, 999u);
     ck_assert(!out_g.finished);
@@ -704,8 +700,7 @@ START_TEST(test_paper_mode_step_waits_for_arrival)
 {
     fx_t fx;
     fx_new(&fx, 1u, TSC_DISPATCH_MODE_PAPER);
-    fx_heartbeat(&fx, 1u, TSC_WIRE_STATE_IDLE, 0.5f, 0u);
-    fx_pose(&fx, 1u, 0.0f, 0.0f);
+    fx_idle_robot(&fx, 1u, 0.5f, 0.0f, 0.0f);
     fx_tick(&fx, 50u);
     fx_configure(&fx, 1u);
     fx_tick(&fx, 50u);
@@ -759,8 +754,7 @@ START_TEST(test_paper_mode_stall_ends_at_the_best_iterate)
 {
     fx_t fx;
     fx_new(&fx, 1u, TSC_DISPATCH_MODE_PAPER);
-    fx_heartbeat(&fx, 1u, TSC_WIRE_STATE_IDLE, 0.5f, 0u);
-    fx_pose(&fx, 1u, 0.0f, 0.0f);
+    fx_idle_robot(&fx, 1u, 0.5f, 0.0f, 0.0f);
     fx_tick(&fx, 50u);
     fx_configure(&fx, 1u);
     fx_tick(&fx, 50u);
@@ -798,8 +792,7 @@ START_TEST(test_set_clients_replans)
 {
     fx_t fx;
     fx_new(&fx, 1u, TSC_DISPATCH_MODE_DIRECT);
-    fx_heartbeat(&fx, 1u, TSC_WIRE_STATE_IDLE, 0.5f, 0u);
-    fx_pose(&fx, 1u, 0.0f, 0.0f);
+    fx_idle_robot(&fx, 1u, 0.5f, 0.0f, 0.0f);
     fx_tick(&fx, 50u);
     fx_configure(&fx, 1u);
     fx_tick(&fx, 50u);

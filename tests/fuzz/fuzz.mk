@@ -60,7 +60,49 @@ $(foreach t,$(FUZZ_TARGETS),$(eval $(call fuzz_target,$(t))))
 
 FUZZ_SPECS = $(foreach t,$(FUZZ_TARGETS),$(t):$(FUZZ_MAX_LEN_$(t)))
 
-.PHONY: fuzz fuzz-bins fuzz-merge test-fuzz
+# ---- make fuzz-cov: line coverage of the code each target aims at, from the committed inputs
+# The same sources built with clang's source-based coverage instead of the sanitizers, run
+# once over the corpus and the regressions (-runs=0), then llvm-cov report.
+FUZZ_COV_DIR := $(BUILD)/fuzz-cov
+FUZZ_COV_CFLAGS := $(CSTD) $(WARN) -O0 -g -fprofile-instr-generate -fcoverage-mapping
+FUZZ_AIM_fuzz_node   := $(FW_CORE_SRCS)
+FUZZ_AIM_fuzz_kobuki := $(KOBUKI_SRCS)
+FUZZ_AIM_fuzz_proto  := proto/tsc_codec.c $(PROTO_GEN_C)
+FUZZ_AIM_fuzz_csv    := $(TSC_CSV_SRCS)
+
+$(FUZZ_COV_DIR)/obj/firmware/%.o: FUZZ_XCFLAGS += -fno-math-errno
+$(FUZZ_COV_DIR)/obj/$(MONOCYPHER_DIR)/%.o: FUZZ_COV_CFLAGS := $(CSTD) -O0 -g -w
+
+$(FUZZ_COV_DIR)/obj/%.o: %.c | $(GEN_HEADERS)
+	@mkdir -p $(@D)
+	$(FUZZ_CC) $(CPPFLAGS) $(call layer_inc,$<) $(FUZZ_COV_CFLAGS) $(FUZZ_XCFLAGS) -MMD -MP -c $< -o $@
+
+define fuzz_cov_target
+$(FUZZ_COV_DIR)/$(1): $(patsubst %.c,$(FUZZ_COV_DIR)/obj/%.o,$(FUZZ_SRCS_$(1)) $(FUZZ_LINKED_$(1)))
+	@mkdir -p $$(@D)
+	$$(FUZZ_CC) -fsanitize=fuzzer -fprofile-instr-generate -o $$@ $$^ $$(LDLIBS)
+endef
+$(foreach t,$(FUZZ_TARGETS),$(eval $(call fuzz_cov_target,$(t))))
+
+# One target's replay and report (a shell fragment): the corpus folder, then the regression
+# inputs (libFuzzer takes folders or files, not both), each run appending to one profile.
+fuzz_cov_regressions = $(filter-out %/open-%,$(wildcard $(FUZZ_SRC)/regressions/$(1)/*))
+fuzz_cov_run = rm -f $(FUZZ_COV_DIR)/$(1)-*.profraw && \
+    LLVM_PROFILE_FILE=$(FUZZ_COV_DIR)/$(1)-corpus.profraw $(FUZZ_COV_DIR)/$(1) -runs=0 $(FUZZ_SRC)/corpus/$(1) \
+        > $(FUZZ_COV_DIR)/$(1).log 2>&1 && \
+    $(if $(call fuzz_cov_regressions,$(1)),LLVM_PROFILE_FILE=$(FUZZ_COV_DIR)/$(1)-regressions.profraw \
+        $(FUZZ_COV_DIR)/$(1) $(call fuzz_cov_regressions,$(1)) >> $(FUZZ_COV_DIR)/$(1).log 2>&1 &&) \
+    llvm-profdata merge -sparse -o $(FUZZ_COV_DIR)/$(1).profdata $(FUZZ_COV_DIR)/$(1)-*.profraw && \
+    echo "== $(1): $(words $(wildcard $(FUZZ_SRC)/corpus/$(1)/*)) corpus and \
+        $(words $(call fuzz_cov_regressions,$(1))) regression inputs" && \
+    llvm-cov report $(FUZZ_COV_DIR)/$(1) -instr-profile=$(FUZZ_COV_DIR)/$(1).profdata $(FUZZ_AIM_$(1)) \
+    || { echo "fuzz-cov: $(1) failed, see $(FUZZ_COV_DIR)/$(1).log" >&2; exit 1; }
+
+## fuzz-cov: line coverage of the code under test when the committed corpus and regressions are replayed
+fuzz-cov: $(addprefix $(FUZZ_COV_DIR)/,$(FUZZ_TARGETS))
+	@$(foreach t,$(FUZZ_TARGETS),$(call fuzz_cov_run,$(t));)
+
+.PHONY: fuzz fuzz-bins fuzz-merge test-fuzz fuzz-cov
 
 fuzz-bins: $(FUZZ_BINS)
 

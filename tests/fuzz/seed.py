@@ -10,15 +10,24 @@ tests/fuzz/corpus/. Python standard library only.
 """
 import hashlib
 import os
+import re
 import struct
 import sys
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..")
 VECTORS = os.path.join(ROOT, "proto", "vectors", "tsc_vectors.txt")
 
-# tsc_proto_messages[] order (by frame id) and DLCs, from proto/tsc.dbc.
-MESSAGES = ["TSC_ESTOP", "TSC_HOST_HEARTBEAT", "TSC_POSE_FIX", "TSC_WAYPOINT", "TSC_WAYPOINT_ACK",
-            "TSC_CONFIG", "TSC_ACK", "TSC_STATUS", "TSC_POSE", "TSC_DIAG", "TSC_ROBOT_HEARTBEAT"]
+DBC = os.path.join(ROOT, "proto", "tsc.dbc")
+
+
+def dbc_messages():
+    """Message names in tsc_proto_messages[] order: by frame id, as proto/gen_codec.py sorts them."""
+    with open(DBC) as f:
+        found = re.findall(r"^BO_ (\d+) (\w+):", f.read(), re.MULTILINE)
+    return [name for _, name in sorted(found, key=lambda m: int(m[0]))]
+
+
+MESSAGES = dbc_messages()
 FLAG_SEL = {"": 0, "ext": 24, "rtr": 25}  # fuzz_proto: flags = (sel - 23) & 7 for sel >= 24
 
 

@@ -29,7 +29,7 @@ CONSTANTS: Set[str] = {
     "2578.33", "0.002436916871363930",  # Kobuki encoder ticks per wheel turn, rad per tick
     "65.535", "65535", "32767",          # 16-bit wire ranges
     "115200",                            # the Kobuki's baud rate
-    "10,000", "10000", "20,000", "30,000", "60000", "500000", "1,000",  # counts and ranges chosen, not measured
+    "10,000", "10000", "20,000", "30,000", "60000", "500000", "1,000", "10,000,000",  # counts chosen, not measured
     # Two unrelated measurements that happen to print alike (each has one home):
     "0.85",   # an MCU cycle ratio (firmware/README.md), a guest CPU ratio (tools/vcan/README.md)
     "2,000",  # random regulator targets (firmware/core), fuzzing exec/s (tests/fuzz)

@@ -2,22 +2,16 @@
 (a broken link, a missing heading, a reference outside the repository, a figure in two files)
 are refused with file:line."""
 import subprocess
-import sys
 from pathlib import Path
+
+from lintkit import plant, run_lint
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "tests" / "lint" / "docs.py"
 
 
 def run(root: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(DOCS), "--root", str(root)], capture_output=True, text=True)
-
-
-def plant(root: Path, files: dict) -> None:
-    for rel, text in files.items():
-        p = root / rel
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(text)
+    return run_lint(DOCS, root)
 
 
 def test_the_repository_follows_the_rules():

@@ -1,8 +1,9 @@
 """The include rule (tests/lint/layers.py): the repository follows it, and planted
 violations, direct and through a header, are refused with file:line."""
 import subprocess
-import sys
 from pathlib import Path
+
+from lintkit import plant, run_lint
 
 ROOT = Path(__file__).resolve().parents[2]
 LAYERS = ROOT / "tests" / "lint" / "layers.py"
@@ -10,15 +11,7 @@ DIRS = ["-I", "proto", "-I", "build/gen", "-I", "firmware", "-I", "host", "-I", 
 
 
 def run(root: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(LAYERS), "--root", str(root), *DIRS],
-                          capture_output=True, text=True)
-
-
-def plant(root: Path, files: dict) -> None:
-    for rel, text in files.items():
-        p = root / rel
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(text)
+    return run_lint(LAYERS, root, *DIRS)
 
 
 def test_the_repository_follows_the_rule():

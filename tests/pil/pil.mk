@@ -67,8 +67,8 @@ bench-mcu-reg: $(PIL_M4_REGCOST)
 BENCH_TARGETS += bench-mcu-reg
 
 ## bench-mcu-sec: instructions and estimated cycles on the Cortex-M4F build of verifying one frame
-## (tsc_sec_rx of the authenticator of a held command), refusing a forged one (one MAC, and the worst
-## case: four), and sealing one
+## (tsc_sec_rx of the authenticator of a held command), receiving a forged one (two to four MACs:
+## the worst case), and sealing one
 # A step at the default 100 Hz reads up to 16 authenticators (tsc_node_rx_max): each may take a
 # 16th of the 10 ms period.
 SEC_FRAME_BUDGET_US := 625

@@ -4,6 +4,8 @@
  *    TSC_WAYPOINT under the robot's K_cmd: one keyed BLAKE2b-512 over the 23-byte MAC input,
  *    i.e. two compressions, the key block and the message block) and delivers it;
  *  - refuse_frame: the same with a forged authenticator (one MAC: one host session known);
+ *    nothing is delivered, the authenticator is held in case its frame comes late, and the
+ *    frame is refused when its wait ends (tsc_sec_poll);
  *  - refuse_worst: a forged authenticator after two held host commands, with two host
  *    sessions known (the dispatcher and a second host program): TSC_SEC_HELD x
  *    TSC_SEC_SESSIONS = 4 MACs, the most one received frame costs;
@@ -118,7 +120,7 @@ int main(void)
         }
         g[1].data[2 + i % 6u] ^= 0x10u; /* a forged MAC */
         feed(&robot, t, &g[0], 1u);
-        refused += refuse_frame(t, &g[1]) == TSC_SEC_EMAC;
+        refused += refuse_frame(t, &g[1]) != 1;
         tsc_can_frame_t h1[2], h2[2];
         if (tsc_sec_seal(&host, &f, h1) != 2 || tsc_sec_seal(&host2, &f, h2) != 2) {
             return 1;
@@ -126,7 +128,7 @@ int main(void)
         feed(&robot, t, &h1[0], 1u);
         feed(&robot, t, &h2[0], 1u);
         h2[1].data[2 + i % 6u] ^= 0x08u;
-        worst += refuse_worst(t, &h2[1]) == TSC_SEC_EMAC;
+        worst += refuse_worst(t, &h2[1]) != 1;
         tsc_pose_msg_t p = {.x_m = 0.1f * (float)i, .y_m = 0.2f, .theta_rad = 0.3f, .counter = (uint8_t)i};
         tsc_can_frame_t pf, out[2];
         if (tsc_pose_pack(&p, 3u, &pf, NULL) != TSC_CODEC_OK) {
@@ -134,7 +136,14 @@ int main(void)
         }
         sealed += seal_frame(&pf, out) == 2;
     }
-    printf("pil-seccost: %u of %u frames verified, %u forged refused, %u refused after two held (two sessions), "
-           "%u sealed\n", verified, FRAMES, refused, worst, sealed);
-    return verified == FRAMES && refused == FRAMES && worst == FRAMES && sealed == FRAMES ? 0 : 1;
+    tsc_can_frame_t o[8];
+    (void)tsc_sec_poll(&robot, t + 2000000u, o, 8u); /* every wait ends */
+    /* Each round refuses three frames on a failed MAC: the forged command, the second host's
+     * and the first host's, which the forged authenticator was tried on and which got none. */
+    const unsigned mac_refusals = (unsigned)robot.stats.refused_mac;
+    printf("pil-seccost: %u of %u frames verified, %u forged not delivered, %u not delivered after two held (two "
+           "sessions), %u refused on a failed MAC in all, %u sealed\n", verified, FRAMES, refused, worst, mac_refusals,
+           sealed);
+    return verified == FRAMES && refused == FRAMES && worst == FRAMES && mac_refusals == 3u * FRAMES &&
+                   sealed == FRAMES ? 0 : 1;
 }

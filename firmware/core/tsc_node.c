@@ -749,6 +749,13 @@ static void telemetry_heartbeat(tsc_node_t *n, tsc_node_out_t *out)
     }
 }
 
+/* Every refused frame: the node's own refusals and the authentication layer's (saturating). */
+static uint32_t frames_refused_total(const tsc_node_t *n)
+{
+    uint32_t refused = n->secure ? tsc_sec_refused(&n->sec) : 0u;
+    return n->frames_refused + refused < n->frames_refused ? UINT32_MAX : n->frames_refused + refused;
+}
+
 /* TSC_DIAG's signals are all integers (factor 1, offset 0): a page is filled by signal index
  * and encoded through the generic codec (no typed wrapper: it costs 420 B of flash). */
 #define DIAG(raw, sig) ((raw)[TSC_DIAG_SIG_##sig - 1u])
@@ -778,7 +785,7 @@ static void telemetry_diag(tsc_node_t *n, tsc_node_out_t *out)
     DIAG(raw, CAN_RX_ERRORS) = h->can_rx_errors;
     DIAG(raw, CAN_STATE) = h->can_state > 3u ? 3u : h->can_state;
     DIAG(raw, BUS_OFF_COUNT) = h->bus_off_count > 63u ? 63u : h->bus_off_count;
-    DIAG(raw, FRAMES_REFUSED) = saturate_u16(n->frames_refused);
+    DIAG(raw, FRAMES_REFUSED) = saturate_u16(frames_refused_total(n));
     DIAG(raw, CAN_RX_OVERRUNS) = saturate_u16(h->can_rx_overruns);
     emit_diag(n, out, raw);
     memset(raw, 0, sizeof raw);
@@ -914,8 +921,7 @@ tsc_node_view_t tsc_node_view(const tsc_node_t *n)
     v.seq = n->seq;
     v.epoch = n->queue.epoch;
     v.queue_depth = n->queue.count;
-    uint32_t refused = n->secure ? tsc_sec_refused(&n->sec) : 0u;
-    v.frames_refused = n->frames_refused + refused < n->frames_refused ? UINT32_MAX : n->frames_refused + refused;
+    v.frames_refused = frames_refused_total(n);
     v.encode_errors = n->encode_errors;
     v.answers_dropped = n->answers_dropped;
     v.secure = n->secure;

@@ -97,7 +97,8 @@ class Observer:
             if node != NODE:
                 continue
             with self.lock:
-                self.last[name] = values
+                # TSC_DIAG is paged, two pages in the same step: keep each signal's latest value
+                self.last[name] = {**self.last.get(name, {}), **values} if name == "TSC_DIAG" else values
                 if name in ("TSC_ACK", "TSC_WAYPOINT_ACK"):
                     self.answers.append((time.monotonic(), name, values))
 
@@ -167,15 +168,21 @@ def legit_host(keys):
     return host
 
 
-def send_and_wait(host, obs, msg, name, timeout=20.0):
+def send_and_wait(host, obs, msg, name, timeout=20.0, resend_s=2.0):
+    """The first answer named name to msg, resent every resend_s as the dispatcher does: in the
+    emulated guest the robot's 250 ms hold is 62 ms of wall time at speed-up 4, and a slow
+    Python host's authenticator can miss it (the robot counts that as no authenticator)."""
     t0 = time.monotonic()
-    host.send(msg)
     end = t0 + timeout
+    next_send = t0
     while time.monotonic() < end:
+        if time.monotonic() >= next_send:
+            host.send(msg)
+            next_send = time.monotonic() + resend_s
         host.recv(0.05)  # keeps answering challenges
         got = [a for a in obs.answers_since(t0) if a[1] == name]
         if got:
-            return got[-1][2]
+            return got[0][2]
     return None
 
 
@@ -295,7 +302,7 @@ def test_attacks_on_an_idle_robot(keys):
                                     text=True, timeout=120)
             assert player.returncode == 0, player.stderr
         record("canplayer replay of the earlier run's log", plays * len(recorded), judge(obs, before, t0))
-        diag = obs.wait("TSC_DIAG", lambda v: True, 3)
+        diag = obs.wait("TSC_DIAG", lambda v: "FramesRefused" in v, 5)  # DIAG is paged: the page with the count
         assert diag and diag["FramesRefused"] >= min(65535, sum(r["attempts"] for r in RESULTS.values()) // 2), diag
         host.recv(0.1)
         # still the real host's: a legitimate waypoint is taken

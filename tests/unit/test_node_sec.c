@@ -34,6 +34,7 @@ typedef struct {
     /* what a recorder on the bus kept of the host's frames */
     tsc_can_frame_t rec[512];
     size_t n_rec;
+    int diag_frames_refused;    /* TSC_DIAG.FramesRefused of the last CAN page sent, -1: none yet */
 } rig_t;
 
 static rig_t rig;
@@ -104,6 +105,12 @@ static void step(void)
     for (size_t i = 0; i < rig.out.n_tx; i++) {
         tsc_can_frame_t d;
         (void)tsc_sec_rx(&rig.host, rig.now_us, &rig.out.tx[i], &d);
+        tsc_diag_msg_t diag;
+        uint8_t from = 0u;
+        if (tsc_diag_unpack(&rig.out.tx[i], &diag, &from, NULL) == TSC_CODEC_OK &&
+            diag.diag_page == TSC_WIRE_DIAG_PAGE_CAN) {
+            rig.diag_frames_refused = diag.frames_refused;
+        }
     }
     size_t nh = tsc_sec_poll(&rig.host, rig.now_us, h, 32);
     for (size_t i = 0; i < nh; i++) {
@@ -282,6 +289,9 @@ START_TEST(forged_waypoints_and_configs)
     report("forged waypoints and configs", n, obeyed);
     run_ms(TSC_SEC_DEFAULT_HOLD_MS + 20u); /* the last is refused when its wait ends */
     ck_assert_uint_ge(tsc_node_view(&rig.node).frames_refused, n);
+    rig.diag_frames_refused = -1;
+    run_ms(1100u); /* one TSC_DIAG period: the bus sees the refusals too */
+    ck_assert_int_ge(rig.diag_frames_refused, (int)n);
     host_still_obeyed();
 }
 END_TEST

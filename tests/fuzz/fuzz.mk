@@ -43,13 +43,14 @@ FUZZ_COV := -fsanitize=fuzzer-no-link
 FUZZ_COV_EDGES := -fsanitize=fuzzer-no-link -fno-sanitize-coverage=trace-cmp
 $(FUZZ_DIR)/obj/$(FUZZ_SRC)/%.o: FUZZ_COV := $(FUZZ_COV_EDGES)
 
+# $(call fuzz_compile,FLAGS): one object of any fuzz build, with the layer's include path.
+fuzz_compile = @mkdir -p $(@D) && $(FUZZ_CC) $(CPPFLAGS) $(call layer_inc,$<) $(1) $(FUZZ_XCFLAGS) -MMD -MP -c $< -o $@
+
 $(FUZZ_DIR)/obj/%.o: %.c | $(GEN_HEADERS)
-	@mkdir -p $(@D)
-	$(FUZZ_CC) $(CPPFLAGS) $(call layer_inc,$<) $(FUZZ_CFLAGS) $(FUZZ_XCFLAGS) $(FUZZ_COV) -MMD -MP -c $< -o $@
+	$(call fuzz_compile,$(FUZZ_CFLAGS) $(FUZZ_COV))
 
 $(FUZZ_DIR)/obj-linked/%.o: %.c | $(GEN_HEADERS)
-	@mkdir -p $(@D)
-	$(FUZZ_CC) $(CPPFLAGS) $(call layer_inc,$<) $(FUZZ_CFLAGS) $(FUZZ_XCFLAGS) $(FUZZ_COV_EDGES) -MMD -MP -c $< -o $@
+	$(call fuzz_compile,$(FUZZ_CFLAGS) $(FUZZ_COV_EDGES))
 
 define fuzz_target
 $(FUZZ_DIR)/$(1): $(call fuzz_objs,$(FUZZ_SRCS_$(1))) $(call fuzz_linked_objs,$(FUZZ_LINKED_$(1)))
@@ -74,8 +75,7 @@ $(FUZZ_COV_DIR)/obj/firmware/%.o: FUZZ_XCFLAGS += -fno-math-errno
 $(FUZZ_COV_DIR)/obj/$(MONOCYPHER_DIR)/%.o: FUZZ_COV_CFLAGS := $(CSTD) -O0 -g -w
 
 $(FUZZ_COV_DIR)/obj/%.o: %.c | $(GEN_HEADERS)
-	@mkdir -p $(@D)
-	$(FUZZ_CC) $(CPPFLAGS) $(call layer_inc,$<) $(FUZZ_COV_CFLAGS) $(FUZZ_XCFLAGS) -MMD -MP -c $< -o $@
+	$(call fuzz_compile,$(FUZZ_COV_CFLAGS))
 
 define fuzz_cov_target
 $(FUZZ_COV_DIR)/$(1): $(patsubst %.c,$(FUZZ_COV_DIR)/obj/%.o,$(FUZZ_SRCS_$(1)) $(FUZZ_LINKED_$(1)))

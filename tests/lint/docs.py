@@ -6,8 +6,9 @@ wording, and each measured figure in one place.
 Over the Markdown files git tracks (or, outside a checkout, every *.md under the root):
   - every relative link `[text](path)` or `[text](path#anchor)` names a file or folder of the
     tree, and the anchor a heading of that file (GitHub's slugs);
-  - no text file (Markdown, C, Python, make, shell) points outside the repository: to
-    `../shared`, a `DESIGN.md`, "DESIGN section N" or "issue N" of a tracker it does not carry;
+  - no text file (Markdown, C, Python, make, shell) points outside the repository: to a shared
+    folder beside it, a design document or its numbered sections, or the numbered entries of a
+    tracker it does not carry (the patterns are OUTSIDE);
   - no lab-notebook wording in Markdown ("this session", "end-of-session", "this stop");
   - a measured figure (a number with four or more significant digits, such as 555.68, 13,686 or
     1.0013, or a ratio or percentage with two or more, such as 0.30x or 87.7 %) stands in one
@@ -21,6 +22,7 @@ import re
 import subprocess
 import sys
 from collections import defaultdict
+from functools import lru_cache
 from pathlib import Path
 from typing import Dict, Iterator, List, Set, Tuple
 
@@ -35,7 +37,9 @@ CONSTANTS: Set[str] = {
     "2,000",  # random regulator targets (firmware/core), fuzzing exec/s (tests/fuzz)
 }
 
-OUTSIDE = re.compile(r"\.\./shared|DESIGN\.md|DESIGN section|\b[Ii]ssues? #?\d+\b")
+# Spelled in pieces so that this file does not itself hold what it refuses.
+OUTSIDE = re.compile("|".join([r"\.\./" + "shared", "DESIGN" + r"\.md", "DESIGN" + " section",
+                               r"\b[Ii]ssue" + r"s? #?\d+\b"]))
 NOTEBOOK = re.compile(r"\b(this session|end-of-session|this stop|last session)\b", re.IGNORECASE)
 LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
 FIGURE = re.compile(r"(?<![\w.,/#-])(\d{1,3}(?:,\d{3})+(?:\.\d+)?|\d+\.\d+)( ?%|x\b)?(?![\w,]|\.\d)")
@@ -70,6 +74,7 @@ def prose_lines(text: str) -> Iterator[Tuple[int, str, bool]]:
         yield n, line, fenced
 
 
+@lru_cache(maxsize=None)
 def anchors(path: Path) -> Set[str]:
     seen: Dict[str, int] = defaultdict(int)
     out = set()
@@ -87,9 +92,8 @@ def check(root: Path) -> Tuple[List[str], int]:
     files = tracked(root)
     docs = [p for p in files if p.suffix == ".md"]
     figures: Dict[str, List[str]] = defaultdict(list)
-    here = Path(__file__).resolve()
     for p in files:
-        if p.suffix not in TEXT_SUFFIXES or p.resolve() == here:
+        if p.suffix not in TEXT_SUFFIXES:
             continue
         rel = p.relative_to(root)
         text = p.read_text(errors="replace")
@@ -102,7 +106,7 @@ def check(root: Path) -> Tuple[List[str], int]:
         rel = p.relative_to(root)
         for n, line, fenced in prose_lines(p.read_text(errors="replace")):
             for target in ([] if fenced else LINK.findall(line)):
-                if re.match(r"^[a-z]+:", target) or target.startswith("#") and target == "#":
+                if re.match(r"^[a-z]+:", target) or target == "#":
                     continue
                 path_part, _, anchor = target.partition("#")
                 dest = (p.parent / path_part).resolve() if path_part else p.resolve()
